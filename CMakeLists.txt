@@ -13,7 +13,9 @@ endif()
 # the build machine (AVX-512 here) and will not run on CPUs without it.
 set(RAZOR_ISA "x86-64-v3" CACHE STRING "-march value: x86-64-v3 (portable AVX2), native, x86-64-v4")
 option(RAZOR_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-add_compile_options(-march=${RAZOR_ISA} -Wall -Wextra -Wno-unused-parameter)
+# -ffp-contract=off: shared edge vertices of neighbouring grids must round identically wherever
+# they are computed, so the compiler may not fuse multiply-adds differently per call site.
+add_compile_options(-march=${RAZOR_ISA} -ffp-contract=off -Wall -Wextra -Wno-unused-parameter)
 if(RAZOR_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)

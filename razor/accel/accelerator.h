@@ -1,0 +1,33 @@
+// The visibility engine seen by shading: closest hit and any hit. Razor's own engine (grids in
+// a kD-tree) implements it, and the Embree variant replaces only this, so comparisons measure
+// the architecture and not two shading codes.
+#pragma once
+
+#include "razor/core/ray.h"
+
+namespace razor {
+
+// What shading needs to know about a hit.
+struct SurfaceHit {
+  float t = kInfinity;
+  Vec3f position;       // from barycentrics, not origin + t * direction (smaller error)
+  Vec3f positionError;  // conservative absolute error bound of `position`
+  Vec3f geometricNormal;  // unit, of the hit triangle
+  Vec3f shadingNormal;    // unit, interpolated
+  Vec2f uv;
+  int material = 0;
+};
+
+class Accelerator {
+ public:
+  virtual ~Accelerator() = default;
+  // The closest hit within (ray.tMin, ray.tMax); the differential is for level of detail.
+  virtual bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const = 0;
+  // Whether anything blocks the ray within (ray.tMin, ray.tMax).
+  virtual bool occluded(const Ray& ray, const RayDifferential& diff) const = 0;
+};
+
+// Componentwise 1 / direction; a zero component gives +-infinity, as slab tests need.
+inline Vec3f reciprocal(Vec3f d) { return {1.f / d.x, 1.f / d.y, 1.f / d.z}; }
+
+}  // namespace razor

@@ -1,0 +1,129 @@
+#include "razor/accel/grid_kdtree.h"
+
+#include <tbb/parallel_for.h>
+
+#include "razor/core/stats.h"
+
+namespace razor {
+
+namespace {
+
+struct PatchRef {
+  uint32_t node, patch;
+};
+
+}  // namespace
+
+void GridKdTree::build(const Scene& scene, const GridBuildSettings& settings) {
+  Stopwatch clock;
+  store_.clear();
+  stats_ = {};
+
+  // Every base patch instance of the frame, and its tessellation rates.
+  std::vector<PatchRef> refs;
+  for (uint32_t n = 0; n < scene.nodes.size(); ++n)
+    if (scene.nodes[n].mesh >= 0)
+      for (uint32_t p = 0; p < scene.meshes[scene.nodes[n].mesh].patches.size(); ++p) refs.push_back({n, p});
+  auto patchOf = [&](const PatchRef& r) {
+    const SceneNode& node = scene.nodes[r.node];
+    const Mesh& mesh = scene.meshes[node.mesh];
+    PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], node.world, scene.materials[mesh.material]);
+    if (!settings.displacement) patch.displacement = nullptr;
+    return patch;
+  };
+  std::vector<PatchRates> rates(refs.size());
+  tbb::parallel_for(size_t(0), refs.size(), [&](size_t i) {
+    rates[i] = planarRates(patchOf(refs[i]), settings.edgeTarget);
+  });
+
+  // Offsets of each patch's grids, vertices and BVH nodes (a prefix sum), then fill in parallel.
+  std::vector<uint32_t> firstGrid(refs.size() + 1, 0);
+  for (size_t i = 0; i < refs.size(); ++i) firstGrid[i + 1] = firstGrid[i] + rates[i].gridCount();
+  store_.grids.resize(firstGrid.back());
+  uint64_t vertices = 0, nodes = 0, cells = 0;
+  for (size_t i = 0; i < refs.size(); ++i) {
+    const int cu = std::min(rates[i].nu, kMaxGridCells), cv = std::min(rates[i].nv, kMaxGridCells);
+    const int bvhNodes = GridStore::bvhNodeCount(cu, cv);
+    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
+      Grid& grid = store_.grids[g];
+      grid.firstVertex = uint32_t(vertices);
+      grid.firstNode = uint32_t(nodes);
+      grid.nu = uint16_t(cu);
+      grid.nv = uint16_t(cv);
+      grid.basePatch = uint32_t(i);
+      vertices += uint64_t(cu + 1) * (cv + 1);
+      nodes += bvhNodes;
+      cells += uint64_t(cu) * cv;
+    }
+  }
+  store_.positions.resize(vertices);
+  store_.normals.resize(vertices);
+  store_.uvs.resize(vertices);
+  store_.bvh.resize(nodes);
+  tbb::parallel_for(size_t(0), refs.size(), [&](size_t i) {
+    const PlanarPatch patch = patchOf(refs[i]);
+    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
+      store_.grids[g].material = patch.material;
+      tessellatePlanarGrid(patch, rates[i], subPatchOfGrid(rates[i], int(g - firstGrid[i])), &store_, g);
+    }
+  });
+  stats_.basePatches = refs.size();
+  stats_.grids = store_.grids.size();
+  stats_.micropolygons = cells;
+  stats_.vertices = vertices;
+  stats_.secondsTessellate = clock.seconds();
+
+  Stopwatch treeClock;
+  std::vector<Bounds3f> boxes(store_.grids.size());
+  for (size_t g = 0; g < boxes.size(); ++g) boxes[g] = store_.grids[g].bounds;
+  tree_.build(boxes);
+  stats_.secondsTree = treeClock.seconds();
+}
+
+bool GridKdTree::intersect(const Ray& ray, const RayDifferential&, SurfaceHit* out) const {
+  const Vec3f invDir = reciprocal(ray.direction);
+  const WatertightRay wray(ray);
+  GridHit best;
+  best.t = ray.tMax;
+  tree_.intersect(ray, invDir, [&](uint32_t g, float tMax) {
+    GridHit h = best;
+    h.t = std::min(h.t, tMax);
+    if (store_.intersect(g, ray, wray, invDir, &h) && h.t < best.t) best = h;
+    return best.valid() ? best.t : kInfinity;
+  });
+  if (!best.valid()) return false;
+  *out = surfaceHit(best);
+  return true;
+}
+
+bool GridKdTree::occluded(const Ray& ray, const RayDifferential&) const {
+  const Vec3f invDir = reciprocal(ray.direction);
+  const WatertightRay wray(ray);
+  return tree_.occluded(ray, invDir, [&](uint32_t g) { return store_.occluded(g, ray, wray, invDir); });
+}
+
+SurfaceHit GridKdTree::surfaceHit(const GridHit& h) const {
+  const Grid& grid = store_.grids[h.grid];
+  uint32_t v[3];
+  h.vertices(grid, v);
+  const Vec3f* P = &store_.positions[grid.firstVertex];
+  const Vec3f* N = &store_.normals[grid.firstVertex];
+  const Vec2f* T = &store_.uvs[grid.firstVertex];
+  SurfaceHit s;
+  s.t = h.t;
+  const Vec3f p0 = P[v[0]], p1 = P[v[1]], p2 = P[v[2]];
+  s.position = p0 * h.b0 + p1 * h.b1 + p2 * h.b2;
+  // Error of the barycentric interpolation (pbrt-v4, 6.8.5).
+  s.positionError = (abs(p0 * h.b0) + abs(p1 * h.b1) + abs(p2 * h.b2)) * gamma(7);
+  Vec3f ng = cross(p1 - p0, p2 - p0);
+  float len = length(ng);
+  s.geometricNormal = len > 0 ? ng / len : Vec3f(0, 0, 1);
+  Vec3f ns = N[v[0]] * h.b0 + N[v[1]] * h.b1 + N[v[2]] * h.b2;
+  float lns = length(ns);
+  s.shadingNormal = lns > 0 ? ns / lns : s.geometricNormal;
+  s.uv = T[v[0]] * h.b0 + T[v[1]] * h.b1 + T[v[2]] * h.b2;
+  s.material = grid.material;
+  return s;
+}
+
+}  // namespace razor

@@ -1,0 +1,44 @@
+// Razor's first visibility engine: every base patch of the frame tessellated into grids at the
+// rate the camera asks for, and a full SAH kD-tree over the grids, built every frame.
+#pragma once
+
+#include "razor/accel/accelerator.h"
+#include "razor/accel/kdtree.h"
+#include "razor/geometry/grid.h"
+#include "razor/geometry/planar.h"
+#include "razor/scene/scene.h"
+
+namespace razor {
+
+struct GridBuildSettings {
+  EdgeTarget edgeTarget;      // world-space micropolygon edge wanted in a region
+  bool displacement = true;   // apply material displacement
+  int threads = 1;            // for the tessellation (the caller's task arena bounds it)
+};
+
+struct GridBuildStats {
+  uint64_t basePatches = 0, grids = 0, micropolygons = 0, vertices = 0;
+  double secondsTessellate = 0, secondsTree = 0;
+};
+
+class GridKdTree final : public Accelerator {
+ public:
+  // Tessellates every base patch of the (animated) scene and builds the tree.
+  void build(const Scene& scene, const GridBuildSettings& settings);
+  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
+  bool occluded(const Ray& ray, const RayDifferential& diff) const override;
+
+  const GridStore& grids() const { return store_; }
+  const KdTree& tree() const { return tree_; }
+  const GridBuildStats& buildStats() const { return stats_; }
+  size_t memoryBytes() const { return store_.memoryBytes() + tree_.memoryBytes(); }
+  // Turns a grid hit into what shading needs.
+  SurfaceHit surfaceHit(const GridHit& h) const;
+
+ private:
+  GridStore store_;
+  KdTree tree_;
+  GridBuildStats stats_;
+};
+
+}  // namespace razor

@@ -1,0 +1,182 @@
+// The `razor` command line: render a scene (one frame or an animation in one process), print
+// facts about a scene, export a generated scene, print the version and switches.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <regex>
+
+#include "razor/core/error.h"
+#include "razor/render/report.h"
+#include "razor/render/renderer.h"
+#include "razor/scene/generators.h"
+#include "razor/scene/scene_file.h"
+
+namespace {
+
+using namespace razor;
+
+struct SceneArgs {
+  std::string scene;
+  int size = 1;
+  uint64_t seed = 1;
+};
+
+void addSceneArgs(CLI::App* cmd, SceneArgs* args) {
+  cmd->add_option("scene", args->scene, "scene JSON file, or a generator: courtyard, forest, shadow_wall, displacement")->required();
+  cmd->add_option("--size", args->size, "generated scenes: size parameter (1..256)")->check(CLI::Range(1, 256));
+  cmd->add_option("--seed", args->seed, "generated scenes: random seed");
+}
+
+Scene loadScene(const SceneArgs& args) {
+  if (isGeneratorName(args.scene)) return generateScene(args.scene, {args.size, args.seed});
+  return loadSceneFile(args.scene);
+}
+
+// Frames "K" or "A:B" (both inclusive).
+std::pair<int, int> parseFrames(const std::string& text, int frameCount) {
+  std::smatch m;
+  static const std::regex range(R"(^\s*(\d+)\s*:\s*(\d+)\s*$)"), single(R"(^\s*(\d+)\s*$)");
+  int a, b;
+  if (std::regex_match(text, m, range)) { a = std::stoi(m[1]); b = std::stoi(m[2]); }
+  else if (std::regex_match(text, m, single)) { a = b = std::stoi(m[1]); }
+  else throw Error("--frames '{}': expected K or A:B (inclusive frame numbers)", text);
+  if (a > b) throw Error("--frames '{}': the first frame is after the last", text);
+  if (b >= frameCount) throw Error("--frames '{}': the scene has frames 0..{}", text, frameCount - 1);
+  return {a, b};
+}
+
+// "out.exr" -> "out.0007.exr" when rendering several frames; "out.####.exr" -> "out.0007.exr".
+std::string framePath(const std::string& path, int frame, bool many) {
+  char number[16];
+  std::snprintf(number, sizeof number, "%04d", frame);
+  auto hashes = path.find("####");
+  if (hashes != std::string::npos) return path.substr(0, hashes) + number + path.substr(hashes + 4);
+  if (!many) return path;
+  auto dot = path.rfind('.');
+  if (dot == std::string::npos || path.find('/', dot) != std::string::npos) return path + "." + number;
+  return path.substr(0, dot) + "." + number + path.substr(dot);
+}
+
+int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::string& out,
+              const std::string& png, const std::string& statsPath, const std::string& frames,
+              int frame, bool quiet) {
+  Scene scene = loadScene(sceneArgs);
+  int first = 0, last = 0;
+  if (!frames.empty()) std::tie(first, last) = parseFrames(frames, scene.frameCount);
+  else if (frame >= 0) std::tie(first, last) = parseFrames(std::to_string(frame), scene.frameCount);
+  options.progress = !quiet;
+  Renderer renderer(scene, options);
+  std::vector<FrameStats> records;
+  for (int f = first; f <= last; ++f) {
+    FrameResult result = renderer.render(f);
+    const bool many = last > first;
+    if (!out.empty()) writeImage(result.image, framePath(out, f, many));
+    if (!png.empty()) writeImage(result.image, framePath(png, f, many));
+    if (result.stats.nanPixels > 0)
+      std::fprintf(stderr, "razor: warning: frame %d had %llu non-finite pixels (written as black)\n", f,
+                   (unsigned long long)result.stats.nanPixels);
+    if (!quiet)
+      std::fprintf(stderr, "frame %d: %.3f s (build %.3f, trace %.3f, shade %.3f), %llu rays, %llu micropolygons\n", f,
+                   result.stats.timeTotal, result.stats.timeBuild, result.stats.timeTrace, result.stats.timeShade,
+                   (unsigned long long)result.stats.counters.totalRays(), (unsigned long long)result.stats.micropolygons);
+    records.push_back(result.stats);
+  }
+  if (!statsPath.empty()) {
+    std::ofstream stats(statsPath);
+    if (!stats) throw Error("cannot write stats file '{}'", statsPath);
+    stats << runJson(scene.name.empty() ? sceneArgs.scene : scene.name, sceneArgs.size, sceneArgs.seed,
+                     renderer.settings(), records).dump(2) << "\n";
+  }
+  return 0;
+}
+
+int runInfo(const SceneArgs& args) {
+  Scene scene = loadScene(args);
+  nlohmann::json meshes = nlohmann::json::array();
+  for (const Mesh& m : scene.meshes)
+    meshes.push_back({{"name", m.name}, {"scheme", schemeName(m.scheme)}, {"vertices", m.restPositions.size()},
+                      {"faces", m.faceVertexCounts.size()}, {"base_patches", m.patches.size()}, {"tags", m.tags.size()}});
+  const Bounds3f b = scene.bounds();
+  nlohmann::json info = {
+      {"scene", scene.name.empty() ? args.scene : scene.name},
+      {"nodes", scene.nodes.size()},
+      {"meshes", meshes},
+      {"base_patches", scene.basePatchCount()},
+      {"materials", scene.materials.size()},
+      {"quad_lights", scene.quadLights.size()},
+      {"point_lights", scene.pointLights.size()},
+      {"frames", scene.frameCount},
+      {"film", {{"width", scene.film.width}, {"height", scene.film.height}, {"spp", scene.film.samplesPerPixel}}},
+      {"bounds", {{b.lower.x, b.lower.y, b.lower.z}, {b.upper.x, b.upper.y, b.upper.z}}},
+      {"effects", EffectSet::fromScene(scene).describe()},
+  };
+  std::cout << info.dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Razor: a dynamic multiresolution distribution ray tracer"};
+  app.require_subcommand(0, 1);
+  bool version = false;
+  app.add_flag("--version", version, "print the version, variant and compile-time switches");
+
+  SceneArgs renderScene, infoScene, genArgs;
+  RenderOptions options;
+  std::string out, png, stats, frames, generateOut;
+  int frame = -1;
+  bool quiet = false;
+  CLI::App* render = app.add_subcommand("render", "render frames of a scene");
+  addSceneArgs(render, &renderScene);
+  render->add_option("--out", out, "image to write (.exr linear, .png sRGB); several frames get .NNNN before the extension");
+  render->add_option("--png", png, "also write an sRGB PNG");
+  render->add_option("--threads", options.threads, "render threads (default: every core)")->check(CLI::Range(1, 1024));
+  render->add_option("--quality", options.quality, "fast, balanced or high (default: the scene's)")
+      ->check(CLI::IsMember({"fast", "balanced", "high"}));
+  auto* frameOpt = render->add_option("--frame", frame, "render one frame")->check(CLI::NonNegativeNumber);
+  render->add_option("--frames", frames, "render frames A:B (inclusive) in one process")->excludes(frameOpt);
+  render->add_option("--spp", options.samplesPerPixel, "samples per pixel")->check(CLI::Range(1, 65536));
+  render->add_option("--width", options.width, "image width")->check(CLI::Range(1, 32768));
+  render->add_option("--height", options.height, "image height")->check(CLI::Range(1, 32768));
+  render->add_option("--sample-seed", options.seed, "seed of the sample pattern");
+  render->add_option("--stats", stats, "write statistics JSON (one record per frame)");
+  render->add_flag("--quiet", quiet, "no progress bar or per-frame summary");
+
+  CLI::App* info = app.add_subcommand("info", "print facts about a scene as JSON");
+  addSceneArgs(info, &infoScene);
+  CLI::App* generate = app.add_subcommand("generate", "write a generated scene as JSON + OBJ files");
+  addSceneArgs(generate, &genArgs);
+  generate->add_option("--out", generateOut, "directory to write")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    if (version) {
+      std::cout << versionLine() << "\n";
+      return 0;
+    }
+    if (*render) {
+      if (out.empty() && png.empty() && stats.empty()) throw Error("render: give --out, --png or --stats");
+      return runRender(renderScene, options, out, png, stats, frames, frame, quiet);
+    }
+    if (*info) return runInfo(infoScene);
+    if (*generate) {
+      if (!isGeneratorName(genArgs.scene)) throw Error("generate: '{}' is not a generator", genArgs.scene);
+      saveSceneFile(generateScene(genArgs.scene, {genArgs.size, genArgs.seed}), generateOut);
+      return 0;
+    }
+    std::cout << app.help();
+    return 0;
+  } catch (const razor::Error& e) {
+    std::fprintf(stderr, "razor: error: %s\n", e.what());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "razor: internal error: %s\n", e.what());
+    return 2;
+  }
+}

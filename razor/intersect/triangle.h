@@ -1,0 +1,83 @@
+// Watertight ray/triangle intersection (Woop, Benthin and Wald 2013) with a tie-breaking rule.
+// The edge functions of a shared edge are computed from the same sheared coordinates on both
+// sides, so no ray slips between two triangles; an edge function that is zero in single
+// precision is recomputed in double. One that is exactly zero even then (the ray passes exactly
+// through an edge or a vertex) is decided by a symbolic perturbation of the ray, as if it were
+// moved by (eps, eps^2) in the sheared plane: the moved ray lies strictly inside exactly one
+// triangle of a fan, so a ray through a shared edge or vertex hits exactly one triangle there.
+#pragma once
+
+#include <cmath>
+
+#include "razor/core/ray.h"
+
+namespace razor {
+
+// The per-ray part of the test: the axis permutation and shear that map the ray direction to
+// +z. Computed once per ray, reused for every triangle it meets.
+struct WatertightRay {
+  Vec3f origin;
+  int kx, ky, kz;
+  float sx, sy, sz;
+
+  explicit WatertightRay(const Ray& ray) : origin(ray.origin) {
+    Vec3f ad = abs(ray.direction);
+    kz = maxDimension(ad);
+    kx = (kz + 1) % 3;
+    ky = (kx + 1) % 3;
+    if (ray.direction[kz] < 0) std::swap(kx, ky);  // keep the winding
+    sx = ray.direction[kx] / ray.direction[kz];
+    sy = ray.direction[ky] / ray.direction[kz];
+    sz = 1.f / ray.direction[kz];
+  }
+};
+
+struct TriangleHit {
+  float t;
+  float b0, b1, b2;  // barycentric weights of v0, v1, v2
+};
+
+// Intersects the triangle (v0, v1, v2) within (tMin, tMax). Both sides count as hits;
+// degenerate (zero-area) triangles never hit.
+inline bool intersectTriangle(const WatertightRay& r, Vec3f v0, Vec3f v1, Vec3f v2, float tMin,
+                              float tMax, TriangleHit* hit) {
+  const Vec3f a = v0 - r.origin, b = v1 - r.origin, c = v2 - r.origin;
+  const float ax = a[r.kx] - r.sx * a[r.kz], ay = a[r.ky] - r.sy * a[r.kz];
+  const float bx = b[r.kx] - r.sx * b[r.kz], by = b[r.ky] - r.sy * b[r.kz];
+  const float cx = c[r.kx] - r.sx * c[r.kz], cy = c[r.ky] - r.sy * c[r.kz];
+  float u = cx * by - cy * bx;
+  float v = ax * cy - ay * cx;
+  float w = bx * ay - by * ax;
+  if (u == 0.f || v == 0.f || w == 0.f) {
+    // On an edge in single precision: decide it exactly enough in double.
+    u = float(double(cx) * double(by) - double(cy) * double(bx));
+    v = float(double(ax) * double(cy) - double(ay) * double(cx));
+    w = float(double(bx) * double(ay) - double(by) * double(ax));
+  }
+  const float det = u + v + w;
+  // Sign of an edge function under the perturbation (eps, eps^2): for E(p) = E0 + cross(p, d)
+  // with d the edge vector, the perturbed E has the sign of d.y, or of -d.x when d.y is zero.
+  auto tieBreak = [](float e, float dx, float dy) {
+    if (e != 0.f) return e;
+    return dy != 0.f ? dy : -dx;
+  };
+  const float su = tieBreak(u, cx - bx, cy - by);
+  const float sv = tieBreak(v, ax - cx, ay - cy);
+  const float sw = tieBreak(w, bx - ax, by - ay);
+  if ((su < 0 || sv < 0 || sw < 0) && (su > 0 || sv > 0 || sw > 0)) return false;
+  if (det == 0.f || !std::isfinite(det)) return false;
+  const float az = r.sz * a[r.kz], bz = r.sz * b[r.kz], cz = r.sz * c[r.kz];
+  const float tScaled = u * az + v * bz + w * cz;
+  // Compare t against the range without dividing, respecting the sign of det.
+  if (det < 0 ? (tScaled >= tMin * det || tScaled < tMax * det)
+              : (tScaled <= tMin * det || tScaled > tMax * det))
+    return false;
+  const float inv = 1.f / det;
+  hit->t = tScaled * inv;
+  hit->b0 = u * inv;
+  hit->b1 = v * inv;
+  hit->b2 = w * inv;
+  return hit->t > tMin && hit->t <= tMax;
+}
+
+}  // namespace razor

@@ -1,0 +1,13 @@
+#include "razor/render/quality.h"
+
+#include "razor/core/error.h"
+
+namespace razor {
+
+const QualityPreset& qualityPreset(const std::string& name) {
+  for (const QualityPreset& q : kQualityPresets)
+    if (name == q.name) return q;
+  throw Error("unknown quality '{}': expected fast, balanced or high", name);
+}
+
+}  // namespace razor

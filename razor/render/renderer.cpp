@@ -1,0 +1,185 @@
+#include "razor/render/renderer.h"
+
+#include <pmmintrin.h>
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <unistd.h>
+#include <xmmintrin.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <thread>
+
+#include "razor/core/error.h"
+#include "razor/core/rng.h"
+#include "razor/render/camera.h"
+#include "razor/shade/integrator.h"
+
+namespace razor {
+
+namespace {
+
+constexpr int kTileSize = 16;
+
+// Denormals slow float code by orders of magnitude and change nothing visible (Embree asks for
+// this in every rendering thread).
+void enableFlushToZero() {
+  _MM_SET_FLUSH_ZERO_MODE(_MM_FLUSH_ZERO_ON);
+  _MM_SET_DENORMALS_ZERO_MODE(_MM_DENORMALS_ZERO_ON);
+}
+
+// Prints a progress bar to stderr once the render has run for a second.
+class ProgressBar {
+ public:
+  ProgressBar(bool enabled, int total) : total_(total) {
+    if (enabled && isatty(STDERR_FILENO)) thread_ = std::thread([this] { run(); });
+  }
+  ~ProgressBar() {
+    done_ = true;
+    if (thread_.joinable()) {
+      thread_.join();
+      if (shown_) std::fprintf(stderr, "\r%60s\r", "");
+    }
+  }
+  void step() { ++count_; }
+
+ private:
+  void run() {
+    Stopwatch clock;
+    while (!done_) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      if (clock.seconds() < 1 || done_) continue;
+      shown_ = true;
+      const float f = float(count_) / std::max(1, total_);
+      const int bars = int(f * 40);
+      std::fprintf(stderr, "\r[%-40s] %3d%% %.1fs", std::string(bars, '#').c_str(), int(f * 100), clock.seconds());
+      std::fflush(stderr);
+    }
+  }
+  std::atomic<int> count_{0};
+  std::atomic<bool> done_{false};
+  bool shown_ = false;
+  int total_;
+  std::thread thread_;
+};
+
+}  // namespace
+
+Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), options_(options) {
+  settings_.quality = &qualityPreset(options.quality.empty() ? scene.settings.quality : options.quality);
+  const QualityPreset& q = *settings_.quality;
+  settings_.width = options.width > 0 ? options.width : scene.film.width;
+  settings_.height = options.height > 0 ? options.height : scene.film.height;
+  if (settings_.width > 32768 || settings_.height > 32768)
+    throw Error("resolution {}x{} is out of range (1..32768)", settings_.width, settings_.height);
+  settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
+                              : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
+                                                               : q.samplesPerPixel;
+  if (settings_.samplesPerPixel > 65536) throw Error("samples per pixel {} is out of range (1..65536)", settings_.samplesPerPixel);
+  settings_.shadowRays = scene.settings.shadowRays > 0 ? scene.settings.shadowRays : q.shadowRaysPerLight;
+  settings_.aoRays = scene.settings.aoRays > 0 ? scene.settings.aoRays : q.aoRays;
+  settings_.micropolygonPixels = scene.settings.micropolygonPixels > 0 ? scene.settings.micropolygonPixels : q.micropolygonPixels;
+  settings_.threads = options.threads > 0 ? options.threads : logicalCores();
+  if (options.threads < 0 || options.threads > 1024) throw Error("--threads {} is out of range (1..1024)", options.threads);
+  settings_.effects = EffectSet::fromScene(scene);
+}
+
+FrameResult Renderer::render(int frame) {
+  FrameResult result;
+  FrameStats& stats = result.stats;
+  stats.frame = frame;
+  stats.threads = settings_.threads;
+  Stopwatch total;
+  tbb::task_arena arena(settings_.threads);
+
+  // Build: animate the upper graph, tessellate for this camera, build the tree.
+  scene_.animate(float(frame));
+  const PinholeCamera camera(scene_.camera, settings_.width, settings_.height);
+  GridBuildSettings build;
+  const float mp = settings_.micropolygonPixels;
+  build.edgeTarget = [&camera, mp](const Bounds3f& region) { return mp * camera.pixelWidthNear(region); };
+  build.displacement = settings_.effects.displacement;
+  arena.execute([&] { engine_.build(scene_, build); });
+  stats.timeBuild = total.seconds();
+
+  // Render.
+  ShadingSettings shading;
+  shading.shadowRaysPerLight = settings_.shadowRays;
+  shading.aoRays = settings_.aoRays;
+  shading.maxDepth = scene_.settings.maxDepth;
+  const Integrator integrator(scene_, engine_, settings_.effects, shading);
+  result.image = Image(settings_.width, settings_.height);
+  Stopwatch renderClock;
+  arena.execute([&] { renderTiles(integrator, camera, frame, &result.image, &stats.counters); });
+  const double renderSeconds = renderClock.seconds();
+
+  // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
+  // visibility queries.
+  const double traceShare = stats.counters.busyCycles > 0
+                                ? double(stats.counters.traceCycles) / double(stats.counters.busyCycles)
+                                : 0;
+  stats.timeTrace = renderSeconds * traceShare;
+  stats.timeShade = renderSeconds - stats.timeTrace;
+  stats.timeTotal = total.seconds();
+
+  const GridBuildStats& gs = engine_.buildStats();
+  stats.basePatches = gs.basePatches;
+  stats.grids = gs.grids;
+  stats.micropolygons = gs.micropolygons;
+  stats.gridVertices = gs.vertices;
+  stats.kdNodes = engine_.tree().stats().nodes;
+  stats.kdLeaves = engine_.tree().stats().leaves;
+  stats.kdMaxDepth = engine_.tree().stats().maxDepth;
+  stats.kdSahCost = engine_.tree().stats().sahCost;
+  stats.builtMemoryBytes = engine_.memoryBytes();
+  stats.peakMemoryBytes = peakResidentBytes();
+  for (Vec3f& p : result.image.pixels)
+    if (!isFinite(p)) { p = Vec3f(0.f); ++stats.nanPixels; }
+  return result;
+}
+
+void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& camera, int frame,
+                           Image* image, ThreadCounters* counters) {
+  const int width = settings_.width, height = settings_.height, spp = settings_.samplesPerPixel;
+  const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
+  // Stratify the pixel samples on the squarest grid the count allows.
+  int strataX = int(std::sqrt(float(spp)));
+  while (spp % strataX) --strataX;
+  const int strataY = spp / strataX;
+  const uint64_t frameSeed = mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame));
+  tbb::enumerable_thread_specific<ThreadCounters> perThread;
+  ProgressBar progress(options_.progress, tilesX * tilesY);
+
+  tbb::parallel_for(tbb::blocked_range<int>(0, tilesX * tilesY, 1), [&](const tbb::blocked_range<int>& range) {
+    enableFlushToZero();
+    ThreadCounters& local = perThread.local();
+    const uint64_t start = cycleCount();
+    for (int tile = range.begin(); tile < range.end(); ++tile) {
+      const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
+      for (int y = y0; y < std::min(y0 + kTileSize, height); ++y)
+        for (int x = x0; x < std::min(x0 + kTileSize, width); ++x) {
+          Vec3f sum(0.f);
+          const uint32_t pixelIndex = uint32_t(y) * uint32_t(width) + uint32_t(x);
+          for (int s = 0; s < spp; ++s) {
+            SampleStream stream(pixelIndex, uint32_t(s), frameSeed);
+            const float jx = stream.next(), jy = stream.next();
+            float fx, fy;
+            Stratified2D::sample(s, strataX, strataY, jx, jy, &fx, &fy);
+            Ray ray;
+            RayDifferential diff;
+            camera.generate(x + fx, y + fy, &ray, &diff);
+            sum += integrator.radiance(ray, diff, stream, local);
+          }
+          image->at(x, y) = sum / float(spp);
+        }
+      progress.step();
+    }
+    local.busyCycles += cycleCount() - start;
+  }, tbb::simple_partitioner());
+  for (const ThreadCounters& c : perThread) counters->add(c);
+}
+
+}  // namespace razor

@@ -1,0 +1,57 @@
+// The frame loop: animate the persistent scene graph, build this frame's grids and kD-tree,
+// render tiles over a thread pool, discard what was built. Random numbers are keyed by
+// (pixel, sample, dimension), so the image is bit-identical for every thread count.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "razor/accel/grid_kdtree.h"
+#include "razor/core/stats.h"
+#include "razor/render/effects.h"
+#include "razor/render/image.h"
+#include "razor/render/quality.h"
+#include "razor/scene/scene.h"
+
+namespace razor {
+
+struct RenderOptions {
+  int threads = 0;          // 0: every core
+  std::string quality;      // empty: the scene's setting
+  int samplesPerPixel = 0;  // 0: the scene's film, else the preset
+  int width = 0, height = 0;  // 0: the scene's film
+  uint64_t seed = 0;
+  bool progress = false;    // a progress bar on stderr for renders over a second
+};
+
+// What a frame's settings came to, after the scene, the preset and the options.
+struct ResolvedSettings {
+  const QualityPreset* quality = nullptr;
+  int width = 0, height = 0, samplesPerPixel = 1, threads = 1;
+  int shadowRays = 1, aoRays = 1;
+  float micropolygonPixels = 4;
+  EffectSet effects;
+};
+
+struct FrameResult {
+  Image image;
+  FrameStats stats;
+};
+
+class Renderer {
+ public:
+  Renderer(Scene& scene, const RenderOptions& options);  // throws razor::Error on bad options
+  FrameResult render(int frame);
+  const ResolvedSettings& settings() const { return settings_; }
+
+ private:
+  void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera,
+                   int frame, Image* image, ThreadCounters* counters);
+
+  Scene& scene_;
+  RenderOptions options_;
+  ResolvedSettings settings_;
+  GridKdTree engine_;
+};
+
+}  // namespace razor

@@ -1,0 +1,76 @@
+#include "razor/render/report.h"
+
+#include <fmt/format.h>
+
+#include "razor/core/config.h"
+
+namespace razor {
+
+nlohmann::json switchesJson() {
+  nlohmann::json j = nlohmann::json::object();
+  for (const config::Switch& s : config::kSwitches) j[s.name] = s.value;
+  return j;
+}
+
+std::string versionLine() {
+  std::string line = fmt::format("razor {} variant={}", config::kVersion, config::kVariant);
+  for (const config::Switch& s : config::kSwitches) line += fmt::format(" {}={}", s.name, s.value ? 1 : 0);
+  return line + fmt::format(" simd={}", config::simdLevel());
+}
+
+nlohmann::json frameJson(const FrameStats& s) {
+  nlohmann::json rays = nlohmann::json::object();
+  for (size_t t = 0; t < size_t(RayType::Count); ++t) rays[rayTypeName(RayType(t))] = s.counters.rays[t];
+  const uint64_t total = s.counters.totalRays();
+  return {
+      {"frame", s.frame},
+      {"time_total_s", s.timeTotal},
+      {"time_build_s", s.timeBuild},
+      {"time_trace_s", s.timeTrace},
+      {"time_shade_s", s.timeShade},
+      {"rays", rays},
+      {"rays_total", total},
+      {"rays_per_second", s.timeTotal > 0 ? double(total) / s.timeTotal : 0.0},
+      {"trace_rays_per_second", s.timeTrace > 0 ? double(total) / s.timeTrace : 0.0},
+      {"shaded_hits", s.counters.shadedHits},
+      {"base_patches", s.basePatches},
+      {"grids", s.grids},
+      {"micropolygons", s.micropolygons},
+      {"grid_vertices", s.gridVertices},
+      {"kd_nodes", s.kdNodes},
+      {"kd_leaves", s.kdLeaves},
+      {"kd_max_depth", s.kdMaxDepth},
+      {"kd_sah_cost", s.kdSahCost},
+      {"built_memory_bytes", s.builtMemoryBytes},
+      {"peak_memory_bytes", s.peakMemoryBytes},
+      {"nan_pixels", s.nanPixels},
+  };
+}
+
+nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t seed,
+                       const ResolvedSettings& settings, const std::vector<FrameStats>& frames) {
+  nlohmann::json j = {
+      {"razor_version", config::kVersion},
+      {"variant", config::kVariant},
+      {"switches", switchesJson()},
+      {"simd", config::simdLevel()},
+      {"scene", sceneName},
+      {"scene_size", sceneSize},
+      {"seed", seed},
+      {"threads", settings.threads},
+      {"quality", settings.quality->name},
+      {"width", settings.width},
+      {"height", settings.height},
+      {"spp", settings.samplesPerPixel},
+      {"shadow_rays", settings.shadowRays},
+      {"ao_rays", settings.aoRays},
+      {"micropolygon_pixels", settings.micropolygonPixels},
+      {"effects", settings.effects.describe()},
+      {"machine", {{"cpu", cpuModelName()}, {"logical_cores", logicalCores()}}},
+  };
+  j["frames"] = nlohmann::json::array();
+  for (const FrameStats& f : frames) j["frames"].push_back(frameJson(f));
+  return j;
+}
+
+}  // namespace razor

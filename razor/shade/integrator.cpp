@@ -1,0 +1,185 @@
+#include "razor/shade/integrator.h"
+
+#include <cmath>
+
+namespace razor {
+
+Vec3f offsetRayOrigin(Vec3f p, Vec3f error, Vec3f n, Vec3f w) {
+  const float d = dot(abs(n), error);
+  Vec3f offset = n * d;
+  if (dot(w, n) < 0) offset = -offset;
+  Vec3f po = p + offset;
+  for (int i = 0; i < 3; ++i) {
+    if (offset[i] > 0) po[i] = nextFloatUp(po[i]);
+    else if (offset[i] < 0) po[i] = nextFloatDown(po[i]);
+  }
+  return po;
+}
+
+namespace {
+
+// Schlick's approximation of the Fresnel reflectance.
+Vec3f schlickFresnel(Vec3f r0, float cosTheta) {
+  float m = std::clamp(1 - cosTheta, 0.f, 1.f);
+  float m5 = (m * m) * (m * m) * m;
+  return r0 + (Vec3f(1.f) - r0) * m5;
+}
+
+// A cosine-weighted direction about n.
+Vec3f cosineHemisphere(Vec3f n, float u1, float u2) {
+  float r = std::sqrt(u1), phi = 2 * kPi * u2;
+  Vec3f s, t;
+  coordinateSystem(n, &s, &t);
+  return s * (r * std::cos(phi)) + t * (r * std::sin(phi)) + n * std::sqrt(std::max(0.f, 1 - u1));
+}
+
+// The point's scale for rays leaving it: the footprint the arriving ray had there.
+RayDifferential leavingDifferential(float footprint) {
+  RayDifferential d;
+  d.originScale = footprint;
+  return d;
+}
+
+}  // namespace
+
+Integrator::Integrator(const Scene& scene, const Accelerator& accel, const EffectSet& effects,
+                       const ShadingSettings& settings)
+    : scene_(scene), accel_(accel), effects_(effects), settings_(settings) {
+  // Strata as square as the count allows: n = x * y with x the largest divisor <= sqrt(n).
+  const int n = std::max(1, settings_.shadowRaysPerLight);
+  shadowGridX_ = int(std::sqrt(float(n)));
+  while (n % shadowGridX_) --shadowGridX_;
+  shadowGridY_ = n / shadowGridX_;
+}
+
+bool Integrator::traceClosest(const Ray& ray, const RayDifferential& diff, RayType type,
+                              SurfaceHit* hit, ThreadCounters& counters) const {
+  counters.rays[size_t(type)]++;
+  const uint64_t start = cycleCount();
+  bool found = accel_.intersect(ray, diff, hit);
+  counters.traceCycles += cycleCount() - start;
+  return found;
+}
+
+bool Integrator::traceOccluded(const Ray& ray, const RayDifferential& diff, RayType type,
+                               ThreadCounters& counters) const {
+  counters.rays[size_t(type)]++;
+  const uint64_t start = cycleCount();
+  bool blocked = accel_.occluded(ray, diff);
+  counters.traceCycles += cycleCount() - start;
+  return blocked;
+}
+
+Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleStream& stream,
+                           ThreadCounters& counters, int depth) const {
+  SurfaceHit hit;
+  const RayType type = depth == 0 ? RayType::Camera : RayType::Reflection;
+  if (!traceClosest(ray, diff, type, &hit, counters)) return scene_.settings.background;
+  counters.shadedHits++;
+
+  const Material& m = scene_.materials[hit.material];
+  const Vec3f wo = -normalize(ray.direction);
+  // Two-sided surfaces: face both normals toward the arriving ray.
+  Vec3f ng = dot(hit.geometricNormal, wo) < 0 ? -hit.geometricNormal : hit.geometricNormal;
+  Vec3f n = dot(hit.shadingNormal, ng) < 0 ? -hit.shadingNormal : hit.shadingNormal;
+  hit.geometricNormal = ng;
+
+  Vec3f color(0.f);
+  Vec3f diffuseWeight = m.albedo;
+  Vec3f specularWeight(0.f);
+  if (m.type == MaterialType::Mirror) {
+    diffuseWeight = Vec3f(0.f);
+    specularWeight = m.reflectance;
+  } else if (m.type == MaterialType::Schlick) {
+    Vec3f f = schlickFresnel(m.reflectance, std::max(0.f, dot(n, wo)));
+    diffuseWeight = m.albedo * (Vec3f(1.f) - f);
+    specularWeight = f;
+  }
+
+  if (maxComponent(diffuseWeight) > 0) {
+    if (effects_.anyShadows()) color += direct(hit, n, diffuseWeight, stream, counters);
+    if (effects_.ambientOcclusion) color += ambient(hit, n, diffuseWeight, stream, counters);
+  }
+  const bool reflects = (m.type == MaterialType::Mirror && effects_.mirror) ||
+                        (m.type == MaterialType::Schlick && effects_.glossy);
+  if (reflects && maxComponent(specularWeight) > 0 && depth < settings_.maxDepth) {
+    Ray r;
+    r.direction = n * (2 * dot(n, wo)) - wo;
+    r.origin = offsetRayOrigin(hit.position, hit.positionError, ng, r.direction);
+    RayScale scale(ray, diff);
+    color += specularWeight * radiance(r, leavingDifferential(scale.at(hit.t)), stream, counters, depth + 1);
+  }
+  return color;
+}
+
+Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStream& stream,
+                         ThreadCounters& counters) const {
+  const Vec3f f = albedo * (1 / kPi);  // Lambertian BRDF
+  Vec3f sum(0.f);
+  const RayDifferential shadowDiff;  // shadow rays: level of detail arrives with its issue
+  if (effects_.softShadows) {
+    const int count = shadowGridX_ * shadowGridY_;
+    for (const QuadLight& light : scene_.quadLights) {
+      const Vec3f ln = light.normal();
+      const float area = light.area();
+      Vec3f lightSum(0.f);
+      for (int s = 0; s < count; ++s) {
+        const float jitterU = stream.next(), jitterV = stream.next();
+        float u, v;
+        Stratified2D::sample(s, shadowGridX_, shadowGridY_, jitterU, jitterV, &u, &v);
+        const Vec3f y = light.corner + light.edge0 * u + light.edge1 * v;
+        Vec3f toLight = y - hit.position;
+        const float dist2 = dot(toLight, toLight);
+        if (!(dist2 > 0)) continue;
+        const Vec3f wi = toLight / std::sqrt(dist2);
+        const float cosSurface = dot(n, wi), cosLight = -dot(ln, wi);
+        if (cosSurface <= 0 || cosLight <= 0 || dot(hit.geometricNormal, wi) <= 0) continue;
+        Ray shadow;
+        shadow.origin = offsetRayOrigin(hit.position, hit.positionError, hit.geometricNormal, wi);
+        shadow.direction = y - shadow.origin;
+        shadow.tMax = 1 - 1e-4f;
+        if (traceOccluded(shadow, shadowDiff, RayType::AreaShadow, counters)) continue;
+        lightSum += light.radiance * (cosSurface * cosLight / dist2);
+      }
+      sum += lightSum * (area / count);
+    }
+  }
+  if (effects_.hardShadows) {
+    for (const PointLight& light : scene_.pointLights) {
+      Vec3f toLight = light.position - hit.position;
+      const float dist2 = dot(toLight, toLight);
+      if (!(dist2 > 0)) continue;
+      const Vec3f wi = toLight / std::sqrt(dist2);
+      const float cosSurface = dot(n, wi);
+      if (cosSurface <= 0 || dot(hit.geometricNormal, wi) <= 0) continue;
+      Ray shadow;
+      shadow.origin = offsetRayOrigin(hit.position, hit.positionError, hit.geometricNormal, wi);
+      shadow.direction = light.position - shadow.origin;
+      shadow.tMax = 1 - 1e-4f;
+      if (traceOccluded(shadow, shadowDiff, RayType::PointShadow, counters)) continue;
+      sum += light.intensity * (cosSurface / dist2);
+    }
+  }
+  return sum * f;
+}
+
+Vec3f Integrator::ambient(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStream& stream,
+                          ThreadCounters& counters) const {
+  // Diffuse reflection of a uniform sky of radiance B: albedo * B * (visible fraction, cosine
+  // weighted), estimated with cosine-distributed rays.
+  const int count = std::max(1, settings_.aoRays);
+  int visible = 0;
+  const RayDifferential aoDiff;
+  for (int s = 0; s < count; ++s) {
+    const float u1 = stream.next(), u2 = stream.next();
+    Vec3f w = cosineHemisphere(n, u1, u2);
+    if (dot(w, hit.geometricNormal) <= 0) continue;
+    Ray r;
+    r.origin = offsetRayOrigin(hit.position, hit.positionError, hit.geometricNormal, w);
+    r.direction = w;
+    if (!traceOccluded(r, aoDiff, RayType::AmbientOcclusion, counters)) ++visible;
+  }
+  return albedo * scene_.settings.background * (float(visible) / count);
+}
+
+}  // namespace razor
