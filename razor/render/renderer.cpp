@@ -3,6 +3,7 @@
 #include <pmmintrin.h>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 #include <unistd.h>
@@ -93,6 +94,9 @@ FrameResult Renderer::render(int frame) {
   stats.frame = frame;
   stats.threads = settings_.threads;
   Stopwatch total;
+  // TBB caps its workers at the core count unless told otherwise; --threads N means N, also
+  // above the core count (oversubscription is then the user's choice).
+  tbb::global_control parallelism(tbb::global_control::max_allowed_parallelism, size_t(settings_.threads));
   tbb::task_arena arena(settings_.threads);
 
   // Build: animate the upper graph, tessellate for this camera, build the tree.

@@ -1,0 +1,157 @@
+#include "razor/render/renderer.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace razor {
+
+namespace {
+
+// A Lambertian plane (albedo rho, in z = 0, facing +z) under a square quad light of side `side`
+// and radiance L at height h, facing down; the camera looks straight down at the plane.
+Scene planeUnderLight(float rho, float L, float side, float h) {
+  Scene scene;
+  Material m;
+  m.albedo = Vec3f(rho);
+  scene.addMaterial(m);
+  Mesh plane;
+  plane.name = "plane";
+  plane.restPositions = {{-20, -20, 0}, {20, -20, 0}, {20, 20, 0}, {-20, 20, 0}};
+  plane.faceVertexCounts = {4};
+  plane.faceVertexIndices = {0, 1, 2, 3};
+  scene.addNode(Scene::kRoot, "plane", {}, scene.addMesh(plane));
+  // Corner and edges ordered so that cross(edge0, edge1) points down (-z), toward the plane.
+  const float s = side / 2;
+  scene.quadLights.push_back({{-s, -s, h}, {0, side, 0}, {side, 0, 0}, Vec3f(L)});
+  scene.camera.eye = {0, 0, 0.5f};
+  scene.camera.target = {0, 0, 0};
+  scene.camera.up = {0, 1, 0};
+  scene.camera.fovYDegrees = 10;  // a small patch of the plane around the point below the light
+  scene.film = {32, 32, 16};
+  scene.settings.shadowRays = 64;
+  scene.updateWorld();
+  return scene;
+}
+
+// Irradiance at a point below the centre of a parallel a x b rectangle at height h: four times
+// the corner form factor (Howell's catalogue, configuration B-3), E = pi * L * F.
+double rectangleIrradiance(double L, double a, double b, double h) {
+  const double x = a / 2 / h, y = b / 2 / h;
+  const double corner = (x / std::sqrt(1 + x * x) * std::atan(y / std::sqrt(1 + x * x)) +
+                         y / std::sqrt(1 + y * y) * std::atan(x / std::sqrt(1 + y * y))) /
+                        (2 * kPi);
+  return kPi * L * 4 * corner;
+}
+
+}  // namespace
+
+TEST(AnalyticRender, LambertianPlaneUnderAQuadLightMatchesTheClosedForm) {
+  // The radiometric fact of ../shared/notes/anchors.md: albedo 0.5, 1 x 1 light of radiance 10
+  // at height 1 gives reflected radiance 0.5 / pi * E = 1.1973 below the centre.
+  const double expected = 0.5 / kPi * rectangleIrradiance(10, 1, 1, 1);
+  EXPECT_NEAR(expected, 1.1973, 1e-3);
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  RenderOptions options;
+  options.threads = 2;
+  Renderer renderer(scene, options);
+  FrameResult result = renderer.render(0);
+  // The image spans +-0.044 around the centre, where the irradiance falls by under 1%.
+  const Vec3f mean = result.image.mean();
+  EXPECT_NEAR(mean.x, expected, 0.012 * expected);
+  EXPECT_FLOAT_EQ(mean.x, mean.y);
+  EXPECT_EQ(result.stats.counters.rays[size_t(RayType::AreaShadow)], 32u * 32 * 16 * 64);
+}
+
+TEST(AnalyticRender, OccluderCastsAFullShadow) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  // A 4 x 4 blocker between plane and light: every shadow ray from the viewed region is blocked.
+  Mesh blocker;
+  blocker.name = "blocker";
+  blocker.restPositions = {{-2, -2, 0.5f}, {2, -2, 0.5f}, {2, 2, 0.5f}, {-2, 2, 0.5f}};
+  blocker.faceVertexCounts = {4};
+  blocker.faceVertexIndices = {0, 1, 2, 3};
+  scene.camera.eye = {0, 0, 0.25f};  // below the blocker
+  scene.addNode(Scene::kRoot, "blocker", {}, scene.addMesh(blocker));
+  scene.updateWorld();
+  RenderOptions options;
+  options.threads = 1;
+  options.samplesPerPixel = 1;
+  Renderer renderer(scene, options);
+  EXPECT_EQ(renderer.render(0).image.mean().x, 0.f);
+}
+
+TEST(Determinism, ImagesAreBitIdenticalForEveryThreadCount) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  // Something to shade and shadow: a tilted quad casting a partial shadow into view.
+  Mesh tilted;
+  tilted.name = "tilted";
+  tilted.restPositions = {{-0.02f, -0.3f, 0.3f}, {0.3f, -0.3f, 0.35f}, {0.3f, 0.3f, 0.4f}, {-0.02f, 0.3f, 0.3f}};
+  tilted.faceVertexCounts = {4};
+  tilted.faceVertexIndices = {0, 1, 2, 3};
+  scene.addNode(Scene::kRoot, "tilted", {}, scene.addMesh(tilted));
+  scene.camera.eye = {0, 0, 2};
+  scene.camera.fovYDegrees = 30;
+  scene.updateWorld();
+  Image reference;
+  for (int threads : {1, 2, 3, 8}) {
+    RenderOptions options;
+    options.threads = threads;
+    options.samplesPerPixel = 4;
+    Renderer renderer(scene, options);
+    Image image = renderer.render(0).image;
+    if (threads == 1) {
+      reference = image;
+      continue;
+    }
+    ASSERT_EQ(image.pixels.size(), reference.pixels.size());
+    EXPECT_EQ(std::memcmp(image.pixels.data(), reference.pixels.data(), image.pixels.size() * sizeof(Vec3f)), 0)
+        << threads << " threads";
+  }
+  // The test needs shadow structure: some pixels dark, some lit.
+  float lo = 1e9f, hi = 0;
+  for (const Vec3f& p : reference.pixels) { lo = std::min(lo, p.x); hi = std::max(hi, p.x); }
+  EXPECT_LT(lo, 0.5f * hi);
+}
+
+TEST(Effects, ASceneWithoutLightsCastsNoShadowRays) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  scene.quadLights.clear();
+  scene.settings.background = Vec3f(0.f);
+  RenderOptions options;
+  options.threads = 1;
+  options.samplesPerPixel = 1;
+  Renderer renderer(scene, options);
+  FrameResult r = renderer.render(0);
+  EXPECT_EQ(r.stats.counters.rays[size_t(RayType::AreaShadow)], 0u);
+  EXPECT_EQ(r.stats.counters.rays[size_t(RayType::PointShadow)], 0u);
+  EXPECT_EQ(r.stats.counters.rays[size_t(RayType::Reflection)], 0u);
+  EXPECT_EQ(r.stats.counters.rays[size_t(RayType::Camera)], 32u * 32);
+}
+
+TEST(Renderer, AnimationRebuildsEachFrameFromTheSceneGraph) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  Mesh box;
+  box.name = "mover";
+  box.restPositions = {{-0.3f, -0.3f, 0.2f}, {0.3f, -0.3f, 0.2f}, {0.3f, 0.3f, 0.2f}, {-0.3f, 0.3f, 0.2f}};
+  box.faceVertexCounts = {4};
+  box.faceVertexIndices = {0, 1, 2, 3};
+  int node = scene.addNode(Scene::kRoot, "mover", {}, scene.addMesh(box));
+  NodeAnimation anim;
+  anim.node = node;
+  anim.keys = {Keyframe{0, {5, 0, 0}}, Keyframe{1, {0, 0, 0}}};  // out of the light's way, then under it
+  scene.nodeAnimations.push_back(anim);
+  scene.frameCount = 2;
+  scene.camera.eye = {0, 0, 0.1f};
+  scene.updateWorld();
+  RenderOptions options;
+  options.threads = 2;
+  options.samplesPerPixel = 1;
+  Renderer renderer(scene, options);
+  const float lit = renderer.render(0).image.mean().x;
+  const float shadowed = renderer.render(1).image.mean().x;
+  EXPECT_GT(lit, 1.f);
+  EXPECT_EQ(shadowed, 0.f);
+}
+
+}  // namespace razor
