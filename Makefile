@@ -43,7 +43,7 @@ test: deps build test-cpp test-python
 test-cpp:
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
 
-test-python:
+test-python: venv
 	$(PYTHON) -m pytest -q tests/python
 
 bench: build

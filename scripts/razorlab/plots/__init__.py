@@ -1,0 +1,5 @@
+"""One optional module per experiment: plot(df, ctx), table(df), compare(df).
+
+plot draws the figure and returns the files; table gives the numbers shown in the report;
+compare gives paper.Comparison objects (empty where the paper has no number for it).
+"""

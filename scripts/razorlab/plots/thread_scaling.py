@@ -1,0 +1,190 @@
+"""Thread scaling: speedup against threads per quality, beside the ideal line (Figure 10).
+
+Compared with the paper: the 8-core speedup at balanced/high (6.21-7.17), the ordering of
+fast below balanced/high, and Courtyard64's rays/s on one and eight cores. Where our machine
+has fewer than 8 cores, the speedup comparison is made as parallel efficiency at our largest
+thread count and marked as indicative: efficiency usually falls as cores are added, so a
+match on 2 cores does not show a match on 8.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from .. import analysis, paper
+from ..figures import FigureContext, plt, save
+
+QUALITY_ORDER = ["fast", "balanced", "high"]
+
+
+def _quality_key(q: str) -> int:
+    return QUALITY_ORDER.index(q) if q in QUALITY_ORDER else len(QUALITY_ORDER)
+
+
+def table(df: pd.DataFrame) -> pd.DataFrame:
+    """Per scene, quality and threads: median time, speedup, efficiency, rays/s per thread."""
+    sp = analysis.speedup(df)
+    keep = ["scene", "scene_size", "width", "height", "variant", "quality", "threads",
+            "time_total_s", "speedup", "efficiency", "rays_per_s", "rays_per_s_per_thread",
+            "rays_per_pixel", "n"]
+    sp = sp[[c for c in keep if c in sp.columns]]
+    sp = sp.assign(_q=sp["quality"].map(_quality_key))
+    sort = [c for c in ["scene", "scene_size", "variant", "_q", "threads"] if c in sp.columns]
+    return sp.sort_values(sort).drop(columns="_q").reset_index(drop=True)
+
+
+def _scene_label(row: pd.Series) -> str:
+    size = f" size {int(row['scene_size'])}" if pd.notna(row.get("scene_size")) else ""
+    return f"{row['scene']}{size}, {int(row['width'])}x{int(row['height'])}"
+
+
+def plot(df: pd.DataFrame, ctx: FigureContext) -> list[Path]:
+    """One panel per scene: speedup vs threads, a line per quality, and the ideal line."""
+    tab = table(df)
+    tab = tab.assign(_label=tab.apply(_scene_label, axis=1))
+    panels = list(dict.fromkeys(tab["_label"]))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 4), squeeze=False)
+    max_t = int(tab["threads"].max())
+    for ax, label in zip(axes.flat, panels):
+        part = tab[tab["_label"] == label]
+        for (variant, quality), line in part.groupby(["variant", "quality"], sort=False):
+            name = quality if part["variant"].nunique() == 1 else f"{variant} {quality}"
+            ax.plot(line["threads"], line["speedup"], marker="o", label=name)
+        ax.plot([1, max_t], [1, max_t], "k--", linewidth=1, label="ideal")
+        ax.set_xlabel("threads")
+        ax.set_ylabel("speedup vs 1 thread")
+        ax.set_title(label, fontsize=10)
+        ax.set_xticks(sorted(tab["threads"].unique()))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    cpu = analysis.machine_summary(df)
+    fig.suptitle(f"Parallel speedup (median of repetitions) on {cpu['cpu']}", fontsize=10)
+    fig.tight_layout()
+    return save(fig, ctx)
+
+
+def _speedup_comparisons(tab: pd.DataFrame, cores: int | None) -> list[paper.Comparison]:
+    """Balanced/high speedup at 8 threads if measured, else efficiency at our most threads."""
+    ref = paper.anchor("speedup_8_cores_balanced_high")
+    lo, hi = ref["value"]
+    out = []
+    bh = tab[tab["quality"].isin(["balanced", "high"]) & tab["speedup"].notna()]
+    for _, row in bh[bh["threads"] == paper.PAPER_CORES].iterrows():
+        out.append(paper.Comparison(
+            quantity=f"Speedup on 8 threads, {_scene_label(row)}, {row['quality']}",
+            paper=(lo, hi), ours=float(row["speedup"]), unit="x", sense="higher",
+            ours_conditions="8 threads, median of repetitions",
+            paper_conditions=ref["conditions"], source=ref["source"]))
+    if out:
+        return out
+    for _, group in bh.groupby(["scene", "scene_size", "quality"], dropna=False, sort=False):
+        row = group.sort_values("threads").iloc[-1]
+        t = int(row["threads"])
+        if t < 2:
+            continue
+        out.append(paper.Comparison(
+            quantity=f"Parallel efficiency, {_scene_label(row)}, {row['quality']}",
+            paper=(lo / paper.PAPER_CORES, hi / paper.PAPER_CORES), ours=float(row["efficiency"]),
+            unit="", sense="higher",
+            ours_conditions=f"{t} threads (speedup {row['speedup']:.2f}x)",
+            paper_conditions=f"8 cores (speedup {lo}-{hi}x), balanced and high",
+            source=ref["source"], like_for_like=False,
+            caveats=[f"Our machine has {cores} usable cores, fewer than the paper's "
+                     f"{paper.PAPER_CORES}: this compares efficiency at {t} threads with the "
+                     "paper's at 8, and efficiency usually falls as cores are added, so it "
+                     "does not show that we would reach the paper's 8-core speedup."]))
+    return out
+
+
+def fast_is_lower(tab: pd.DataFrame) -> list[str]:
+    """Sentences on the paper's qualitative claim: fast quality scales worse."""
+    sentences = []
+    top = tab[tab["speedup"].notna()]
+    for (scene, size), group in top.groupby(["scene", "scene_size"], dropna=False):
+        t = group["threads"].max()
+        at_t = group[group["threads"] == t].set_index("quality")["speedup"]
+        if t < 2 or "fast" not in at_t or not ({"balanced", "high"} & set(at_t.index)):
+            continue
+        others = at_t.drop("fast")
+        others = others[others.index.isin(["balanced", "high"])]
+        label = f"{scene}" + (f" size {int(size)}" if pd.notna(size) else "")
+        if at_t["fast"] < others.min():
+            verdict = "lower than at balanced/high, as the paper reports"
+        else:
+            verdict = ("not lower than at balanced/high, unlike the paper (at this thread "
+                       "count the redundant upper-tree build may not yet dominate)")
+        sentences.append(f"{label}, {int(t)} threads: fast speedup {at_t['fast']:.2f}x vs "
+                         f"{', '.join(f'{q} {v:.2f}x' for q, v in others.items())}: {verdict}.")
+    return sentences
+
+
+def _threads_text(t: int) -> str:
+    return f"{t} thread" if t == 1 else f"{t} threads"
+
+
+def _rays_comparison(row: pd.Series, cpu: str, paper_value: float, per_core: bool,
+                     ref: dict) -> paper.Comparison:
+    """One courtyard rays/s comparison, its caveats saying every way the runs differ."""
+    t = int(row["threads"])
+    size = row.get("scene_size")
+    rpp = float(row.get("rays_per_pixel", math.nan))
+    same_scene = pd.notna(size) and int(size) == 64
+    same_res = int(row["width"]) == 1024 and int(row["height"]) == 1024
+    same_rpp = (not math.isnan(rpp)) and abs(rpp / paper.RAYS_PER_PIXEL_COURTYARD64 - 1) <= 0.25
+    caveats = [f"Different CPUs (paper: {paper.PAPER_MACHINE}; ours: {cpu}): rays/s compares "
+               "whole systems only roughly."]
+    if not (same_scene and same_res):
+        caveats.append(f"Ours is courtyard size {size} at {int(row['width'])}x"
+                       f"{int(row['height'])}, not Courtyard64 at 1024x1024.")
+    caveats.append(f"Ours traced {rpp:.1f} rays/pixel per frame, the paper's "
+                   f"{paper.RAYS_PER_PIXEL_COURTYARD64}.")
+    if per_core:
+        caveats.append(f"Our machine lacks {paper.PAPER_CORES} cores, so this sets our rate "
+                       f"per thread at {_threads_text(t)} beside the paper's 8-core rate "
+                       f"divided by {paper.PAPER_CORES}.")
+    ours = float(row["rays_per_s_per_thread"] if per_core else row["rays_per_s"])
+    what = "rays/s per core" if per_core else "rays/s"
+    return paper.Comparison(
+        quantity=f"Courtyard {what} on {_threads_text(t)}, {row['quality']}",
+        paper=paper_value, ours=ours, unit="rays/s", sense="higher",
+        ours_conditions=f"{_scene_label(row)}, {_threads_text(t)}",
+        paper_conditions=ref["conditions"] + (", divided by 8" if per_core else ""),
+        source=ref["source"],
+        like_for_like=same_scene and same_res and same_rpp and not per_core, caveats=caveats)
+
+
+def _rays_comparisons(tab: pd.DataFrame, df: pd.DataFrame) -> list[paper.Comparison]:
+    """Courtyard rays/s at 1 thread and at 8 (per core at our most threads when < 8)."""
+    court = tab[(tab["scene"] == "courtyard") & tab["rays_per_s"].notna()]
+    if court.empty:
+        return []
+    cpu = str(analysis.machine_summary(df)["cpu"])
+    one = paper.anchor("rays_per_s_1_core_courtyard64")
+    eight = paper.anchor("rays_per_s_8_cores_courtyard64")
+    out = [_rays_comparison(r, cpu, one["value"], False, one)
+           for _, r in court[court["threads"] == 1].iterrows()]
+    at_eight = court[court["threads"] == paper.PAPER_CORES]
+    if not at_eight.empty:
+        out += [_rays_comparison(r, cpu, eight["value"], False, eight)
+                for _, r in at_eight.iterrows()]
+    else:
+        most = court[court["threads"] == court["threads"].max()]
+        most = most[most["threads"] > 1]
+        out += [_rays_comparison(r, cpu, eight["value"] / paper.PAPER_CORES, True, eight)
+                for _, r in most.iterrows()]
+    return out
+
+
+def compare(df: pd.DataFrame) -> list[paper.Comparison]:
+    """Every comparison with the paper that this CSV supports."""
+    tab = table(df)
+    cores = analysis.machine_summary(df)["cores"]
+    return _speedup_comparisons(tab, cores) + _rays_comparisons(tab, df)
+
+
+def notes(df: pd.DataFrame) -> list[str]:
+    """Qualitative findings for the report (fast quality scales worse in the paper)."""
+    return fast_is_lower(table(df))

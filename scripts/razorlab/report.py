@@ -1,0 +1,151 @@
+"""Write paper_figures/REPORT.md from the result CSVs: figures, our numbers, the paper's.
+
+Every sentence of a conclusion comes from a Comparison computed from the CSV, so the report
+changes when the numbers change; nothing in it is written by hand.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from . import analysis, paper, spec
+from .execute import error_line
+from .figures import plot_module, results_csvs
+
+HEADER = "# Razor: our measurements beside the paper's"
+
+
+def _cell(value: object) -> str:
+    """A table cell: integers plainly, other numbers to 3 significant digits, NaN as blank."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return ""
+    if isinstance(value, (bool,)):
+        return str(value)
+    if isinstance(value, (int,)) or (isinstance(value, float) and value.is_integer()
+                                     and abs(value) < 1e15):
+        return f"{int(value):,}" if abs(value) >= 1e4 else str(int(value))
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    return str(value).replace("|", "\\|")
+
+
+def markdown_table(df: pd.DataFrame) -> str:
+    """A DataFrame as a GitHub markdown table (no extra dependency such as tabulate)."""
+    if df.empty:
+        return "_(no rows)_"
+    head = "| " + " | ".join(str(c) for c in df.columns) + " |"
+    rule = "|" + "|".join("---" for _ in df.columns) + "|"
+    body = ["| " + " | ".join(_cell(v) for v in row) + " |"
+            for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *body])
+
+
+def comparisons_table(comparisons: list[paper.Comparison]) -> str:
+    """Quantity, paper, ours, ratio, verdict and whether the conditions were alike."""
+    rows = [{"quantity": c.quantity, "paper": c.paper_text(), "ours": paper.fmt(c.ours, c.unit),
+             "ratio (ours/paper)": c.ratio_text(), "verdict": c.verdict_text(),
+             "like for like": "yes" if c.like_for_like else "no"} for c in comparisons]
+    return markdown_table(pd.DataFrame(rows))
+
+
+def run_facts(df: pd.DataFrame) -> list[str]:
+    """Preset, job counts, time spent and the machine, as bullet lines."""
+    m = analysis.machine_summary(df)
+    status = df["status"] if "status" in df else pd.Series(["ok"] * len(df))
+    jobs = df.drop_duplicates(["job_index"]) if "job_index" in df else df
+    failed = int((jobs["status"] != "ok").sum()) if "status" in jobs else 0
+    wall = df.drop_duplicates(["job_index"])["wall_s"].sum() if "wall_s" in df else math.nan
+    dirty = " (with uncommitted changes)" if m["git_dirty"] is True else ""
+    lines = [
+        f"Preset `{m['preset']}`: {len(jobs) - failed}/{len(jobs)} jobs ok, "
+        f"{int((status == 'ok').sum())} frame rows; renderer wall time "
+        f"{_cell(wall) + ' s' if _cell(wall) else 'n/a'}.",
+        f"Machine: {m['cpu']}, {m['cores']} usable cores ({m['logical_cores']} logical); "
+        f"commit `{m['git_commit']}`{dirty}; run {m['run_date']}.",
+    ]
+    if m["cores"] is not None and m["cores"] < paper.PAPER_CORES:
+        lines.append(f"**Fewer cores than the paper**: {m['cores']} here against "
+                     f"{paper.PAPER_CORES} ({paper.PAPER_MACHINE}); multi-core numbers are "
+                     "compared per core or at equal thread counts, and marked indicative "
+                     "otherwise.")
+    return lines
+
+
+def failures(df: pd.DataFrame) -> list[str]:
+    """One bullet per failed job with its last error line."""
+    if "status" not in df:
+        return []
+    bad = df[df["status"] != "ok"]
+    return [f"`{r['job_id']}` rep {r['repetition']}: {error_line(r.get('error'))}"
+            for _, r in bad.iterrows()]
+
+
+def experiment_section(name: str, csv: Path, figures_dir: Path,
+                       experiments: dict[str, spec.Experiment]) -> str:
+    """The report section of one experiment."""
+    df = analysis.load(csv)
+    module = plot_module(name)
+    exp = experiments.get(name)
+    parts = [f"## {name}", ""]
+    if exp:
+        parts += [exp.description, "", f"Feeds: {exp.feeds}.", ""]
+    parts += [f"- {line}" for line in run_facts(df)] + [""]
+    figure = figures_dir / f"{name}.png"
+    if figure.exists():
+        parts += [f"![{name}]({figure.name})", ""]
+    ok = analysis.ok_rows(df)
+    if not ok.empty:
+        parts += ["### Our numbers (medians over repetitions)", "",
+                  markdown_table(module.table(df)), ""]
+        comps = module.compare(df)
+        parts += ["### Against the paper", ""]
+        if comps:
+            parts += [comparisons_table(comps), ""] + [f"- {c.sentence()}" for c in comps]
+        else:
+            parts.append("The paper gives no number that this run can be set beside.")
+        notes = getattr(module, "notes", None)
+        for line in (notes(df) if notes else []):
+            parts.append(f"- {line}")
+        parts.append("")
+    fails = failures(df)
+    if fails:
+        parts += [f"### Failed jobs ({len(fails)})", ""] + [f"- {f}" for f in fails] + [""]
+    return "\n".join(parts)
+
+
+def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,
+                 experiments_dir: Path = spec.EXPERIMENTS_DIR) -> str:
+    """The whole report as markdown text."""
+    csvs = results_csvs(results_dir)
+    names = names or sorted(csvs)
+    try:
+        experiments = spec.discover(experiments_dir)
+    except (ImportError, ValueError):
+        experiments = {}
+    now = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    parts = [HEADER, "",
+             f"Generated by `scripts/report.py` from `{results_dir}/*.csv` on {now}; "
+             "regenerate it rather than editing it.",
+             f"The paper's numbers were measured on a {paper.PAPER_MACHINE}. A verdict is "
+             f"'reproduce' within {paper.TOLERANCE:.0%} of a paper value (or inside a paper "
+             "range), 'beat' or 'miss' outside it, and 'indicative' where the conditions "
+             "differ.", ""]
+    for name in names:
+        if name not in csvs:
+            parts += [f"## {name}", "", f"No results: `{results_dir}/{name}.csv` is missing.", ""]
+            continue
+        parts.append(experiment_section(name, csvs[name], figures_dir, experiments))
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def write_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,
+                 experiments_dir: Path = spec.EXPERIMENTS_DIR) -> Path:
+    """Write REPORT.md into the figures folder and return its path."""
+    figures_dir.mkdir(parents=True, exist_ok=True)
+    path = figures_dir / "REPORT.md"
+    path.write_text(build_report(results_dir, figures_dir, names, experiments_dir))
+    return path

@@ -1,0 +1,258 @@
+"""Experiment declarations (experiments/<name>.py) and their expansion into jobs.
+
+An experiment file declares data only: a dict named EXPERIMENT with a name, a description, the
+paper figure or table it feeds, whether it measures time, and presets ("quick", "full"), each a
+cross product of scenes, frames, variants, qualities, threads, resolutions, spp and
+repetitions. Keeping the declaration as plain data lets anyone add an experiment by dropping
+one file, and lets the tests check every experiment without running anything.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import itertools
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+EXPERIMENTS_DIR = REPO_ROOT / "experiments"
+
+# Thread tokens, resolved on the machine that expands the jobs (so a bigger machine measures more).
+THREADS_ALL = "all"  # one thread count: every usable core
+THREADS_SCALING = "scaling"  # 1, 2, 4, ... and the number of usable cores itself
+
+PRESET_NAMES = ("quick", "full")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A scene: a generator name (courtyard, forest, ...) or a scene JSON path, with its knobs."""
+
+    name: str
+    size: int | None = None
+    seed: int | None = None
+
+    @property
+    def label(self) -> str:
+        """A short, file-name-safe label: why: job ids and image names are built from it."""
+        base = Path(self.name).stem if self.name.endswith(".json") else self.name
+        parts = [base]
+        if self.size is not None:
+            parts.append(f"s{self.size}")
+        if self.seed is not None:
+            parts.append(f"seed{self.seed}")
+        return "-".join(parts)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One preset of an experiment: the axes whose cross product gives the jobs."""
+
+    scenes: tuple[Scene, ...]
+    frames: tuple[int | str, ...] = (0,)
+    variants: tuple[str, ...] = ("full",)
+    qualities: tuple[str, ...] = ("balanced",)
+    threads: tuple[int, ...] | str = THREADS_ALL
+    resolutions: tuple[tuple[int, int], ...] = ((512, 512),)
+    spp: tuple[int | None, ...] = (None,)
+    repetitions: int = 1
+    extra_args: tuple[str, ...] = ()
+    timeout_s: float | None = None
+    budget_s: float | None = None  # design budget for the preset's wall time, seconds
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """An experiment as declared in its file, validated."""
+
+    name: str
+    description: str
+    feeds: str
+    timing: bool
+    presets: dict[str, Preset] = field(default_factory=dict)
+    path: Path | None = None
+
+    def preset(self, name: str) -> Preset:
+        """The named preset, with a message naming the ones that exist when it is absent."""
+        if name not in self.presets:
+            raise KeyError(f"experiment {self.name!r} has no preset {name!r} "
+                           f"(it has {sorted(self.presets)})")
+        return self.presets[name]
+
+
+def usable_cores() -> int:
+    """Cores this process may run on: why: in a container os.cpu_count() may count the host's."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def scaling_threads(nproc: int) -> list[int]:
+    """1, 2, 4, ... below nproc, then nproc itself (so 6 cores give 1, 2, 4, 6)."""
+    if nproc < 1:
+        raise ValueError(f"nproc must be at least 1, got {nproc}")
+    counts = []
+    t = 1
+    while t < nproc:
+        counts.append(t)
+        t *= 2
+    counts.append(nproc)
+    return counts
+
+
+def resolve_threads(threads: tuple[int, ...] | str, nproc: int) -> list[int]:
+    """Turn a preset's threads entry (a list or a token) into thread counts for this machine."""
+    if threads == THREADS_ALL:
+        return [nproc]
+    if threads == THREADS_SCALING:
+        return scaling_threads(nproc)
+    if isinstance(threads, str):
+        raise ValueError(f"unknown threads token {threads!r} "
+                         f"(use a list, {THREADS_ALL!r} or {THREADS_SCALING!r})")
+    return [int(t) for t in threads]
+
+
+def _as_tuple(value: Any) -> tuple:
+    """A scalar or a list as a tuple: why: declarations may write `frames: 0` or `[0, 1]`."""
+    if isinstance(value, (list, tuple)):
+        return tuple(value)
+    return (value,)
+
+
+def parse_preset(data: dict[str, Any]) -> Preset:
+    """Validate one preset dict from an experiment file into a Preset."""
+    known = set(Preset.__dataclass_fields__)
+    unknown = set(data) - known
+    if unknown:
+        raise ValueError(f"unknown preset keys {sorted(unknown)} (known: {sorted(known)})")
+    if "scenes" not in data or not data["scenes"]:
+        raise ValueError("a preset needs at least one scene")
+    scenes = tuple(Scene(**s) if isinstance(s, dict) else Scene(name=str(s))
+                   for s in _as_tuple(data["scenes"]))
+    threads = data.get("threads", THREADS_ALL)
+    if not isinstance(threads, str):
+        threads = tuple(int(t) for t in _as_tuple(threads))
+    resolutions = tuple((int(r[0]), int(r[1])) for r in data.get("resolutions", [(512, 512)]))
+    repetitions = int(data.get("repetitions", 1))
+    if repetitions < 1:
+        raise ValueError("repetitions must be at least 1")
+    return Preset(
+        scenes=scenes,
+        frames=_as_tuple(data.get("frames", 0)),
+        variants=tuple(str(v) for v in _as_tuple(data.get("variants", "full"))),
+        qualities=tuple(str(q) for q in _as_tuple(data.get("qualities", "balanced"))),
+        threads=threads,
+        resolutions=resolutions,
+        spp=_as_tuple(data.get("spp", None)),
+        repetitions=repetitions,
+        extra_args=tuple(str(a) for a in data.get("extra_args", ())),
+        timeout_s=data.get("timeout_s"),
+        budget_s=data.get("budget_s"),
+    )
+
+
+def parse_experiment(data: dict[str, Any], path: Path | None = None) -> Experiment:
+    """Validate an EXPERIMENT dict into an Experiment (errors name the file)."""
+    where = f" in {path}" if path else ""
+    for key in ("name", "description", "feeds", "presets"):
+        if key not in data:
+            raise ValueError(f"experiment{where} lacks {key!r}")
+    try:
+        presets = {name: parse_preset(p) for name, p in data["presets"].items()}
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"experiment {data['name']!r}{where}: {err}") from err
+    return Experiment(name=data["name"], description=data["description"], feeds=data["feeds"],
+                      timing=bool(data.get("timing", False)), presets=presets, path=path)
+
+
+def load_experiment_file(path: Path) -> Experiment:
+    """Import an experiment file by path and read its EXPERIMENT dict."""
+    spec = importlib.util.spec_from_file_location(f"razor_experiment_{path.stem}", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot import {path}")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    if not hasattr(module, "EXPERIMENT"):
+        raise ValueError(f"{path} defines no EXPERIMENT dict")
+    exp = parse_experiment(module.EXPERIMENT, path)
+    if exp.name != path.stem:
+        raise ValueError(f"{path}: experiment name {exp.name!r} must match the file name")
+    return exp
+
+
+def discover(experiments_dir: Path = EXPERIMENTS_DIR) -> dict[str, Experiment]:
+    """Every experiment file in the folder (files starting with '_' are helpers, skipped)."""
+    found = {}
+    for path in sorted(Path(experiments_dir).glob("*.py")):
+        if path.name.startswith("_"):
+            continue
+        exp = load_experiment_file(path)
+        found[exp.name] = exp
+    return found
+
+
+def load(name: str, experiments_dir: Path = EXPERIMENTS_DIR) -> Experiment:
+    """One experiment by name, with the list of known ones when the name is wrong."""
+    path = Path(experiments_dir) / f"{name}.py"
+    if not path.exists():
+        known = ", ".join(sorted(discover(experiments_dir))) or "none"
+        raise KeyError(f"no experiment {name!r} in {experiments_dir} (known: {known})")
+    return load_experiment_file(path)
+
+
+def frames_arg(frames: int | str) -> list[str]:
+    """Renderer arguments for a frame spec: an int K is --frame K, a string 'A:B' is --frames."""
+    if isinstance(frames, str) and ":" in frames:
+        return ["--frames", frames]
+    return ["--frame", str(int(frames))]
+
+
+def job_id(scene: Scene, frames: int | str, variant: str, quality: str, threads: int,
+           resolution: tuple[int, int], spp: int | None) -> str:
+    """A readable, unique, file-name-safe id for one configuration (repetitions share it)."""
+    w, h = resolution
+    parts = [scene.label, f"f{str(frames).replace(':', '-')}", variant, quality, f"t{threads}",
+             f"{w}x{h}"]
+    if spp is not None:
+        parts.append(f"spp{spp}")
+    return "_".join(parts)
+
+
+def expand(exp: Experiment, preset_name: str, nproc: int | None = None) -> list[dict[str, Any]]:
+    """The jobs of one preset: the full cross product, repetitions as the outer loop.
+
+    Repetitions are outermost so that a drift of the machine (heat, a neighbour's load) is
+    spread over every setting instead of biasing the settings that happen to run last.
+    A job is a plain dict so that it pickles to a Dask worker and lands in the CSV as is.
+    """
+    preset = exp.preset(preset_name)
+    nproc = usable_cores() if nproc is None else nproc
+    threads = resolve_threads(preset.threads, nproc)
+    configs = list(itertools.product(preset.scenes, preset.frames, preset.variants,
+                                     preset.qualities, threads, preset.resolutions, preset.spp))
+    jobs = []
+    for rep in range(preset.repetitions):
+        for scene, frames, variant, quality, t, res, spp in configs:
+            jobs.append({
+                "experiment": exp.name,
+                "preset": preset_name,
+                "job_index": len(jobs),
+                "job_id": job_id(scene, frames, variant, quality, t, res, spp),
+                "repetition": rep,
+                "scene": scene.name,
+                "scene_size": scene.size,
+                "scene_seed": scene.seed,
+                "frames": str(frames),
+                "variant": variant,
+                "quality": quality,
+                "threads": t,
+                "width": res[0],
+                "height": res[1],
+                "spp": spp,
+                "extra_args": " ".join(preset.extra_args),
+                "timeout_s": preset.timeout_s,
+            })
+    return jobs

@@ -1,0 +1,119 @@
+"""Whole experiments through the local path, the CLI and the Dask path: the tidy CSV."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from razorlab import execute, spec
+
+from conftest import REPO_ROOT
+
+# Columns that differ between two runs of the same jobs (time, place of the run).
+VOLATILE = ["wall_s", "started_at", "run_date", "command", "host_name"]
+
+
+def test_csv_has_one_row_per_job_repetition_and_frame(tiny_experiment, fake_bin, tmp_path):
+    summary = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path, nproc=2,
+                                     progress=False)
+    assert summary.ok
+    df = pd.read_csv(tmp_path / "tiny.csv")
+    jobs = spec.expand(tiny_experiment, "quick", nproc=2)
+    frames_per_job = {"0": 1, "1:2": 2}
+    assert len(df) == sum(frames_per_job[j["frames"]] for j in jobs) == summary.rows
+    assert not df.duplicated(["job_index", "repetition", "frame"]).any()
+    assert not df.duplicated(["job_id", "repetition", "frame"]).any()
+    for col in execute.LEADING_COLUMNS + ["time_total_s", "rays_total", "switch_lazy_build",
+                                          "host_cpu", "git_commit", "run_date", "image_png"]:
+        assert col in df.columns, col
+    assert list(df.columns[:6]) == ["experiment", "preset", "job_index", "job_id",
+                                    "repetition", "status"]
+    no_lazy = df[df["variant"] == "no_lazy"]
+    assert set(no_lazy["switch_lazy_build"]) == {0}
+    assert set(df[df["variant"] == "full"]["switch_lazy_build"]) == {1}
+
+
+def test_a_failed_job_is_recorded_and_the_run_goes_on(tiny_experiment, fake_bin, tmp_path):
+    broken = spec.parse_experiment({
+        "name": "broken_mix", "description": "", "feeds": "",
+        "presets": {"quick": {"scenes": ["courtyard", "broken", "forest"],
+                              "resolutions": [[8, 8]]}}})
+    summary = execute.run_experiment(broken, "quick", fake_bin, tmp_path, nproc=1,
+                                     progress=False)
+    assert not summary.ok
+    assert [f[0] for f in summary.failed] == ["broken_f0_full_balanced_t1_8x8"]
+    assert "cannot load scene" in summary.text()
+    df = pd.read_csv(tmp_path / "broken_mix.csv")
+    assert list(df["status"]) == ["ok", "failed", "ok"]
+    assert "cannot load scene" in df.loc[1, "error"]
+
+
+def test_timing_experiments_refuse_parallel_jobs(fake_bin, tmp_path):
+    exp = spec.load("thread_scaling")
+    with pytest.raises(ValueError, match="timing experiment"):
+        execute.run_experiment(exp, "quick", fake_bin, tmp_path, parallel=2)
+
+
+def test_parallel_local_runs_give_the_same_rows(tiny_experiment, fake_bin, tmp_path):
+    a = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path / "a", nproc=2,
+                               progress=False)
+    b = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path / "b", nproc=2,
+                               parallel=3, progress=False)
+    assert a.ok and b.ok
+    da = pd.read_csv(a.csv).drop(columns=VOLATILE)
+    db = pd.read_csv(b.csv).drop(columns=VOLATILE)
+    pd.testing.assert_frame_equal(da, db)
+
+
+def test_the_dask_path_gives_the_same_rows_as_the_local_path(tiny_experiment, fake_bin,
+                                                              tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    local = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path / "local",
+                                   nproc=2, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        remote = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path / "dask",
+                                        nproc=2, cluster=cluster.scheduler_address,
+                                        progress=False)
+    assert local.ok and remote.ok
+    dl = pd.read_csv(local.csv).drop(columns=VOLATILE)
+    dd = pd.read_csv(remote.csv).drop(columns=VOLATILE)
+    pd.testing.assert_frame_equal(dl, dd)
+
+
+def _script(name: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO_ROOT / "scripts" / name), *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_the_command_lines_reproduce_everything(fake_bin, tmp_path):
+    results, figs = tmp_path / "results", tmp_path / "figs"
+    dry = _script("run_experiment.py", "thread_scaling", "--dry-run", "--nproc", "4")
+    assert dry.returncode == 0 and "t4_256x256" in dry.stdout
+    out = _script("reproduce.py", "--bin-dir", str(fake_bin), "--results", str(results),
+                  "--out", str(figs), "--no-progress")
+    assert out.returncode == 0, out.stderr
+    assert "total:" in out.stdout
+    for name in ("gallery", "thread_scaling"):
+        assert (results / f"{name}.csv").exists()
+        assert (figs / f"{name}.png").stat().st_size > 0
+        assert (figs / f"{name}.pdf").stat().st_size > 0
+    assert "## thread_scaling" in (figs / "REPORT.md").read_text()
+
+
+def test_the_command_line_exits_nonzero_on_a_missing_binary(tmp_path):
+    out = _script("run_experiment.py", "gallery", "--bin-dir", str(tmp_path / "nothing"),
+                  "--out", str(tmp_path / "r"), "--no-progress")
+    assert out.returncode == 1
+    assert "FAILED" in out.stdout and "binary not found" in out.stdout
+    bad = _script("run_experiment.py", "no_such_experiment")
+    assert bad.returncode == 2 and "known:" in bad.stderr
+
+
+def test_cluster_layouts_that_disturb_timings_are_named():
+    assert execute.timing_warnings({"tcp://a:1": 1, "tcp://b:1": 1}) == []
+    warnings = execute.timing_warnings({"tcp://a:1": 2, "tcp://a:2": 1})
+    assert len(warnings) == 2 and "--nthreads 1" in warnings[0]

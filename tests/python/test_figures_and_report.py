@@ -1,0 +1,133 @@
+"""Figures and report from synthetic CSVs with known answers."""
+
+from __future__ import annotations
+
+import re
+
+import pandas as pd
+import pytest
+
+from razorlab import analysis, figures, paper, report
+
+from synthetic import gallery_csv, thread_scaling_csv
+
+EIGHT_CORES = {"fast": {1: 1.0, 2: 1.8, 4: 3.0, 8: 4.5},
+               "balanced": {1: 1.0, 2: 1.95, 4: 3.8, 8: 6.6},
+               "high": {1: 1.0, 2: 1.98, 4: 3.9, 8: 7.5}}
+TWO_CORES = {"fast": {1: 1.0, 2: 1.5}, "balanced": {1: 1.0, 2: 1.9}}
+
+
+def test_speedup_is_the_median_against_one_thread(tmp_path):
+    df = analysis.load(thread_scaling_csv(tmp_path / "thread_scaling.csv", EIGHT_CORES))
+    sp = analysis.speedup(df).set_index(["quality", "threads"])
+    for quality, curve in EIGHT_CORES.items():
+        for threads, s in curve.items():
+            assert sp.loc[(quality, threads), "speedup"] == pytest.approx(s)
+            assert sp.loc[(quality, threads), "efficiency"] == pytest.approx(s / threads)
+            assert sp.loc[(quality, threads), "n"] == 3
+
+
+def test_figures_are_drawn_from_the_csv_alone(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "figs"
+    results.mkdir()
+    thread_scaling_csv(results / "thread_scaling.csv", EIGHT_CORES)
+    gallery_csv(results, {"courtyard": (2, 900), "forest": (1, 2000), "shadow_wall": (1, 10)},
+                failed=("displacement",))
+    for name in ("thread_scaling", "gallery"):
+        paths = figures.make_figure(name, results, out)
+        assert {p.suffix for p in paths} == {".png", ".pdf"}
+        assert all(p.exists() and p.stat().st_size > 1000 for p in paths)
+
+
+def test_an_experiment_without_a_plot_module_gets_the_generic_figure(tmp_path):
+    df = pd.DataFrame([{"experiment": "novel", "job_index": i, "repetition": 0,
+                        "status": "ok", "scene": s, "frames": "0", "frame": 0,
+                        "variant": "full", "quality": "fast", "threads": 1, "width": 8,
+                        "height": 8, "time_total_s": 1.0 + i, "rays_total": 100}
+                       for i, s in enumerate(["a", "b"])])
+    df.to_csv(tmp_path / "novel.csv", index=False)
+    paths = figures.make_figure("novel", tmp_path, tmp_path / "figs")
+    assert all(p.stat().st_size > 0 for p in paths)
+    assert figures.plot_module("novel").__name__ == "razorlab.plots.generic"
+
+
+def test_a_csv_of_failures_still_gives_a_figure(tmp_path):
+    pd.DataFrame([{"experiment": "gallery", "job_index": 0, "status": "failed",
+                   "error": "x"}]).to_csv(tmp_path / "gallery.csv", index=False)
+    paths = figures.make_figure("gallery", tmp_path, tmp_path / "figs")
+    assert paths[0].stat().st_size > 0
+
+
+def _ratio_line(text: str, quantity: str) -> str:
+    lines = [l for l in text.splitlines() if l.startswith(f"| {quantity}")]
+    assert lines, f"no table line for {quantity!r}"
+    return lines[0]
+
+
+def test_report_sets_eight_core_speedups_beside_the_papers(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "figs"
+    results.mkdir()
+    thread_scaling_csv(results / "thread_scaling.csv", EIGHT_CORES)
+    figures.make_figure("thread_scaling", results, out)
+    text = report.write_report(results, out).read_text()
+    assert "![thread_scaling](thread_scaling.png)" in text
+    balanced = _ratio_line(text, "Speedup on 8 threads, courtyard size 64, 1024x1024, balanced")
+    # 6.6 / 7.17 = 0.92, 6.6 / 6.21 = 1.06: inside the paper's range
+    assert "0.92x-1.06x" in balanced and "| reproduce |" in balanced
+    high = _ratio_line(text, "Speedup on 8 threads, courtyard size 64, 1024x1024, high")
+    assert "1.05x-1.21x" in high and "| beat |" in high
+    assert "Fewer cores than the paper" not in text
+    assert "fast speedup 4.50x" in text and "as the paper reports" in text
+    # Courtyard64 at 1024x1024 and 72 rays/pixel: rays/s at 1 thread is like for like.
+    rays = _ratio_line(text, "Courtyard rays/s on 1 thread, balanced")
+    ours = 72 * 1024 * 1024 / 10.0
+    assert f"{ours / 1.3e6:.2f}x" in rays and rays.endswith("| yes |")
+    assert "Different CPUs" in text
+
+
+def test_report_marks_fewer_cores_and_compares_efficiency(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "figs"
+    results.mkdir()
+    thread_scaling_csv(results / "thread_scaling.csv", TWO_CORES, size=2, res=256,
+                       rays_per_pixel=20)
+    text = report.write_report(results, out).read_text()
+    assert "Fewer cores than the paper" in text
+    assert "Speedup on 8 threads" not in text
+    eff = _ratio_line(text, "Parallel efficiency, courtyard size 2, 256x256, balanced")
+    # efficiency 0.95 against the paper's 6.21/8-7.17/8
+    lo, hi = 0.95 / (7.17 / 8), 0.95 / (6.21 / 8)
+    assert f"{lo:.2f}x-{hi:.2f}x" in eff and "(indicative)" in eff and eff.endswith("| no |")
+    assert "fewer than the paper's 8" in text
+    per_core = _ratio_line(text, "Courtyard rays/s per core on 2 threads, balanced")
+    assert "(indicative)" in per_core
+    assert "not Courtyard64 at 1024x1024" in text
+
+
+def test_report_on_gallery_compares_courtyard64_and_lists_failures(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "figs"
+    results.mkdir()
+    gallery_csv(results, {"courtyard": (64, 600_000), "forest": (1, 2000)}, res=1024,
+                threads=1, failed=("displacement",))
+    text = report.write_report(results, out, ["gallery", "thread_scaling"]).read_text()
+    patches = _ratio_line(text, "Courtyard64 base patches")
+    assert f"{600_000 / 605_000:.2f}x" in patches and "reproduce" in patches
+    micro = _ratio_line(text, "Courtyard64 micropolygons")
+    assert f"{600_000_000 / 24e6:.1f}" in micro and "differ" in micro
+    assert "### Failed jobs (1)" in text and "it broke" in text
+    assert "No results" in text and "thread_scaling.csv" in text
+
+
+@pytest.mark.parametrize("ours, expected", [
+    (6.5, "reproduce"), (7.5, "beat"), (5.0, "miss"), (float("nan"), "no data")])
+def test_verdicts_follow_the_numbers(ours, expected):
+    c = paper.Comparison("speedup", (6.21, 7.17), ours, "x", "higher", "8 threads", "8 cores",
+                         "test")
+    assert c.verdict() == expected
+    assert re.search(r"ratio|no measurement", c.sentence())
+
+
+def test_lower_is_better_and_match_senses():
+    faster = paper.Comparison("time", 100.0, 80.0, "s", "lower", "", "", "")
+    assert faster.verdict() == "beat"
+    count = paper.Comparison("patches", 100.0, 200.0, "", "match", "", "", "")
+    assert count.verdict() == "differ" and "differ from" in count.sentence()

@@ -1,0 +1,102 @@
+"""One job against the fake renderer: rows, columns, switches, failures."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from razorlab import runner, spec
+
+VERSION = ("razor 0.1.0 variant=full lazy_build=0 hierarchical_build=0 scan_build=0 "
+           "adaptive_lod=0 split_shading=0 simd=avx2")
+
+
+def test_switches_are_parsed_from_the_version_line():
+    cols = runner.parse_version(VERSION)
+    assert cols["binary_name"] == "razor"
+    assert cols["binary_version"] == "0.1.0"
+    assert cols["binary_variant"] == "full"
+    assert cols["switch_lazy_build"] == 0
+    assert cols["switch_split_shading"] == 0
+    assert cols["switch_simd"] == "avx2"
+    assert set(c for c in cols if c.startswith("switch_")) == {
+        "switch_lazy_build", "switch_hierarchical_build", "switch_scan_build",
+        "switch_adaptive_lod", "switch_split_shading", "switch_simd"}
+
+
+@pytest.mark.parametrize("bad", ["", "razor", "razor 0.1 lazy_build"])
+def test_a_malformed_version_line_is_an_error(bad):
+    with pytest.raises(ValueError):
+        runner.parse_version(bad)
+
+
+def test_flatten_joins_nested_keys():
+    flat = runner.flatten({"rays": {"camera": 1, "shadow": {"area": 2}}, "t": 3, "l": [1, 2]})
+    assert flat == {"rays_camera": 1, "rays_shadow_area": 2, "t": 3, "l": "[1, 2]"}
+
+
+def _job(tiny_experiment, **changes):
+    job = spec.expand(tiny_experiment, "quick", nproc=2)[0]
+    job.update(changes)
+    return job
+
+
+def test_a_job_gives_one_row_per_frame(tiny_experiment, fake_bin, tmp_path):
+    job = _job(tiny_experiment, frames="1:3")
+    rows = runner.run_job(job, fake_bin, tmp_path / "results")
+    assert [r["frame"] for r in rows] == [1, 2, 3]
+    row = rows[0]
+    assert row["status"] == "ok"
+    for col in ("time_total_s", "rays_camera", "rays_area_shadow", "rays_total",
+                "base_patches", "micropolygons", "peak_memory_bytes", "machine_cpu",
+                "switch_lazy_build", "binary_variant", "host_cpu", "host_logical_cores",
+                "wall_s", "command", "image_png", "image_exr", "stats_json"):
+        assert col in row, col
+    # The job's value keeps its name; the renderer's own report of it is kept beside it.
+    assert row["threads"] == job["threads"] and row["reported_threads"] == job["threads"]
+    assert (tmp_path / "results" / row["image_png"]).stat().st_size > 0
+    raw = json.loads((tmp_path / "results" / row["stats_json"]).read_text())
+    assert len(raw["frames"]) == 3
+
+
+def test_the_command_follows_the_contract(tiny_experiment, fake_bin, tmp_path):
+    job = _job(tiny_experiment, spp=8, scene_seed=5)
+    cmd = runner.render_command(job, fake_bin / "razor", tmp_path / "a.exr",
+                                tmp_path / "a.png", tmp_path / "s.json")
+    assert cmd[1:3] == ["render", "courtyard"]
+    for flag, value in (("--threads", "1"), ("--quality", "fast"), ("--frame", "0"),
+                        ("--width", "8"), ("--height", "8"), ("--spp", "8"), ("--size", "1"),
+                        ("--seed", "5")):
+        assert cmd[cmd.index(flag) + 1] == value
+    assert "--stats" in cmd and "--quiet" in cmd and "--png" in cmd
+
+
+def test_later_repetitions_do_not_keep_images(tiny_experiment, fake_bin, tmp_path):
+    job = _job(tiny_experiment, repetition=1)
+    rows = runner.run_job(job, fake_bin, tmp_path)
+    assert rows[0]["status"] == "ok" and rows[0]["image_png"] is None
+
+
+def test_a_failing_render_is_recorded_not_raised(tiny_experiment, fake_bin, tmp_path):
+    rows = runner.run_job(_job(tiny_experiment, scene="broken"), fake_bin, tmp_path)
+    assert len(rows) == 1
+    assert rows[0]["status"] == "failed"
+    assert rows[0]["returncode"] == 3
+    assert "cannot load scene 'broken'" in rows[0]["error"]
+
+
+def test_a_missing_binary_is_recorded_as_failed(tiny_experiment, fake_bin, tmp_path):
+    rows = runner.run_job(_job(tiny_experiment, variant="embree"), fake_bin, tmp_path)
+    assert rows[0]["status"] == "failed"
+    assert "razor-embree" in rows[0]["error"]
+
+
+def test_a_timeout_is_recorded_as_failed(tiny_experiment, tmp_path):
+    slow = tmp_path / "bin"
+    slow.mkdir()
+    (slow / "razor").write_text('#!/bin/sh\n[ "$1" = --version ] && { echo "razor 0.1.0 '
+                                'variant=full"; exit 0; }\nsleep 5\n')
+    (slow / "razor").chmod(0o755)
+    rows = runner.run_job(_job(tiny_experiment, timeout_s=0.5), slow, tmp_path / "r")
+    assert rows[0]["status"] == "failed" and "timeout" in rows[0]["error"]

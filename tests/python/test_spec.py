@@ -1,0 +1,113 @@
+"""Experiment declarations and their expansion into jobs."""
+
+from __future__ import annotations
+
+import pytest
+
+from razorlab import spec
+
+
+@pytest.mark.parametrize("nproc, expected", [
+    (1, [1]), (2, [1, 2]), (3, [1, 2, 3]), (6, [1, 2, 4, 6]), (8, [1, 2, 4, 8]),
+    (12, [1, 2, 4, 8, 12]),
+])
+def test_scaling_threads_go_up_to_and_include_nproc(nproc, expected):
+    assert spec.scaling_threads(nproc) == expected
+
+
+def test_thread_tokens_resolve_per_machine():
+    assert spec.resolve_threads("all", 6) == [6]
+    assert spec.resolve_threads((1, 3), 6) == [1, 3]
+    with pytest.raises(ValueError):
+        spec.resolve_threads("many", 4)
+
+
+def test_expansion_is_the_full_cross_product(tiny_experiment):
+    jobs = spec.expand(tiny_experiment, "quick", nproc=4)
+    # 2 scenes x 2 frame specs x 2 variants x 1 quality x 2 threads x 1 resolution x 2 reps
+    assert len(jobs) == 2 * 2 * 2 * 1 * 2 * 1 * 2
+    configs = {(j["scene"], j["frames"], j["variant"], j["threads"]) for j in jobs}
+    assert len(configs) == 16
+    assert [j["job_index"] for j in jobs] == list(range(len(jobs)))
+
+
+def test_repetitions_are_the_outer_loop(tiny_experiment):
+    jobs = spec.expand(tiny_experiment, "quick", nproc=4)
+    reps = [j["repetition"] for j in jobs]
+    assert reps == sorted(reps)
+    half = len(jobs) // 2
+    assert [j["job_id"] for j in jobs[:half]] == [j["job_id"] for j in jobs[half:]]
+
+
+def test_job_ids_are_unique_per_repetition(tiny_experiment):
+    jobs = spec.expand(tiny_experiment, "quick", nproc=4)
+    ids = [(j["job_id"], j["repetition"]) for j in jobs]
+    assert len(set(ids)) == len(ids)
+    assert all("/" not in j["job_id"] and ":" not in j["job_id"] for j in jobs)
+
+
+def test_presets_default_missing_axes(tiny_experiment):
+    jobs = spec.expand(tiny_experiment, "full", nproc=3)
+    assert len(jobs) == 1
+    job = jobs[0]
+    assert (job["variant"], job["quality"], job["threads"]) == ("full", "balanced", 3)
+    assert (job["width"], job["height"], job["frames"]) == (16, 16, "0")
+
+
+def test_unknown_preset_and_keys_are_errors(tiny_experiment):
+    with pytest.raises(KeyError, match="no preset"):
+        spec.expand(tiny_experiment, "huge")
+    with pytest.raises(ValueError, match="unknown preset keys"):
+        spec.parse_experiment({"name": "x", "description": "", "feeds": "",
+                               "presets": {"quick": {"scenes": ["a"], "thread": [1]}}})
+
+
+def test_every_shipped_experiment_has_quick_and_full():
+    found = spec.discover()
+    assert {"gallery", "thread_scaling"} <= set(found)
+    for exp in found.values():
+        assert {"quick", "full"} <= set(exp.presets), exp.name
+        for preset in ("quick", "full"):
+            assert spec.expand(exp, preset, nproc=2), (exp.name, preset)
+            assert exp.preset(preset).budget_s is not None, (exp.name, preset)
+
+
+def test_thread_scaling_measures_every_power_of_two_and_nproc():
+    exp = spec.load("thread_scaling")
+    assert exp.timing
+    for nproc in (2, 8, 16):
+        threads = sorted({j["threads"] for j in spec.expand(exp, "quick", nproc)})
+        assert threads == spec.scaling_threads(nproc)
+    quick = spec.expand(exp, "quick", nproc=2)
+    assert {(j["scene"], j["scene_size"]) for j in quick} == {("courtyard", 2), ("forest", 1)}
+    assert {j["quality"] for j in quick} == {"fast", "balanced"}
+    assert {(j["width"], j["height"]) for j in quick} == {(256, 256)}
+    full = spec.expand(exp, "full", nproc=2)
+    assert {j["quality"] for j in full} == {"fast", "balanced", "high"}
+    assert ("courtyard", 64) in {(j["scene"], j["scene_size"]) for j in full}
+
+
+def test_gallery_covers_every_generated_scene():
+    exp = spec.load("gallery")
+    assert not exp.timing
+    for preset, res in (("quick", 256), ("full", 1024)):
+        jobs = spec.expand(exp, preset, nproc=2)
+        assert {j["scene"] for j in jobs} == {"courtyard", "forest", "shadow_wall",
+                                              "displacement"}
+        assert {j["quality"] for j in jobs} == {"balanced"}
+        assert {(j["width"], j["height"]) for j in jobs} == {(res, res)}
+    full = spec.expand(exp, "full", nproc=2)
+    assert ("courtyard", 64) in {(j["scene"], j["scene_size"]) for j in full}
+
+
+def test_quick_presets_fit_the_twenty_minute_budget():
+    total = sum(exp.preset("quick").budget_s for exp in spec.discover().values())
+    assert total <= 20 * 60
+
+
+def test_scene_labels_and_frame_arguments():
+    assert spec.Scene("courtyard", 64).label == "courtyard-s64"
+    assert spec.Scene("scenes/cornell.json", seed=3).label == "cornell-seed3"
+    assert spec.frames_arg(4) == ["--frame", "4"]
+    assert spec.frames_arg("0:9") == ["--frames", "0:9"]
+    assert spec.usable_cores() >= 1
