@@ -2,11 +2,23 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <cstring>
 
 namespace razor {
 
 namespace {
+
+// A mesh of one quad over four corners.
+Mesh quadMesh(const std::string& name, std::array<Vec3f, 4> corners) {
+  Mesh m;
+  m.name = name;
+  m.restPositions.assign(corners.begin(), corners.end());
+  m.faceVertexCounts = {4};
+  m.faceVertexIndices = {0, 1, 2, 3};
+  return m;
+}
 
 // A Lambertian plane (albedo rho, in z = 0, facing +z) under a square quad light of side `side`
 // and radiance L at height h, facing down; the camera looks straight down at the plane.
@@ -15,12 +27,7 @@ Scene planeUnderLight(float rho, float L, float side, float h) {
   Material m;
   m.albedo = Vec3f(rho);
   scene.addMaterial(m);
-  Mesh plane;
-  plane.name = "plane";
-  plane.restPositions = {{-20, -20, 0}, {20, -20, 0}, {20, 20, 0}, {-20, 20, 0}};
-  plane.faceVertexCounts = {4};
-  plane.faceVertexIndices = {0, 1, 2, 3};
-  scene.addNode(Scene::kRoot, "plane", {}, scene.addMesh(plane));
+  scene.addNode(Scene::kRoot, "plane", {}, scene.addMesh(quadMesh("plane", {{{-20, -20, 0}, {20, -20, 0}, {20, 20, 0}, {-20, 20, 0}}})));
   // Corner and edges ordered so that cross(edge0, edge1) points down (-z), toward the plane.
   const float s = side / 2;
   scene.quadLights.push_back({{-s, -s, h}, {0, side, 0}, {side, 0, 0}, Vec3f(L)});
@@ -66,11 +73,7 @@ TEST(AnalyticRender, LambertianPlaneUnderAQuadLightMatchesTheClosedForm) {
 TEST(AnalyticRender, OccluderCastsAFullShadow) {
   Scene scene = planeUnderLight(0.5f, 10, 1, 1);
   // A 4 x 4 blocker between plane and light: every shadow ray from the viewed region is blocked.
-  Mesh blocker;
-  blocker.name = "blocker";
-  blocker.restPositions = {{-2, -2, 0.5f}, {2, -2, 0.5f}, {2, 2, 0.5f}, {-2, 2, 0.5f}};
-  blocker.faceVertexCounts = {4};
-  blocker.faceVertexIndices = {0, 1, 2, 3};
+  Mesh blocker = quadMesh("blocker", {{{-2, -2, 0.5f}, {2, -2, 0.5f}, {2, 2, 0.5f}, {-2, 2, 0.5f}}});
   scene.camera.eye = {0, 0, 0.25f};  // below the blocker
   scene.addNode(Scene::kRoot, "blocker", {}, scene.addMesh(blocker));
   scene.updateWorld();
@@ -84,11 +87,7 @@ TEST(AnalyticRender, OccluderCastsAFullShadow) {
 TEST(Determinism, ImagesAreBitIdenticalForEveryThreadCount) {
   Scene scene = planeUnderLight(0.5f, 10, 1, 1);
   // Something to shade and shadow: a tilted quad casting a partial shadow into view.
-  Mesh tilted;
-  tilted.name = "tilted";
-  tilted.restPositions = {{-0.02f, -0.3f, 0.3f}, {0.3f, -0.3f, 0.35f}, {0.3f, 0.3f, 0.4f}, {-0.02f, 0.3f, 0.3f}};
-  tilted.faceVertexCounts = {4};
-  tilted.faceVertexIndices = {0, 1, 2, 3};
+  Mesh tilted = quadMesh("tilted", {{{-0.02f, -0.3f, 0.3f}, {0.3f, -0.3f, 0.35f}, {0.3f, 0.3f, 0.4f}, {-0.02f, 0.3f, 0.3f}}});
   scene.addNode(Scene::kRoot, "tilted", {}, scene.addMesh(tilted));
   scene.camera.eye = {0, 0, 2};
   scene.camera.fovYDegrees = 30;
@@ -131,11 +130,7 @@ TEST(Effects, ASceneWithoutLightsCastsNoShadowRays) {
 
 TEST(Renderer, AnimationRebuildsEachFrameFromTheSceneGraph) {
   Scene scene = planeUnderLight(0.5f, 10, 1, 1);
-  Mesh box;
-  box.name = "mover";
-  box.restPositions = {{-0.3f, -0.3f, 0.2f}, {0.3f, -0.3f, 0.2f}, {0.3f, 0.3f, 0.2f}, {-0.3f, 0.3f, 0.2f}};
-  box.faceVertexCounts = {4};
-  box.faceVertexIndices = {0, 1, 2, 3};
+  Mesh box = quadMesh("mover", {{{-0.3f, -0.3f, 0.2f}, {0.3f, -0.3f, 0.2f}, {0.3f, 0.3f, 0.2f}, {-0.3f, 0.3f, 0.2f}}});
   int node = scene.addNode(Scene::kRoot, "mover", {}, scene.addMesh(box));
   NodeAnimation anim;
   anim.node = node;
