@@ -52,6 +52,7 @@ inline uint64_t cycleCount() { return __rdtsc(); }
 struct FrameStats {
   int frame = 0;
   double timeTotal = 0, timeBuild = 0, timeTrace = 0, timeShade = 0;
+  double timeTessellate = 0, timeKdBuild = 0;  // the two parts of timeBuild
   ThreadCounters counters;
   uint64_t basePatches = 0, grids = 0, micropolygons = 0, gridVertices = 0;
   uint64_t kdNodes = 0, kdLeaves = 0, kdMaxDepth = 0;

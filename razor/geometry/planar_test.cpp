@@ -75,7 +75,9 @@ TEST(PlanarTessellation, EdgeRatesArePowersOfTwoThatMeetTheTarget) {
     const int r = edgeRate({0, 0, 0}, {len, 0, 0}, 1.f);
     EXPECT_EQ(r & (r - 1), 0) << len;
     EXPECT_LE(len / r, 1.f + 1e-6f) << len;
-    if (r > 1) EXPECT_GT(len / (r / 2), 1.f) << len;  // not finer than needed
+    if (r > 1) {
+      EXPECT_GT(len / (r / 2), 1.f) << len;  // not finer than needed
+    }
   }
   EXPECT_EQ(edgeRate({0, 0, 0}, {1e9f, 0, 0}, 1.f), kMaxEdgeRate);
   EXPECT_EQ(edgeRate({0, 0, 0}, {1, 0, 0}, 0.f), 1);  // no target: no tessellation

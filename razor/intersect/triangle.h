@@ -73,11 +73,24 @@ inline bool intersectTriangle(const WatertightRay& r, Vec3f v0, Vec3f v1, Vec3f 
               : (tScaled <= tMin * det || tScaled > tMax * det))
     return false;
   const float inv = 1.f / det;
-  hit->t = tScaled * inv;
+  const float t = tScaled * inv;
+  // A ray that starts on the triangle (a spawned ray whose origin carries no error to offset,
+  // e.g. on a plane through 0) may compute a tiny positive t from rounding alone: accept t only
+  // beyond its own error bound (pbrt-v4, 6.8.4).
+  const float maxZ = maxComponent(abs(Vec3f(az, bz, cz)));
+  const float maxX = maxComponent(abs(Vec3f(ax, bx, cx)));
+  const float maxY = maxComponent(abs(Vec3f(ay, by, cy)));
+  const float deltaZ = gamma(3) * maxZ;
+  const float deltaX = gamma(5) * (maxX + maxZ), deltaY = gamma(5) * (maxY + maxZ);
+  const float deltaE = 2 * (gamma(2) * maxX * maxY + deltaY * maxX + deltaX * maxY);
+  const float maxE = maxComponent(abs(Vec3f(u, v, w)));
+  const float deltaT = 3 * (gamma(3) * maxE * maxZ + deltaE * maxZ + deltaZ * maxE) * std::abs(inv);
+  if (!(t > deltaT)) return false;
+  hit->t = t;
   hit->b0 = u * inv;
   hit->b1 = v * inv;
   hit->b2 = w * inv;
-  return hit->t > tMin && hit->t <= tMax;
+  return t > tMin && t <= tMax;
 }
 
 }  // namespace razor

@@ -62,6 +62,24 @@ TEST(WatertightTriangle, DegenerateTrianglesNeverHit) {
   EXPECT_FALSE(intersectTriangle(w, {-1, 0, 0}, {0, 0, 0}, {1, 0, 0}, 0, kInfinity, &h));
 }
 
+// A ray leaving a surface from a point exactly on it must not hit that surface again, also
+// when the point's error bound is zero (a plane through 0) and the ray grazes the plane.
+TEST(WatertightTriangle, RaysStartingOnTheTriangleDoNotHitIt) {
+  const Vec3f a(-10, 0, -10), b(10, 0, -10), c(0, 0, 10);
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(-1, 1);
+  int selfHits = 0;
+  for (int i = 0; i < 20000; ++i) {
+    Ray r;
+    r.origin = Vec3f(u(rng) * 3, 0, u(rng) * 3);
+    // Mostly grazing directions, both sides of the plane.
+    r.direction = Vec3f(u(rng), u(rng) * (i % 2 ? 0.01f : 1.f), u(rng));
+    TriangleHit h;
+    selfHits += intersectTriangle(WatertightRay(r), a, b, c, 0, kInfinity, &h);
+  }
+  EXPECT_EQ(selfHits, 0);
+}
+
 // Rays exactly through the shared centre vertex and along every shared edge of a fan: exactly
 // one triangle is hit, never none and never two. Tilted rays too, and far from the origin.
 TEST(WatertightTriangle, RaysThroughSharedEdgesAndVerticesHitExactlyOnce) {

@@ -130,6 +130,8 @@ FrameResult Renderer::render(int frame) {
   stats.timeTotal = total.seconds();
 
   const GridBuildStats& gs = engine_.buildStats();
+  stats.timeTessellate = gs.secondsTessellate;
+  stats.timeKdBuild = gs.secondsTree;
   stats.basePatches = gs.basePatches;
   stats.grids = gs.grids;
   stats.micropolygons = gs.micropolygons;

@@ -26,6 +26,8 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"frame", s.frame},
       {"time_total_s", s.timeTotal},
       {"time_build_s", s.timeBuild},
+      {"time_tessellate_s", s.timeTessellate},
+      {"time_kd_build_s", s.timeKdBuild},
       {"time_trace_s", s.timeTrace},
       {"time_shade_s", s.timeShade},
       {"rays", rays},
