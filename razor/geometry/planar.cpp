@@ -25,6 +25,24 @@ PlanarPatch PlanarPatch::fromMesh(const Mesh& mesh, const QuadPatch& quad,
   return patch;
 }
 
+Vec3f PlanarPatch::faceNormal() const {
+  // The cross product of the diagonals: the normal of the quad's best plane (and of a triangle
+  // stored as a quad with p2 == p3).
+  Vec3f n = cross(p[2] - p[0], p[3] - p[1]);
+  if (vertex[2] == vertex[3]) n = cross(p[1] - p[0], p[2] - p[0]);
+  const float len = length(n);
+  return len > 0 ? n / len : Vec3f(0, 0, 1);
+}
+
+Vec3f PlanarPatch::surfaceNormal(float u, float v) const {
+  // dP/du x dP/dv of the bilinear patch; it vanishes where an edge collapses (triangles).
+  const Vec3f dPdu = (p[1] - p[0]) * (1 - v) + (p[2] - p[3]) * v;
+  const Vec3f dPdv = (p[3] - p[0]) * (1 - u) + (p[2] - p[1]) * u;
+  const Vec3f n = cross(dPdu, dPdv);
+  const float len = length(n);
+  return len > 1e-12f * std::max(dot(dPdu, dPdu), dot(dPdv, dPdv)) ? n / len : faceNormal();
+}
+
 Bounds3f PlanarPatch::worldBounds() const {
   Bounds3f b;
   for (Vec3f w : world) b.extend(w);
@@ -126,23 +144,35 @@ void planarVertex(const PlanarPatch& patch, const PatchRates& rates, int i, int 
   else if (i == 0) { edge = 3; along = j; interiorRate = rates.nv; }
   else if (i == rates.nu) { edge = 1; along = j; interiorRate = rates.nv; }
 
-  Vec3f p, n;
+  Vec3f p;
   Vec2f t;
+  float u, v;  // where the (possibly snapped) vertex lies on the patch
   if (edge >= 0) {
     const int r = rates.edge[edge];
     const int k = along * r / interiorRate;  // onto the edge's own (coarser or equal) lattice
     p = edgePoint(patch, patch.p, edge, k, r);
-    n = edgePoint(patch, patch.n, edge, k, r);
     t = edgePoint(patch, patch.uv, edge, k, r);
+    const float s = float(k) / r;
+    u = edge == 0 || edge == 2 ? s : (edge == 1 ? 1.f : 0.f);
+    v = edge == 1 || edge == 3 ? s : (edge == 2 ? 1.f : 0.f);
   } else {
-    const float u = float(i) / rates.nu, v = float(j) / rates.nv;
+    u = float(i) / rates.nu;
+    v = float(j) / rates.nv;
     p = bilerp(patch.p, u, v);
-    n = bilerp(patch.n, u, v);
     t = bilerp(patch.uv, u, v);
   }
-  float len = length(n);
-  n = len > 0 ? n / len : Vec3f(0, 0, 1);
-  if (patch.displacement) p += n * displacementHeight(*patch.displacement, p, t);
+  Vec3f n;
+  if (patch.displacement) {
+    // Displace along the mesh's smooth vertex normals, blended from the edge's end points alone
+    // on the border, so both neighbours move a shared vertex the same way.
+    n = edge >= 0 ? edgePoint(patch, patch.n, edge, along * rates.edge[edge] / interiorRate, rates.edge[edge])
+                  : bilerp(patch.n, u, v);
+    const float len = length(n);
+    n = len > 0 ? n / len : patch.faceNormal();
+    p += n * displacementHeight(*patch.displacement, p, t);
+  } else {
+    n = patch.surfaceNormal(u, v);  // a planar patch shades as the surface it is: no smoothing
+  }
   *position = patch.toWorld->point(p);
   Vec3f nw = patch.toWorld->normal(n);
   float lw = length(nw);

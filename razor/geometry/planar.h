@@ -34,6 +34,8 @@ struct PlanarPatch {
   static PlanarPatch fromMesh(const Mesh& mesh, const QuadPatch& quad, const Transform& toWorld,
                               const Material& material);
   Bounds3f worldBounds() const;  // conservative, including the displacement amplitude
+  Vec3f faceNormal() const;                   // unit, object space
+  Vec3f surfaceNormal(float u, float v) const;  // unit normal of the bilinear surface, object space
 };
 
 // Edge e runs from corner kEdgeCorners[e][0] to kEdgeCorners[e][1]: the bottom (v = 0), right
