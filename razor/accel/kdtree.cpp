@@ -1,5 +1,7 @@
 #include "razor/accel/kdtree.h"
 
+#include <tbb/task_group.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -9,7 +11,6 @@ namespace {
 
 struct SplitEdge {
   float t;
-  uint32_t primitive;
   bool start;
   bool operator<(const SplitEdge& b) const {
     // At equal positions ends come first, so a primitive ending at the plane goes below it.
@@ -17,11 +18,8 @@ struct SplitEdge {
   }
 };
 
-struct SplitChoice {
-  int axis = -1;
-  float position = 0;
-  float cost = kInfinity;
-};
+// Subtrees with more primitives than this build their two children in parallel.
+constexpr size_t kParallelBuildThreshold = 4096;
 
 }  // namespace
 
@@ -44,10 +42,17 @@ void KdTree::build(const std::vector<Bounds3f>& primitiveBounds, const KdBuildSe
   const int n = int(prims.size());
   maxDepth_ = settings.maxDepth > 0 ? settings.maxDepth : int(8 + 1.3f * std::log2(float(n)));
   maxDepth_ = std::min(maxDepth_, kMaxTraversalDepth - 2);
-  nodes_.reserve(2 * prims.size());
-  buildNode(prims, bounds_, 0, 0, primitiveBounds);
+  Subtree tree;
+  buildSubtree(prims, bounds_, 0, 0, primitiveBounds, &tree);
+  nodes_ = std::move(tree.nodes);
+  primitives_ = std::move(tree.primitives);
+  stats_ = tree.stats;
   stats_.nodes = uint32_t(nodes_.size());
-  // SAH cost of the finished tree, for tree-quality comparisons between builders.
+  computeSahCost();
+}
+
+void KdTree::computeSahCost() {
+  // Expected cost of a ray through the root box, for tree-quality comparisons between builders.
   const float rootArea = bounds_.surfaceArea();
   std::vector<std::pair<uint32_t, Bounds3f>> stack{{0u, bounds_}};
   double cost = 0;
@@ -70,38 +75,34 @@ void KdTree::build(const std::vector<Bounds3f>& primitiveBounds, const KdBuildSe
   stats_.sahCost = cost;
 }
 
-void KdTree::makeLeaf(const std::vector<uint32_t>& prims) {
-  KdNode leaf;
-  leaf.firstPrimitive = uint32_t(primitives_.size());
-  leaf.bits = (uint32_t(prims.size()) << 2) | 3;
-  primitives_.insert(primitives_.end(), prims.begin(), prims.end());
-  nodes_.push_back(leaf);
-  stats_.leaves++;
-  if (prims.empty()) stats_.emptyLeaves++;
-  stats_.primitiveReferences += prims.size();
+void KdTree::Subtree::append(const Subtree& child) {
+  const uint32_t nodeOffset = uint32_t(nodes.size()), primOffset = uint32_t(primitives.size());
+  for (KdNode node : child.nodes) {
+    if (node.isLeaf()) node.firstPrimitive += primOffset;
+    else node.bits = ((node.aboveChild() + nodeOffset) << 2) | uint32_t(node.axis());
+    nodes.push_back(node);
+  }
+  primitives.insert(primitives.end(), child.primitives.begin(), child.primitives.end());
+  stats.leaves += child.stats.leaves;
+  stats.emptyLeaves += child.stats.emptyLeaves;
+  stats.primitiveReferences += child.stats.primitiveReferences;
+  stats.maxDepth = std::max(stats.maxDepth, child.stats.maxDepth);
 }
 
-void KdTree::buildNode(std::vector<uint32_t>& prims, const Bounds3f& box, int depth, int badRefines,
-                       const std::vector<Bounds3f>& primBounds) {
-  stats_.maxDepth = std::max<uint32_t>(stats_.maxDepth, depth);
-  const int n = int(prims.size());
-  if (n <= settings_.maxPrimitivesInLeaf || depth >= maxDepth_) {
-    makeLeaf(prims);
-    return;
-  }
-
+KdTree::Split KdTree::findSplit(const std::vector<uint32_t>& prims, const Bounds3f& box,
+                                const std::vector<Bounds3f>& primBounds) const {
   // Sweep the sorted box edges of each axis, largest extent first, for the cheapest plane.
+  const int n = int(prims.size());
   const float invArea = 1 / box.surfaceArea();
   const Vec3f d = box.diagonal();
-  const float leafCost = settings_.intersectionCost * n;
-  SplitChoice best;
+  Split best;
   std::vector<SplitEdge> edges(2 * n);
   int axis = maxDimension(d);
   for (int attempt = 0; attempt < 3; ++attempt, axis = (axis + 1) % 3) {
     for (int i = 0; i < n; ++i) {
       Bounds3f b = intersectBounds(primBounds[prims[i]], box);
-      edges[2 * i] = {b.lower[axis], prims[i], true};
-      edges[2 * i + 1] = {b.upper[axis], prims[i], false};
+      edges[2 * i] = {b.lower[axis], true};
+      edges[2 * i + 1] = {b.upper[axis], false};
     }
     std::sort(edges.begin(), edges.end());
     int below = 0, above = n;
@@ -122,12 +123,29 @@ void KdTree::buildNode(std::vector<uint32_t>& prims, const Bounds3f& box, int de
     }
     if (best.axis >= 0) break;  // found a plane on the widest axis that works
   }
+  return best;
+}
 
+void KdTree::buildSubtree(std::vector<uint32_t>& prims, const Bounds3f& box, int depth, int badRefines,
+                          const std::vector<Bounds3f>& primBounds, Subtree* out) const {
+  out->stats.maxDepth = std::max<uint32_t>(out->stats.maxDepth, depth);
+  auto makeLeaf = [&] {
+    KdNode leaf;
+    leaf.firstPrimitive = uint32_t(out->primitives.size());
+    leaf.bits = (uint32_t(prims.size()) << 2) | 3;
+    out->primitives.insert(out->primitives.end(), prims.begin(), prims.end());
+    out->nodes.push_back(leaf);
+    out->stats.leaves++;
+    if (prims.empty()) out->stats.emptyLeaves++;
+    out->stats.primitiveReferences += prims.size();
+  };
+  const int n = int(prims.size());
+  if (n <= settings_.maxPrimitivesInLeaf || depth >= maxDepth_) return makeLeaf();
+
+  const Split best = findSplit(prims, box, primBounds);
+  const float leafCost = settings_.intersectionCost * n;
   if (best.cost > leafCost) ++badRefines;
-  if (best.axis < 0 || (best.cost > 4 * leafCost && n < 16) || badRefines == 3) {
-    makeLeaf(prims);
-    return;
-  }
+  if (best.axis < 0 || (best.cost > 4 * leafCost && n < 16) || badRefines == 3) return makeLeaf();
 
   std::vector<uint32_t> belowPrims, abovePrims;
   for (uint32_t p : prims) {
@@ -139,17 +157,30 @@ void KdTree::buildNode(std::vector<uint32_t>& prims, const Bounds3f& box, int de
   }
   prims.clear();
   prims.shrink_to_fit();
-
-  const uint32_t index = uint32_t(nodes_.size());
-  nodes_.push_back(KdNode{});
   Bounds3f boxBelow = box, boxAbove = box;
   boxBelow.upper[best.axis] = best.position;
   boxAbove.lower[best.axis] = best.position;
-  buildNode(belowPrims, boxBelow, depth + 1, badRefines, primBounds);
-  const uint32_t aboveIndex = uint32_t(nodes_.size());
-  buildNode(abovePrims, boxAbove, depth + 1, badRefines, primBounds);
-  nodes_[index].split = best.position;
-  nodes_[index].bits = (aboveIndex << 2) | uint32_t(best.axis);
+
+  const uint32_t index = uint32_t(out->nodes.size());
+  out->nodes.push_back(KdNode{});
+  uint32_t aboveIndex;
+  if (size_t(n) > kParallelBuildThreshold) {
+    // Both children at once, each into its own subtree, then spliced in order.
+    Subtree below, above;
+    tbb::task_group group;
+    group.run([&] { buildSubtree(belowPrims, boxBelow, depth + 1, badRefines, primBounds, &below); });
+    buildSubtree(abovePrims, boxAbove, depth + 1, badRefines, primBounds, &above);
+    group.wait();
+    out->append(below);
+    aboveIndex = uint32_t(out->nodes.size());
+    out->append(above);
+  } else {
+    buildSubtree(belowPrims, boxBelow, depth + 1, badRefines, primBounds, out);
+    aboveIndex = uint32_t(out->nodes.size());
+    buildSubtree(abovePrims, boxAbove, depth + 1, badRefines, primBounds, out);
+  }
+  out->nodes[index].split = best.position;
+  out->nodes[index].bits = (aboveIndex << 2) | uint32_t(best.axis);
 }
 
 }  // namespace razor

@@ -64,9 +64,24 @@ class KdTree {
   static constexpr int kMaxTraversalDepth = 64;
   template <typename LeafVisitor>
   void walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const;
-  void buildNode(std::vector<uint32_t>& prims, const Bounds3f& box, int depth, int badRefines,
-                 const std::vector<Bounds3f>& primBounds);
-  void makeLeaf(const std::vector<uint32_t>& prims);
+
+  // A subtree built on its own (possibly by another thread) and spliced into its parent.
+  struct Subtree {
+    std::vector<KdNode> nodes;
+    std::vector<uint32_t> primitives;
+    KdStats stats;
+    void append(const Subtree& child);  // relocates the child's indices
+  };
+  struct Split {
+    int axis = -1;
+    float position = 0;
+    float cost = kInfinity;
+  };
+  Split findSplit(const std::vector<uint32_t>& prims, const Bounds3f& box,
+                  const std::vector<Bounds3f>& primBounds) const;
+  void buildSubtree(std::vector<uint32_t>& prims, const Bounds3f& box, int depth, int badRefines,
+                    const std::vector<Bounds3f>& primBounds, Subtree* out) const;
+  void computeSahCost();
 
   std::vector<KdNode> nodes_;
   std::vector<uint32_t> primitives_;
