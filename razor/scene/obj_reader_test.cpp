@@ -1,3 +1,4 @@
+#include "razor/testing/temp_dir.h"
 #include "razor/scene/obj_reader.h"
 
 #include <unistd.h>
@@ -16,26 +17,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A directory of its own for each test (tests may run in parallel processes).
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::path(testing::TempDir()) / fmt::format("razor_obj_{}_{}_{}", info->test_suite_name(), info->name(), getpid());
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string write(const std::string& name, const std::string& text) const {
-    const fs::path file = path_ / name;
-    std::ofstream(file, std::ios::binary) << text;
-    return file.string();
-  }
-  std::string path(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using testing_support::TempDir;
 
 // Reads `text` as an OBJ file and returns the error message (empty when it loaded).
 std::string errorOf(const TempDir& dir, const std::string& text, std::string* file = nullptr) {

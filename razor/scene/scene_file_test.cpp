@@ -1,3 +1,4 @@
+#include "razor/testing/temp_dir.h"
 #include "razor/scene/scene_file.h"
 
 #include <unistd.h>
@@ -24,27 +25,7 @@ namespace fs = std::filesystem;
 
 const std::string kScenes = RAZOR_SOURCE_DIR "/scenes";
 
-// A directory of its own for each test (tests may run in parallel processes).
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::path(testing::TempDir()) / fmt::format("razor_scene_{}_{}_{}", info->test_suite_name(), info->name(), getpid());
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() { fs::remove_all(path_); }
-  std::string write(const std::string& name, const std::string& text) const {
-    const fs::path file = path_ / name;
-    fs::create_directories(file.parent_path());
-    std::ofstream(file, std::ios::binary) << text;
-    return file.string();
-  }
-  std::string path(const std::string& name = "") const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using testing_support::TempDir;
 
 const char* kQuadObj = "v 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nf 1 4 3 2\n";
 
