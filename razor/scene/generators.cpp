@@ -1,3 +1,4 @@
+#include "razor/shade/irradiance.h"
 #include "razor/scene/generators.h"
 
 #include <algorithm>
@@ -328,22 +329,9 @@ Material mirror(std::string name, Vec3f reflectance) {
   return m;
 }
 
-// Irradiance at `p` on a surface with normal `n` from `light` with unit radiance, by 32 x 32
-// midpoint quadrature (unoccluded).
+// Irradiance at `p` on a surface with normal `n` from `light` with unit radiance (unoccluded).
 float unitIrradiance(const QuadLight& light, Vec3f p, Vec3f n) {
-  constexpr int k = 32;
-  const Vec3f ln = light.normal();
-  const float dA = light.area() / (k * k);
-  double sum = 0;
-  for (int i = 0; i < k; ++i)
-    for (int j = 0; j < k; ++j) {
-      const Vec3f q = light.corner + light.edge0 * ((i + 0.5f) / k) + light.edge1 * ((j + 0.5f) / k);
-      const Vec3f d = q - p;
-      const float d2 = dot(d, d);
-      const Vec3f w = d / std::sqrt(d2);
-      sum += std::max(0.f, dot(n, w)) * std::max(0.f, -dot(ln, w)) / d2 * dA;
-    }
-  return float(sum);
+  return float(unitQuadLightIrradiance(light, p, n, 32));
 }
 
 // A width x height quad centred at `centre` emitting along `emit`, whose radiance (of the hue

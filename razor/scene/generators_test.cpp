@@ -1,3 +1,4 @@
+#include "razor/shade/irradiance.h"
 #include "razor/scene/generators.h"
 
 #include <gtest/gtest.h>
@@ -74,20 +75,9 @@ bool finite(const Bounds3f& b) { return isFinite(b.lower) && isFinite(b.upper) &
 
 bool startsWith(const std::string& s, const std::string& prefix) { return s.rfind(prefix, 0) == 0; }
 
-// Unoccluded irradiance from a quad light of unit radiance (64 x 64 midpoint quadrature).
+// Unoccluded irradiance from a quad light of unit radiance.
 float irradianceFromUnitLight(const QuadLight& light, Vec3f p, Vec3f n) {
-  constexpr int k = 64;
-  const Vec3f ln = light.normal();
-  double sum = 0;
-  for (int i = 0; i < k; ++i)
-    for (int j = 0; j < k; ++j) {
-      const Vec3f q = light.corner + light.edge0 * ((i + 0.5f) / k) + light.edge1 * ((j + 0.5f) / k);
-      const Vec3f d = q - p;
-      const float d2 = dot(d, d);
-      const Vec3f w = d / std::sqrt(d2);
-      sum += std::max(0.f, dot(n, w)) * std::max(0.f, -dot(ln, w)) / d2;
-    }
-  return float(sum * light.area() / (k * k));
+  return float(unitQuadLightIrradiance(light, p, n, 64));
 }
 
 float mean(Vec3f v) { return (v.x + v.y + v.z) / 3; }

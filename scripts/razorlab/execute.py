@@ -84,25 +84,26 @@ def _progress(total: int, desc: str, enabled: bool) -> tqdm:
 def run_local(jobs: list[dict], bin_dir: Path, out_dir: Path, parallel: int = 1,
               on_rows: RowsCallback | None = None, progress: bool = True) -> list[dict]:
     """Run jobs in this machine, one at a time or `parallel` renderer processes at once."""
+    if parallel <= 1:
+        results = (_safe_run(job, str(bin_dir), str(out_dir)) for job in jobs)
+        return _gather(results, len(jobs), jobs, on_rows, progress)
+    # Threads suffice: each job's work is a renderer subprocess, not Python.
+    with ThreadPoolExecutor(max_workers=parallel) as pool:
+        futures = [pool.submit(_safe_run, j, str(bin_dir), str(out_dir)) for j in jobs]
+        results = (fut.result() for fut in as_completed(futures))
+        return _gather(results, len(jobs), jobs, on_rows, progress)
+
+
+def _gather(results: Iterable[list[dict]], total: int, jobs: list[dict],
+            on_rows: RowsCallback | None, progress: bool) -> list[dict]:
+    """Collect each finished job's rows as they come, with the progress bar and callback."""
     rows: list[dict] = []
-    with _progress(len(jobs), jobs[0]["experiment"] if jobs else "", progress) as bar:
-        if parallel <= 1:
-            for job in jobs:
-                new = _safe_run(job, str(bin_dir), str(out_dir))
-                rows += new
-                bar.update(1)
-                if on_rows:
-                    on_rows(new)
-        else:
-            # Threads suffice: each job's work is a renderer subprocess, not Python.
-            with ThreadPoolExecutor(max_workers=parallel) as pool:
-                futures = [pool.submit(_safe_run, j, str(bin_dir), str(out_dir)) for j in jobs]
-                for fut in as_completed(futures):
-                    new = fut.result()
-                    rows += new
-                    bar.update(1)
-                    if on_rows:
-                        on_rows(new)
+    with _progress(total, jobs[0]["experiment"] if jobs else "", progress) as bar:
+        for new in results:
+            rows += new
+            bar.update(1)
+            if on_rows:
+                on_rows(new)
     return rows
 
 
@@ -152,15 +153,8 @@ def run_dask(jobs: list[dict], bin_dir: Path, out_dir: Path, cluster: Any,
                          f"sys.path.insert(0, {scripts_dir!r})")
         futures = client.map(_safe_run, jobs, bin_dir=str(bin_dir), out_dir=str(out_dir),
                              pure=False)
-        rows: list[dict] = []
-        with _progress(len(jobs), jobs[0]["experiment"] if jobs else "", progress) as bar:
-            for fut in dask_completed(futures):
-                new = fut.result()
-                rows += new
-                bar.update(1)
-                if on_rows:
-                    on_rows(new)
-        return rows
+        results = (fut.result() for fut in dask_completed(futures))
+        return _gather(results, len(jobs), jobs, on_rows, progress)
     finally:
         if owned:
             client.close()
