@@ -44,6 +44,12 @@ gtest_discover_tests(razor_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 # The command line itself, run as a user would (exit codes and messages).
 add_test(NAME cli_tests COMMAND ${CMAKE_SOURCE_DIR}/tests/cli_tests.sh $<TARGET_FILE:razor>)
 
+# libFuzzer targets of the parsers (fuzz/; clang only): `make fuzz`.
+option(RAZOR_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(RAZOR_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
 file(GLOB RAZOR_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
 add_executable(razor_bench ${RAZOR_BENCH_SOURCES})
 target_link_libraries(razor_bench PRIVATE razor_lib_full benchmark::benchmark)

@@ -9,8 +9,18 @@ DEBIAN_PACKAGES := cmake ninja-build pkg-config g++ python3-venv \
 	libembree-dev libosd-dev libopenimageio-dev openimageio-tools libbenchmark-dev \
 	libgtest-dev libtbb-dev nlohmann-json3-dev libcli11-dev libfmt-dev libtinyobjloader-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+# Robustness (issue 7): libFuzzer needs clang (Debian 12: clang 14, whose runtime package
+# libclang-rt-14-dev carries libFuzzer); the sanitizer and fuzz builds have their own dirs.
+FUZZ_PACKAGES := clang libclang-rt-14-dev
+FUZZ_DIR ?= build-fuzz
+FUZZ_SECONDS ?= 60
+ASAN_DIR ?= build-asan
+CORPUS ?= ../shared/corpus
+ROBUSTNESS_RAYS ?= 4000
+ROBUSTNESS_FUZZ_SECONDS ?= 20
 
-.PHONY: all deps debian-deps venv build test test-cpp test-python bench reproduce-figures clean
+.PHONY: all deps debian-deps fuzz-deps venv build test test-cpp test-python bench reproduce-figures clean \
+	fuzz test-sanitize robustness
 
 all: build
 
@@ -18,7 +28,14 @@ all: build
 deps: debian-deps venv
 
 debian-deps:
-	@missing=$$(for p in $(DEBIAN_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	@$(MAKE) --no-print-directory install-packages PACKAGES="$(DEBIAN_PACKAGES)"
+
+fuzz-deps:
+	@$(MAKE) --no-print-directory install-packages PACKAGES="$(FUZZ_PACKAGES)"
+
+.PHONY: install-packages
+install-packages:
+	@missing=$$(for p in $(PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
 	  echo "Installing Debian packages:" $$missing; \
 	  $(SUDO) apt-get update -qq && \
@@ -52,6 +69,36 @@ bench: build
 # Every experiment's quick preset (FULL=1: paper scale; EXPERIMENT=name: one experiment).
 reproduce-figures: deps build
 	$(PYTHON) scripts/reproduce.py --preset $(PRESET) --bin-dir $(BUILD_DIR) $(if $(EXPERIMENT),--experiment $(EXPERIMENT))
+
+# Robustness (issue 7) ----------------------------------------------------------------------
+
+# libFuzzer on the scene-file and OBJ parsers, FUZZ_SECONDS per target, from fuzz/corpus; fails
+# on any crash, sanitizer report, hang or runaway allocation (reproducers in fuzz/crashes/).
+fuzz: debian-deps fuzz-deps
+	cmake -S . -B $(FUZZ_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ -DRAZOR_FUZZ=ON
+	cmake --build $(FUZZ_DIR) -j $(JOBS) --target fuzz_targets
+	python3 scripts/robustness_report.py fuzz --build-dir $(FUZZ_DIR) --seconds $(FUZZ_SECONDS) --out results/fuzz.json
+
+# The test suite built with AddressSanitizer + UndefinedBehaviorSanitizer (halting on the first
+# report), then ctest; JUnit results in $(ASAN_DIR)/sanitize.xml.
+test-sanitize: debian-deps
+	cmake -S . -B $(ASAN_DIR) -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRAZOR_SANITIZE=ON
+	cmake --build $(ASAN_DIR) -j $(JOBS) --target razor_tests razor
+	cd $(ASAN_DIR) && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
+	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+	  ctest --output-on-failure -j $(JOBS) --output-junit sanitize.xml
+
+# `razor verify all` (every hard case; the corpus when $(CORPUS) exists) and a short fuzz run,
+# into results/robustness.json and paper_figures/ROBUSTNESS.md; fails when a case failed or a
+# fuzzer crashed, after writing both.
+robustness: build
+	@status=0; \
+	corpus=$$([ -d "$(CORPUS)" ] && echo "--corpus $(CORPUS)"); \
+	$(BUILD_DIR)/razor verify all $$corpus --rays $(ROBUSTNESS_RAYS) --json results/verify.json || status=1; \
+	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=$(ROBUSTNESS_FUZZ_SECONDS) || status=1; \
+	python3 scripts/robustness_report.py report --verify results/verify.json --fuzz results/fuzz.json \
+	  --sanitize $(ASAN_DIR)/sanitize.xml --json results/robustness.json --md paper_figures/ROBUSTNESS.md; \
+	exit $$status
 
 clean:
 	rm -rf $(BUILD_DIR)

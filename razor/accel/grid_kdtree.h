@@ -1,9 +1,14 @@
-// Razor's first visibility engine: every base patch of the frame tessellated into grids at the
-// rate the camera asks for, and a full SAH kD-tree over the grids, built every frame.
+// Razor's first visibility engine: every base patch of the frame (planar or Catmull-Clark)
+// tessellated into grids at the rate the camera asks for, and a full SAH kD-tree over the grids,
+// built every frame. Catmull-Clark topology (OpenSubdiv) persists across frames; only its patch
+// points follow the animated cage.
 #pragma once
 
 #include "razor/accel/accelerator.h"
+#include <memory>
+
 #include "razor/accel/kdtree.h"
+#include "razor/geometry/catmull_clark.h"
 #include "razor/geometry/grid.h"
 #include "razor/geometry/planar.h"
 #include "razor/scene/scene.h"
@@ -17,7 +22,7 @@ struct GridBuildSettings {
 };
 
 struct GridBuildStats {
-  uint64_t basePatches = 0, grids = 0, micropolygons = 0, vertices = 0;
+  uint64_t basePatches = 0, catmullClarkPatches = 0, grids = 0, micropolygons = 0, vertices = 0;
   double secondsTessellate = 0, secondsTree = 0;
 };
 
@@ -36,6 +41,10 @@ class GridKdTree final : public Accelerator {
   SurfaceHit surfaceHit(const GridHit& h) const;
 
  private:
+  // The persistent Catmull-Clark surface of each catmull-clark mesh (null for bilinear ones).
+  const CatmullClarkMesh* catmullClark(const Scene& scene, int mesh);
+
+  std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;
   GridStore store_;
   KdTree tree_;
   GridBuildStats stats_;

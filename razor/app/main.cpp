@@ -6,6 +6,7 @@
 #include <iostream>
 #include <regex>
 
+#include "razor/app/verify_command.h"
 #include "razor/core/error.h"
 #include "razor/render/report.h"
 #include "razor/render/renderer.h"
@@ -150,6 +151,9 @@ int main(int argc, char** argv) {
   addSceneArgs(generate, &genArgs);
   generate->add_option("--out", generateOut, "directory to write")->required();
 
+  std::function<int()> runVerify;
+  addVerifyCommands(app, &runVerify);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -165,6 +169,7 @@ int main(int argc, char** argv) {
       return runRender(renderScene, options, out, png, stats, frames, frame, quiet);
     }
     if (*info) return runInfo(infoScene);
+    if (runVerify) return runVerify();
     if (*generate) {
       if (!isGeneratorName(genArgs.scene)) throw Error("generate: '{}' is not a generator", genArgs.scene);
       saveSceneFile(generateScene(genArgs.scene, {genArgs.size, genArgs.seed}), generateOut);

@@ -1,0 +1,177 @@
+// Per-ray multiresolution intersection with geomorphing (paper 4.1): discrete levels made
+// lazily, a continuous level along each ray, and the per-vertex blend of two adjacent levels.
+//
+// A ray's continuous level is lambda(t) = log2(E_0 / (m s(t))), clamped to [0, L - 1], with
+// s(t) the isotropic world-space scale of its beam (RayScale, paper 4.1.1) and m the wanted
+// micropolygon edge in units of that scale (pixels for camera rays). The ray's [tMin, tMax]
+// is cut into segments where ceil(lambda) is constant; in the segment of fine level f every
+// patch met is intersected with the SAME level pair (f - 1, f): each level-f triangle becomes a
+// customised triangle whose vertices V move to P + w (V - P), P the corresponding point on
+// level f - 1 and w = clamp(lambda(t_V) - (f - 1), 0, 1) taken at V's projection t_V onto the
+// ray. The weights belong to vertices, not triangles, so the blend of two watertight levels is
+// watertight, and the surface a ray sees changes continuously along it: no tunneling (Figure 2).
+//
+// Structure, for now (the merged lazy multi-scale kD-tree is issue 4): a kD-tree over the
+// frame's base patch instances, built every frame from conservative bounds that hold every
+// level, and per patch and level a lattice with its BVH, made on first use by whichever thread
+// needs it (a level whose rates equal the coarser level's shares that lattice) and discarded
+// with the frame. A ray walks the kD-tree once; each patch it meets is intersected in every
+// segment whose window overlaps the patch's box, with that segment's pair.
+//
+// What rays must carry: differentials for every ray (a ray without any has scale 0 and asks
+// for the finest level everywhere), and, for rays leaving a surface, an origin offset relative
+// to the scale (another ray sees another blend near the origin, so a fixed epsilon can
+// self-intersect).
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include <tbb/enumerable_thread_specific.h>
+
+#include "razor/accel/accelerator.h"
+#include "razor/accel/kdtree.h"
+#include "razor/geometry/levels.h"
+#include "razor/scene/scene.h"
+
+namespace razor {
+
+enum class LodMode {
+  Geomorph,  // the paper's: blended level pairs per segment
+  Naive,     // debug: each segment intersects its fine level alone, no blend, no overlap
+             // (the discrete switching that tunnels, paper Figure 2)
+};
+
+struct MultiresSettings {
+  int levels = kMaxLevels;         // 1..kMaxLevels
+  float e0 = 0;                    // level 0's edge threshold; 0: the scene's diagonal
+  float micropolygonPixels = 4;    // m: micropolygon edge in units of the ray's scale
+  int fixedLevel = -1;             // >= 0: uniform LOD, every ray at this level, no blend
+  bool displacement = true;        // apply material displacement
+  int threads = 1;                 // for the per-frame build (the caller's task arena bounds it)
+  // Each segment accepts hits within [t0 (1 - overlap), t1 (1 + overlap)]. At a segment
+  // boundary the ray switches from one pair's surface at weight 0 (level f's lattice moved onto
+  // its corresponding points on level c = f - 1) to the next pair's at weight 1 (level c's own
+  // lattice). These are the same surface only where level f refines a level-c cell in both
+  // directions and no boundary vertices snap; where it refines in one direction only (or
+  // snapping differs) the coarse cell's fold lies across fine triangles, the two differ by up to
+  // the cell's non-planarity, and a ray crossing the surface near the boundary can slip between
+  // them. Hits from the overlap are hits of a valid blended surface, and the closest wins, so
+  // the overlap costs only work. Measured (MultiresWatertight.SeamOverlapSweep, 400k rays from
+  // inside each of two curved cages, scales spanning every level): overlap 0: 72 and 59 misses;
+  // 1/256: 16, 9; 1/64: 5, 1; 1/32: 2, 1; 1/16, 1/8, 1/4: none (and none in 1M rays per shape
+  // for 22 shapes at 1/16). On shadow_wall 1/16 makes 12% more micropolygons than 1/64.
+  float segmentOverlap = 1.f / 16;
+  LodMode mode = LodMode::Geomorph;
+};
+
+struct MultiresStats {
+  uint64_t basePatches = 0;
+  double secondsBuild = 0;  // patch bounds and kD-tree
+  // Made lazily during the frame, so far:
+  uint64_t patchesTouched = 0;  // patches with any lattice
+  uint64_t lattices = 0;        // lattices made (levels that share a coarser one excluded)
+  uint64_t sharedLattices = 0;  // levels whose rates equal the coarser level's: shared
+  std::array<uint64_t, kMaxLevels> latticesPerLevel{};
+  uint64_t micropolygons = 0;  // cells of the lattices made
+  uint64_t vertices = 0;
+  uint64_t latticeBytes = 0;   // lattice arrays, BVHs and records
+};
+
+// A ray's segment: [t0, t1] intersected with the level pair (fine - 1, fine); fine 0 is level 0
+// alone.
+struct LodSegment {
+  float t0, t1;
+  int fine;
+};
+constexpr int kMaxLodSegments = 2 * 2 * (kMaxLevels - 1) + 2;
+
+class MultiresEngine final : public Accelerator {
+ public:
+  MultiresEngine();
+  ~MultiresEngine() override;
+  MultiresEngine(const MultiresEngine&) = delete;
+  MultiresEngine& operator=(const MultiresEngine&) = delete;
+
+  // Starts a frame: discards the last frame's lattices and builds the kD-tree over the scene's
+  // base patches (Catmull-Clark meshes through their surfaces, kept across frames as GridKdTree
+  // keeps them; the others planar). The scene must not change until the next build.
+  void build(const Scene& scene, const MultiresSettings& settings);
+  // The same over any patch source (e.g. Catmull-Clark patches, or tests' own).
+  void build(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings,
+             float sceneDiagonal);
+  // Discards every lattice made this frame (build does it too).
+  void endFrame();
+
+  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
+  bool occluded(const Ray& ray, const RayDifferential& diff) const override;
+  // The closest hit with one level alone (no blend), whatever the mode.
+  bool intersectAtLevel(const Ray& ray, int level, SurfaceHit* hit) const;
+
+  // Uniform LOD (issue 3 item 5, the paper's Figure 9): the one level at which to trace every
+  // ray so that the nearest visible geometry is tessellated as finely as the adaptive mode
+  // would: the finest level any probe asks for where it first meets the scene's cage (level 0).
+  // Probes: a grid of the frame's camera rays, `generate(px, py, ray, diff)` making the ray
+  // through film position (px, py). Then setFixedLevel(level) before tracing the frame.
+  int uniformLevel(int width, int height,
+                   const std::function<void(float, float, Ray*, RayDifferential*)>& generate,
+                   int probesPerSide = 64) const;
+  // Every ray at `level` (>= 0) without blending, or adaptive again (-1); between frames or
+  // before the frame's rays (not while other threads trace).
+  void setFixedLevel(int level);
+
+  // The ray's continuous level at t, clamped to [0, L - 1] (NaN scale: the finest level).
+  float lambda(const Ray& ray, const RayDifferential& diff, float t) const;
+  // The finest level a world-space scale s asks for: ceil(log2(E_0 / (m s))), clamped.
+  int levelForScale(float scale) const;
+  // The ray's segments, front to back (before widening); returns their count.
+  int segments(const Ray& ray, const RayDifferential& diff, LodSegment* out) const;
+
+  const LevelSet& levels() const { return levels_; }
+  const MultiresSettings& settings() const { return settings_; }
+  const KdTree& tree() const { return tree_; }
+  size_t patchCount() const { return bounds_.size(); }
+  MultiresStats stats() const;
+  // The patch kd-tree, bounds and slots plus every lattice made so far.
+  size_t memoryBytes() const;
+  // Whether patch `patch` has its lattice at `level` made (or shared) this frame.
+  bool hasLattice(uint32_t patch, int level) const;
+  // The lattice of `patch` at `level`, made now if needed (thread safe).
+  const LevelLattice& lattice(uint32_t patch, int level) const;
+
+ private:
+  struct Slot;
+  struct PatchSlots;
+  struct ThreadData {
+    LatticeArena arena;
+  };
+  struct Hit;
+  struct RayLod;
+
+  const PatchSlots& slotsOf(uint32_t patch) const;
+  const Slot& slot(uint32_t patch, int level) const;
+  void makeSlot(uint32_t patch, int level, Slot* slot) const;
+  int segmentsFor(const Ray& ray, const RayLod& lod, int fixedLevel, LodSegment* out) const;
+  template <bool kAnyHit>
+  bool trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* hit) const;
+  SurfaceHit surfaceHit(const Ray& ray, const Hit& h) const;
+
+  MultiresSettings settings_;
+  LevelSet levels_;
+  std::array<double, kMaxLevels> levelScale_{};  // the scale of each level, E_0 / (m 2^l)
+  std::array<float, kMaxLevels> levelScale2_{};  // and its square
+  std::shared_ptr<const PatchSource> source_;
+  std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;  // per mesh, across frames
+  std::vector<Bounds3f> bounds_;
+  std::unique_ptr<std::atomic<PatchSlots*>[]> slots_;
+  KdTree tree_;
+  double secondsBuild_ = 0;
+  mutable tbb::enumerable_thread_specific<ThreadData> threads_;
+  struct Counters;
+  std::unique_ptr<Counters> counters_;
+};
+
+}  // namespace razor

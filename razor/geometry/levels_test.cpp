@@ -1,0 +1,243 @@
+#include "razor/geometry/levels.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <map>
+#include <random>
+#include <set>
+#include <tuple>
+
+namespace razor {
+
+namespace {
+
+// A 5 x 3 sheet of non-planar bilinear quads (every vertex lifted a little at random) whose
+// columns widen along x and rows fan out, so neighbouring patches choose different rates at one
+// threshold and opposite edges of a patch differ (the shorter one's vertices snap).
+Mesh wavySheet(uint64_t seed) {
+  Mesh m;
+  m.name = "sheet";
+  std::mt19937_64 rng(seed);
+  auto jitter = [&] { return float(rng() % 1000) / 1000.f - 0.5f; };
+  const int nx = 5, ny = 3;
+  float x = 0;
+  for (int i = 0; i <= nx; ++i) {
+    for (int j = 0; j <= ny; ++j) m.restPositions.push_back({x, float(j) * (0.3f + 0.08f * float(i * i)), 0.3f * jitter()});
+    x += 0.35f * (i + 1);
+  }
+  for (int i = 0; i < nx; ++i)
+    for (int j = 0; j < ny; ++j) {
+      const int a = i * (ny + 1) + j;
+      m.faceVertexCounts.push_back(4);
+      for (int v : {a, a + ny + 1, a + ny + 2, a + 1}) m.faceVertexIndices.push_back(v);
+    }
+  return m;
+}
+
+Scene sheetScene(bool displaced, bool far = true) {
+  Scene scene;
+  Material material;
+  if (displaced) {
+    material.displacement.kind = Displacement::Kind::Waves;
+    material.displacement.amplitude = 0.05f;
+    material.displacement.frequency = 1.3f;
+  }
+  const int mat = scene.addMaterial(material);
+  Mesh mesh = wavySheet(7);
+  mesh.material = mat;
+  const Transform place = far ? Transform::translate({148376, 1234, -223423}) * Transform::rotate(23, {1, 2, 3})
+                              : Transform::rotate(23, {1, 2, 3});
+  scene.addNode(Scene::kRoot, "sheet", place, scene.addMesh(mesh));
+  scene.updateWorld();
+  return scene;
+}
+
+struct Bits {
+  uint32_t x, y, z;
+  auto operator<=>(const Bits&) const = default;
+};
+Bits bitsOf(Vec3f v) {
+  Bits b;
+  std::memcpy(&b.x, &v.x, 4);
+  std::memcpy(&b.y, &v.y, 4);
+  std::memcpy(&b.z, &v.z, 4);
+  return b;
+}
+
+// Distance from p to triangle (a, b, c) (Ericson, Real-Time Collision Detection 5.1.5), in
+// double.
+double pointTriangleDistance(Vec3f pf, Vec3f af, Vec3f bf, Vec3f cf) {
+  struct D { double x, y, z; };
+  auto sub = [](D u, D v) { return D{u.x - v.x, u.y - v.y, u.z - v.z}; };
+  auto dotd = [](D u, D v) { return u.x * v.x + u.y * v.y + u.z * v.z; };
+  auto add = [](D u, D v, double s) { return D{u.x + v.x * s, u.y + v.y * s, u.z + v.z * s}; };
+  const D p{pf.x, pf.y, pf.z}, a{af.x, af.y, af.z}, b{bf.x, bf.y, bf.z}, c{cf.x, cf.y, cf.z};
+  auto dist = [&](D q) { D d = sub(p, q); return std::sqrt(dotd(d, d)); };
+  const D ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
+  const double d1 = dotd(ab, ap), d2 = dotd(ac, ap);
+  if (d1 <= 0 && d2 <= 0) return dist(a);
+  const D bp = sub(p, b);
+  const double d3 = dotd(ab, bp), d4 = dotd(ac, bp);
+  if (d3 >= 0 && d4 <= d3) return dist(b);
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) return dist(add(a, ab, d1 / (d1 - d3)));
+  const D cp = sub(p, c);
+  const double d5 = dotd(ab, cp), d6 = dotd(ac, cp);
+  if (d6 >= 0 && d5 <= d6) return dist(c);
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) return dist(add(a, ac, d2 / (d2 - d6)));
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const D bc = sub(c, b);
+    return dist(add(b, bc, (d4 - d3) / ((d4 - d3) + (d5 - d6))));
+  }
+  const double denom = 1 / (va + vb + vc);
+  return dist(add(add(a, ab, vb * denom), ac, vc * denom));
+}
+
+}  // namespace
+
+TEST(Levels, RatesNestAndEveryVertexSurvivesIntoTheFinerLevel) {
+  for (bool displaced : {false, true}) {
+    Scene scene = sheetScene(displaced);
+    ScenePatchSource source(scene, true);
+    LevelSet levels{4.f, 9};
+    LatticeArena arena;
+    int doubled = 0, kept = 0, snapped = 0;
+    for (size_t p = 0; p < source.size(); ++p)
+      source.visit(p, [&](const LevelPatch& patch) {
+        for (int l = 0; l + 1 < levels.count; ++l) {
+          const LevelLattice* coarse = makeLevelLattice(patch, levels, l, &arena);
+          const LevelLattice* fine = makeLevelLattice(patch, levels, l + 1, &arena);
+          const PatchRates &c = coarse->rates, &f = fine->rates;
+          for (int e = 0; e < 4; ++e) {
+            EXPECT_TRUE(f.edge[e] == c.edge[e] || f.edge[e] == 2 * c.edge[e]) << e;
+            (f.edge[e] == c.edge[e] ? kept : doubled)++;
+          }
+          EXPECT_TRUE(f.nu == c.nu || f.nu == 2 * c.nu);
+          EXPECT_TRUE(f.nv == c.nv || f.nv == 2 * c.nv);
+          // Every coarse vertex, snapped boundary vertices included, is a fine vertex bit for bit.
+          std::set<Bits> fineBits;
+          for (size_t v = 0; v < fine->vertexCount(); ++v) fineBits.insert(bitsOf(fine->position[v]));
+          for (int j = 0; j <= c.nv; ++j)
+            for (int i = 0; i <= c.nu; ++i) {
+              const Vec3f q = coarse->position[j * coarse->row() + i];
+              EXPECT_TRUE(fineBits.count(bitsOf(q))) << "level " << l << " vertex " << i << "," << j;
+              int k;
+              const int e = boundaryEdge(c, i, j, &k);
+              if (e >= 0 && c.edge[e] < ((e == 0 || e == 2) ? c.nu : c.nv)) ++snapped;
+              // Interior vertices keep their lattice place too.
+              if (e < 0) {
+                const int fi = i * (f.nu / c.nu), fj = j * (f.nv / c.nv);
+                EXPECT_EQ(bitsOf(fine->position[fj * fine->row() + fi]), bitsOf(q));
+              }
+            }
+        }
+      });
+    EXPECT_GT(doubled, 0);
+    EXPECT_GT(kept, 0);
+    EXPECT_GT(snapped, 0);  // the test met snapped boundary vertices
+  }
+}
+
+TEST(Levels, CorrespondingPointsLieOnTheCoarseSurface) {
+  Scene scene = sheetScene(true, false);
+  ScenePatchSource source(scene, true);
+  LevelSet levels{4.f, 8};
+  LatticeArena arena;
+  double worst = 0;
+  size_t checked = 0, moved = 0;
+  for (size_t p = 0; p < source.size(); ++p)
+    source.visit(p, [&](const LevelPatch& patch) {
+      for (int l = 1; l < levels.count; ++l) {
+        const LevelLattice* coarse = makeLevelLattice(patch, levels, l - 1, &arena);
+        const LevelLattice* fine = makeLevelLattice(patch, levels, l, &arena);
+        if (fine->rates == coarse->rates) continue;
+        const int crow = coarse->row();
+        for (size_t v = 0; v < fine->vertexCount(); ++v) {
+          const Vec3f q = fine->coarsePosition[v];
+          double best = 1e30;
+          // The coarse cells around the vertex's parameters.
+          const int fi = int(v % fine->row()), fj = int(v / fine->row());
+          const int ci = fi * coarse->rates.nu / fine->rates.nu, cj = fj * coarse->rates.nv / fine->rates.nv;
+          for (int j = std::max(cj - 1, 0); j < std::min(cj + 2, coarse->rates.nv); ++j)
+            for (int i = std::max(ci - 1, 0); i < std::min(ci + 2, coarse->rates.nu); ++i) {
+              const Vec3f* P = coarse->position;
+              const int v00 = j * crow + i;
+              best = std::min({best, pointTriangleDistance(q, P[v00], P[v00 + 1], P[v00 + crow + 1]),
+                               pointTriangleDistance(q, P[v00], P[v00 + crow + 1], P[v00 + crow])});
+            }
+          worst = std::max(worst, best);
+          ++checked;
+          moved += !(q == fine->position[v]);
+        }
+      }
+    });
+  EXPECT_GT(checked, 1000u);
+  EXPECT_GT(moved, 100u);  // the levels differ: the sheet is curved and displaced
+  EXPECT_LT(worst, 1e-5) << "of " << checked;  // patches about 1 m across
+}
+
+TEST(Levels, NeighboursShareBoundaryCorrespondenceBitForBit) {
+  for (bool displaced : {false, true}) {
+    Scene scene = sheetScene(displaced);
+    ScenePatchSource source(scene, true);
+    LevelSet levels{4.f, 9};
+    LatticeArena arena;
+    for (int l = 1; l < levels.count; ++l) {
+      // Boundary vertex bits -> corresponding point bits, from every patch that has the vertex.
+      std::map<Bits, std::set<Bits>> seen;
+      std::map<Bits, int> patchesWith;
+      for (size_t p = 0; p < source.size(); ++p)
+        source.visit(p, [&](const LevelPatch& patch) {
+          const LevelLattice* L = makeLevelLattice(patch, levels, l, &arena);
+          std::set<Bits> mine;
+          for (int j = 0; j <= L->rates.nv; ++j)
+            for (int i = 0; i <= L->rates.nu; ++i) {
+              int k;
+              if (boundaryEdge(L->rates, i, j, &k) < 0) continue;
+              const int v = j * L->row() + i;
+              seen[bitsOf(L->position[v])].insert(bitsOf(L->coarsePosition[v]));
+              mine.insert(bitsOf(L->position[v]));
+            }
+          for (const Bits& b : mine) patchesWith[b]++;
+        });
+      int shared = 0;
+      for (auto& [vertex, corresponding] : seen) {
+        EXPECT_EQ(corresponding.size(), 1u) << "level " << l;
+        shared += patchesWith[vertex] > 1;
+      }
+      EXPECT_GT(shared, 10) << "level " << l;
+    }
+  }
+}
+
+TEST(Levels, LatticeBoxesHoldEveryBlend) {
+  Scene scene = sheetScene(true);
+  ScenePatchSource source(scene, true);
+  LevelSet levels{4.f, 7};
+  LatticeArena arena;
+  source.visit(3, [&](const LevelPatch& patch) {
+    const LevelLattice* L = makeLevelLattice(patch, levels, 6, &arena);
+    const int row = L->row();
+    for (int j = 0; j < L->rates.nv; ++j)
+      for (int i = 0; i < L->rates.nu; ++i) {
+        // The leaf that holds cell (i, j) must hold both ends of each vertex's blend segment.
+        int node = 0;
+        while (L->nodes[node].right >= 0) {
+          const LatticeNode& left = L->nodes[node + 1];
+          node = (i >= left.u0 && i < left.u1 && j >= left.v0 && j < left.v1) ? node + 1 : L->nodes[node].right;
+        }
+        for (int v : {j * row + i, j * row + i + 1, (j + 1) * row + i, (j + 1) * row + i + 1})
+          for (float w : {0.f, 0.3f, 1.f}) {
+            const Vec3f b = L->coarsePosition[v] + (L->position[v] - L->coarsePosition[v]) * w;
+            EXPECT_TRUE(L->nodes[node].box.contains(b));
+          }
+      }
+    EXPECT_EQ(L->nodes[0].u1, L->rates.nu);
+    EXPECT_GE(L->rates.nu, 16);
+  });
+}
+
+}  // namespace razor

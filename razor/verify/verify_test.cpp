@@ -1,0 +1,257 @@
+#include "razor/verify/verify.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "razor/core/error.h"
+#include "razor/scene/obj_reader.h"
+#include "razor/scene/scene_file.h"
+
+namespace razor::verify {
+
+namespace {
+
+// Prints what a case measured, so a failing test shows its counts and notes.
+std::string explain(const CaseResult& r) { return r.toJson().dump(1); }
+
+#define EXPECT_CASE_PASSES(result)                          \
+  do {                                                      \
+    const CaseResult& r_ = (result);                        \
+    EXPECT_EQ(r_.status, Status::Pass) << explain(r_);      \
+    EXPECT_EQ(r_.crashes, 0u) << explain(r_);               \
+    EXPECT_GT(r_.counts.rays, 0u) << explain(r_);           \
+  } while (0)
+
+const std::string kCorpus = RAZOR_SOURCE_DIR "/../shared/corpus";
+
+}  // namespace
+
+// Topology and generated geometry ----------------------------------------------------------
+
+TEST(Topology, GeneratedClosedMeshesAreClosedAndOrientedOutward) {
+  for (const Mesh& m : {uvSphere(16, 8, 1), boxMesh({-1, -1, -1}, {1, 1, 1}), pyramidMesh()}) {
+    EXPECT_FALSE(openEdgeProblem(m).has_value()) << m.name;
+    const std::vector<int> sense = outwardFaceSense(m);
+    // The generators wind every face outward already.
+    for (int s : sense) EXPECT_EQ(s, 1) << m.name;
+  }
+}
+
+TEST(Topology, AnOpenMeshNamesItsFirstBorderEdge) {
+  const std::optional<std::string> problem = openEdgeProblem(planeMesh(2, 1));
+  ASSERT_TRUE(problem.has_value());
+  EXPECT_NE(problem->find("edge v1-v2"), std::string::npos) << *problem;
+  EXPECT_NE(problem->find("used by 1 face"), std::string::npos) << *problem;
+  EXPECT_THROW(outwardFaceSense(planeMesh(2, 1)), Error);
+}
+
+TEST(Topology, FlippedFacesAreReorientedAndInsideOutMeshesTurned) {
+  Mesh box = boxMesh({-1, -1, -1}, {1, 1, 1});
+  // Flip face 2 and, separately, the whole mesh.
+  std::reverse(box.faceVertexIndices.begin() + 8, box.faceVertexIndices.begin() + 12);
+  box.finalize();
+  std::vector<int> sense = outwardFaceSense(box);
+  EXPECT_EQ(sense, (std::vector<int>{1, 1, -1, 1, 1, 1}));
+  std::reverse(box.faceVertexIndices.begin(), box.faceVertexIndices.end());
+  box.finalize();
+  sense = outwardFaceSense(box);
+  int flipped = 0;
+  for (int s : sense) flipped += s == -1;
+  EXPECT_EQ(flipped, 5);
+}
+
+TEST(Probe, AllCrossingsOfARayThroughASphereAreOneEnteringAndOneLeaving) {
+  const Mesh sphere = uvSphere(16, 8, 1);
+  Scene scene = singleMeshScene(sphere);
+  GridKdTree engine;
+  engine.build(scene, constantEdge(0.1f));
+  const std::vector<int> patchSense = patchSenses(scene, {outwardFaceSense(sphere)});
+  const std::vector<Crossing> x = allCrossings(engine, Ray{{0.1f, 0.2f, -5}, {0, 0, 1}}, &patchSense);
+  ASSERT_EQ(x.size(), 2u);
+  EXPECT_EQ(x[0].sense, -1);
+  EXPECT_EQ(x[1].sense, 1);
+  EXPECT_NEAR(x[0].t, 5 - std::sqrt(1 - 0.05f), 0.06);  // the facets lie inside the sphere
+  EXPECT_EQ(countDoubles(x), 0);
+}
+
+// The user-facing check ----------------------------------------------------------------------
+
+TEST(Watertight, ClosedMeshesAtTheScalesOfEmbreesSuiteLeakNoRay) {
+  struct Setup {
+    Mesh mesh;
+    float scale;
+    Vec3f offset;
+  };
+  const Setup setups[] = {{uvSphere(50, 25, 2), 1, Vec3f(0.f)},
+                          {uvSphere(50, 25, 2), 1, {148376, 1234, -223423}},  // Embree's offset
+                          {pyramidMesh(), 1e-4f, Vec3f(0.f)},
+                          {boxMesh({-1, -1, -1}, {1, 1, 1}), 1e6f, Vec3f(0.f)}};
+  for (const Setup& s : setups) {
+    WatertightOptions o;
+    o.rays = 3000;
+    o.scale = s.scale;
+    o.offset = s.offset;
+    const WatertightResult w = verifyWatertight(s.mesh, o);
+    EXPECT_CASE_PASSES(w.result);
+    EXPECT_EQ(w.result.counts.misses, 0u) << explain(w.result);
+    EXPECT_GE(w.result.counts.rays, 2900u) << explain(w.result);  // nearly every point was found inside
+  }
+}
+
+TEST(Watertight, RefusesAnOpenMeshNamingTheEdge) {
+  try {
+    verifyWatertight(planeMesh(1, 1), {});
+    FAIL() << "an open mesh was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not closed"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Watertight, SweepsEdgeTargetsFromOneCellToThousands) {
+  const Mesh sphere = uvSphere(24, 12, 1);
+  for (float edge : {2.f, 0.5f, 0.1f, 0.02f}) {
+    WatertightOptions o;
+    o.rays = 1500;
+    o.edge = edge;
+    const WatertightResult w = verifyWatertight(sphere, o);
+    EXPECT_CASE_PASSES(w.result);
+  }
+}
+
+// The hard cases ---------------------------------------------------------------------------
+
+TEST(HardCases, RaysThroughSharedVerticesAndEdgesFindExactlyOneCrossing) {
+  EXPECT_CASE_PASSES(caseSharedVerticesAndEdges(3000));
+}
+
+TEST(HardCases, GrazingRaysNeverMissAClosedBoxNorCrossItTwice) { EXPECT_CASE_PASSES(caseGrazingBox(3000)); }
+
+TEST(HardCases, TinyScaleIsWatertightAndSpawnedRaysDoNotSelfIntersect) {
+  EXPECT_CASE_PASSES(caseScale("scale_1e-4", 1e-4f, Vec3f(0.f), 3000));
+}
+
+TEST(HardCases, HugeScaleIsWatertightAndSpawnedRaysDoNotSelfIntersect) {
+  EXPECT_CASE_PASSES(caseScale("scale_1e6", 1e6f, Vec3f(0.f), 3000));
+}
+
+TEST(HardCases, FarFromTheOriginIsWatertightAndSpawnedRaysDoNotSelfIntersect) {
+  EXPECT_CASE_PASSES(caseScale("offset_1.5e5", 1, Vec3f(1.5e5f), 3000));
+}
+
+TEST(HardCases, TinyMicropolygonsAreHitAtTheirCentroidsFromFarAway) { EXPECT_CASE_PASSES(caseTinyMicropolygons(3000)); }
+
+TEST(HardCases, DegeneratePatchesBuildTraceAndRender) { EXPECT_CASE_PASSES(caseDegeneratePatches(3000)); }
+
+TEST(HardCases, DuplicatedGeometryBuildsAndKeepsTheClosestHit) { EXPECT_CASE_PASSES(caseDuplicatedGeometry(2000)); }
+
+TEST(HardCases, NanAndInfRaysReturnWithoutHangingOrLying) { EXPECT_CASE_PASSES(caseNanInfRays(4000)); }
+
+TEST(HardCases, NanAndInfGeometryIsRefusedOrHarmlessAndReported) {
+  const CaseResult r = caseNanInfGeometry();
+  EXPECT_EQ(r.status, Status::Pass) << explain(r);
+  EXPECT_EQ(r.crashes, 0u) << explain(r);
+  EXPECT_EQ(r.nanPixels, 0u) << explain(r);
+}
+
+TEST(HardCases, NoShadowAcneOnAConvexSphereAtAnyScale) {
+  for (float scale : {1e-4f, 1.f, 1e4f}) {
+    const CaseResult r = caseShadowAcne(scale);
+    EXPECT_CASE_PASSES(r);
+    EXPECT_EQ(r.details.value("occlusion_rays_blocked", uint64_t(1)), 0u) << explain(r);
+    EXPECT_GT(r.details.value("lit_pixels", uint64_t(0)), 100u) << explain(r);
+  }
+}
+
+TEST(HardCases, NoLightLeaksPastABlockerAtAnyScale) {
+  for (float scale : {1e-4f, 1.f, 1e4f}) EXPECT_CASE_PASSES(caseLightLeak(scale));
+}
+
+TEST(HardCases, LodPoppingBetweenConsecutiveFramesIsBounded) {
+  const CaseResult r = caseTemporalStability();
+  EXPECT_EQ(r.status, Status::Pass) << explain(r);
+  std::printf("temporal stability: %s\n", r.details.dump().c_str());
+}
+
+TEST(HardCases, ExtremeOpenSubdivCagesBuildAndClosedOnesAreWatertight) {
+  if (!std::filesystem::exists(kCorpus + "/opensubdiv")) GTEST_SKIP() << "no corpus at " << kCorpus;
+  // The named extremes first, with their expected topology.
+  struct Expect {
+    const char* file;
+    bool closed;
+  };
+  for (const Expect& e : {Expect{"catmark_pole360.obj", false}, Expect{"catmark_nonman_quadpole360.obj", false},
+                          Expect{"catmark_cube.obj", true}, Expect{"catmark_torus.obj", true},
+                          Expect{"catmark_hole_test1.obj", true}}) {
+    const Mesh m = readObj(kCorpus + "/opensubdiv/" + e.file, SubdivisionScheme::Bilinear, e.file);
+    EXPECT_EQ(!openEdgeProblem(m).has_value(), e.closed) << e.file << ": " << openEdgeProblem(m).value_or("closed");
+  }
+  const CaseResult r = caseCorpus(kCorpus, 400);
+  EXPECT_CASE_PASSES(r);
+  EXPECT_GT(r.details.value("closed_and_verified", 0), 10) << explain(r);
+}
+
+TEST(Suite, RunsEveryCaseAndSummarisesThem) {
+  SuiteOptions o;
+  o.rays = 200;
+  o.only = {"grazing_box", "corpus_cages"};
+  std::vector<std::string> seen;
+  const std::vector<CaseResult> results = runAll(o, [&](const std::string& name) { seen.push_back(name); });
+  EXPECT_EQ(seen.size(), results.size());
+  const nlohmann::json j = suiteJson(results);
+  EXPECT_EQ(j["cases"].size(), results.size());
+  EXPECT_EQ(j["totals"]["cases_skipped"], 1);  // the corpus, without --corpus
+  EXPECT_EQ(results.size(), 2u);
+  EXPECT_EQ(caseNames().size(), 18u);
+  o.only = {"no_such_case"};
+  EXPECT_THROW(runAll(o), Error);
+  const std::string table = suiteTable(results);
+  EXPECT_NE(table.find("grazing_box"), std::string::npos);
+}
+
+// Every fuzz seed and every saved fuzz finding (fuzz/crashes/) through the parsers as the app
+// calls them: a mesh or scene, or a razor::Error; nothing else escapes. Under
+// `make test-sanitize` this replays the findings with ASan + UBSan as well.
+TEST(FuzzRegressions, SeedsAndSavedFindingsGiveAMeshOrAClearError) {
+  namespace fs = std::filesystem;
+  // As the scene target runs them: each input as scene.json beside the OBJ files of scenes/.
+  const fs::path scratch = fs::temp_directory_path() / ("razor-fuzz-replay-" + std::to_string(::getpid()));
+  fs::create_directories(scratch);
+  std::error_code ec;
+  for (const char* scene : {"anim", "cornell", "plane_under_light"})
+    for (const auto& entry : fs::directory_iterator(fs::path(RAZOR_SOURCE_DIR) / "scenes" / scene, ec))
+      if (entry.path().extension() == ".obj")
+        fs::copy_file(entry.path(), scratch / entry.path().filename(), fs::copy_options::overwrite_existing, ec);
+  int inputs = 0;
+  for (const char* dir : {"fuzz/corpus/obj", "fuzz/corpus/scene", "fuzz/crashes"}) {
+    for (const auto& entry : fs::directory_iterator(fs::path(RAZOR_SOURCE_DIR) / dir, ec)) {
+      const std::string name = entry.path().filename().string();
+      if (!entry.is_regular_file() || name == "README.md") continue;
+      const bool scene = entry.path().extension() == ".json" || name.rfind("scene_file-", 0) == 0;
+      ++inputs;
+      try {
+        if (scene) {
+          fs::copy_file(entry.path(), scratch / "scene.json", fs::copy_options::overwrite_existing);
+          loadSceneFile((scratch / "scene.json").string());
+        } else {
+          readObj(entry.path().string(), SubdivisionScheme::Bilinear, "replay");
+        }
+      } catch (const Error&) {
+      } catch (const std::exception& e) {
+        ADD_FAILURE() << entry.path() << " threw " << e.what() << " (not a razor::Error)";
+      }
+    }
+  }
+  fs::remove_all(scratch, ec);
+  EXPECT_GT(inputs, 10);
+}
+
+TEST(Warnings, OverflowingTransformsAreReportedCleanScenesAreNot) {
+  Scene scene = singleMeshScene(boxMesh({-1, -1, -1}, {1, 1, 1}), Transform::scale(Vec3f(1e30f)) * Transform::scale(Vec3f(1e30f)));
+  EXPECT_EQ(geometryWarnings(scene).size(), 1u);
+  EXPECT_TRUE(geometryWarnings(singleMeshScene(boxMesh({-1, -1, -1}, {1, 1, 1}))).empty());
+}
+
+}  // namespace razor::verify

@@ -1,0 +1,238 @@
+#!/usr/bin/env python3
+"""The robustness report (issue 7): run the fuzzers, and merge their counts with those of
+`razor verify all` (and of the sanitizer test run, when there is one) into
+results/robustness.json and paper_figures/ROBUSTNESS.md. Standard library only.
+
+  scripts/robustness_report.py fuzz --build-dir build-fuzz --seconds 60 --out results/fuzz.json
+  scripts/robustness_report.py report --verify results/verify.json --fuzz results/fuzz.json \\
+      [--sanitize build-asan/sanitize.xml] --json results/robustness.json --md paper_figures/ROBUSTNESS.md
+
+`fuzz` exits 1 when a target crashed, leaked, hung or ran out of memory (libFuzzer saves the
+reproducer under fuzz/crashes/). `report` writes what it is given and exits 0; every number in
+the Markdown comes from the JSON it writes beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import shutil
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+TARGETS = {
+    # target: (seed corpus, dictionary)
+    "obj_reader": ("fuzz/corpus/obj", "fuzz/obj.dict"),
+    "scene_file": ("fuzz/corpus/scene", "fuzz/scene.dict"),
+}
+STATUS_LINE = re.compile(r"^#(\d+)\s+(INITED|NEW|REDUCE|pulse|DONE|RELOAD)\s+cov: (\d+) ft: (\d+) corp: (\d+)/")
+STAT_LINE = re.compile(r"^stat::(\w+):\s+(\d+)")
+
+
+def parse_fuzz_log(text: str) -> dict:
+    """Counts of one libFuzzer run from its output."""
+    result = {"execs": 0, "coverage_edges": 0, "features": 0, "corpus_units": 0, "initial_coverage_edges": 0,
+              "new_units": 0, "peak_rss_mb": 0, "execs_per_second": 0}
+    for line in text.splitlines():
+        m = STATUS_LINE.match(line)
+        if m:
+            result["execs"] = max(result["execs"], int(m.group(1)))
+            result["coverage_edges"] = int(m.group(3))
+            result["features"] = int(m.group(4))
+            result["corpus_units"] = int(m.group(5))
+            if m.group(2) == "INITED":
+                result["initial_coverage_edges"] = int(m.group(3))
+        s = STAT_LINE.match(line)
+        if s:
+            key = {"number_of_executed_units": "execs", "new_units_added": "new_units", "peak_rss_mb": "peak_rss_mb",
+                   "average_exec_per_sec": "execs_per_second"}.get(s.group(1))
+            if key:
+                result[key] = int(s.group(2))
+    findings = [line for line in text.splitlines()
+                if line.startswith("==") and ("ERROR" in line or "WARNING" in line)
+                or "deadly signal" in line or "Test unit written to" in line
+                or "runtime error:" in line or "ALARM: working on the last Unit for" in line
+                or "out-of-memory" in line or "uncaught exception" in line.lower()]
+    result["findings"] = findings[:20]
+    return result
+
+
+def run_fuzzers(args: argparse.Namespace) -> int:
+    build = Path(args.build_dir)
+    crashes = REPO / "fuzz" / "crashes"
+    crashes.mkdir(parents=True, exist_ok=True)
+    out = {"seconds_per_target": args.seconds, "targets": {}}
+    failed = False
+    for target, (seeds, dictionary) in TARGETS.items():
+        binary = build / "fuzz" / f"fuzz_{target}"
+        if not binary.exists():
+            print(f"robustness: {binary} is missing (build it with `make fuzz`)", file=sys.stderr)
+            return 2
+        corpus = build / f"corpus-{target}"
+        corpus.mkdir(parents=True, exist_ok=True)
+        for seed in (REPO / seeds).iterdir():
+            if seed.is_file() and not (corpus / seed.name).exists():
+                shutil.copy(seed, corpus / seed.name)
+        command = [str(binary), str(corpus), f"-dict={REPO / dictionary}", f"-max_total_time={args.seconds}",
+                   "-max_len=8192", "-timeout=10", "-rss_limit_mb=2048", "-malloc_limit_mb=2048",
+                   "-print_final_stats=1", f"-artifact_prefix={crashes}/{target}-"]
+        started = time.monotonic()
+        proc = subprocess.run(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                              errors="replace", timeout=args.seconds + 600)
+        log = build / f"fuzz_{target}.log"
+        log.write_text(proc.stdout)
+        counts = parse_fuzz_log(proc.stdout)
+        counts["wall_seconds"] = round(time.monotonic() - started, 1)
+        counts["exit_code"] = proc.returncode
+        counts["crashes"] = 0 if proc.returncode == 0 else 1
+        counts["log"] = str(log.relative_to(REPO)) if log.is_relative_to(REPO) else str(log)
+        counts["reproducers"] = sorted(str(p.relative_to(REPO)) for p in crashes.glob(f"{target}-*"))
+        out["targets"][target] = counts
+        failed |= proc.returncode != 0
+        print(f"fuzz_{target}: {counts['execs']} inputs in {counts['wall_seconds']} s, coverage {counts['coverage_edges']} "
+              f"edges ({counts['initial_coverage_edges']} from the seeds), {counts['corpus_units']} corpus units, "
+              f"exit {proc.returncode}" + (f"; reproducer(s): {', '.join(counts['reproducers'])}" if proc.returncode else ""))
+        for line in counts["findings"]:
+            print(f"    {line}")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
+    return 1 if failed else 0
+
+
+def sanitize_counts(path: Path) -> dict | None:
+    """Tests run and failed from ctest's JUnit XML of the sanitizer build."""
+    if not path or not path.exists():
+        return None
+    root = ElementTree.parse(path).getroot()
+    suites = [root] if root.tag == "testsuite" else list(root.iter("testsuite"))
+    tests = failures = skipped = 0
+    failed_names = []
+    for suite in suites:
+        for case in suite.iter("testcase"):
+            tests += 1
+            if case.find("failure") is not None or case.find("error") is not None:
+                failures += 1
+                failed_names.append(case.get("name"))
+            elif case.find("skipped") is not None or case.get("status") == "notrun":
+                skipped += 1
+    return {"tests": tests, "failed": failures, "skipped": skipped, "failed_tests": failed_names[:50], "source": str(path)}
+
+
+def write_report(args: argparse.Namespace) -> int:
+    verify = json.loads(Path(args.verify).read_text()) if args.verify and Path(args.verify).exists() else None
+    fuzz = json.loads(Path(args.fuzz).read_text()) if args.fuzz and Path(args.fuzz).exists() else None
+    sanitize = sanitize_counts(Path(args.sanitize)) if args.sanitize else None
+    merged = {"verify": verify, "fuzz": fuzz, "sanitize": sanitize}
+    totals = {}
+    if verify:
+        t = verify["totals"]
+        totals.update({"rays": t["rays"], "misses": t["misses"], "double_hits": t["double_hits"],
+                       "winding_errors": t["winding_errors"], "nan_pixels": t["nan_pixels"],
+                       "verify_crashes": t["crashes"], "cases": t["cases"], "cases_failed": t["cases_failed"],
+                       "cases_skipped": t["cases_skipped"]})
+    if fuzz:
+        totals["inputs_fuzzed"] = sum(v["execs"] for v in fuzz["targets"].values())
+        totals["fuzz_crashes"] = sum(v["crashes"] for v in fuzz["targets"].values())
+    if sanitize:
+        totals["sanitizer_tests"] = sanitize["tests"]
+        totals["sanitizer_failures"] = sanitize["failed"]
+    merged["totals"] = totals
+    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.json).write_text(json.dumps(merged, indent=2) + "\n")
+    Path(args.md).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.md).write_text(markdown(merged, Path(args.json)))
+    print(f"wrote {args.json} and {args.md}")
+    return 0
+
+
+def markdown(m: dict, json_path: Path) -> str:
+    lines = ["# Robustness report", "",
+             f"Generated by `make robustness` from `{json_path.name}` (every number below is in it).", ""]
+    t = m["totals"]
+    lines += ["## Totals", "", "| what | count |", "|---|---:|"]
+    names = [("rays", "rays tried"), ("misses", "misses"), ("double_hits", "double hits"),
+             ("winding_errors", "winding errors"), ("nan_pixels", "NaN pixels"), ("verify_crashes", "crashes in the hard cases"),
+             ("cases", "hard cases"), ("cases_failed", "hard cases failed"), ("cases_skipped", "hard cases skipped"),
+             ("inputs_fuzzed", "inputs fuzzed"), ("fuzz_crashes", "fuzz crashes"),
+             ("sanitizer_tests", "tests under ASan + UBSan"), ("sanitizer_failures", "tests failed under ASan + UBSan")]
+    for key, label in names:
+        if key in t:
+            lines.append(f"| {label} | {t[key]} |")
+    v = m.get("verify")
+    if v:
+        lines += ["", "## Hard cases (`razor verify all`)", "",
+                  f"{v.get('version', '')}; {v.get('rays_per_experiment', '?')} rays per experiment; corpus: "
+                  f"`{v.get('corpus') or 'none'}`.", "",
+                  "| case | status | rays | misses | double hits | winding errors | occluded misses | wrong closest | NaN pixels | crashes |",
+                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for c in v["cases"]:
+            lines.append(f"| {c['name']} | {c['status']} | {c['rays']} | {c['misses']} | {c['double_hits']} | "
+                         f"{c['winding_errors']} | {c['occluded_misses']} | {c['wrong_closest']} | {c['nan_pixels']} | {c['crashes']} |")
+        notes = [(c["name"], n) for c in v["cases"] for n in c.get("notes", [])]
+        if notes:
+            lines += ["", "Notes:", ""]
+            lines += [f"- **{name}**: {note}" for name, note in notes]
+        measured = []
+        for c in v["cases"]:
+            d = c.get("details", {})
+            if c["name"] == "temporal_stability" and "lod_popping_mean_abs_change_relative_to_mean" in d:
+                measured.append(f"- LOD popping (frame 1 seen with frame 0's tessellation vs its own): mean "
+                                f"{d['lod_popping_mean_abs_change_relative_to_mean']:.4%} of the image mean, "
+                                f"{d['lod_popping_pixels_changed_over_1pct_of_mean']} of {d['pixels']} pixels over 1%; "
+                                f"bound {d['lod_popping_bound']:.0%}. Consecutive frames (motion and popping): mean "
+                                f"{d['consecutive_frames_mean_abs_change_relative_to_mean']:.2%}.")
+            if c["name"] == "nan_inf_rays" and "slowdown" in d:
+                measured.append(f"- NaN/Inf ray batch: {d['slowdown']:.1f}x the time of as many ordinary rays "
+                                f"({d['queries']} queries; Embree's bound is 2.5x).")
+            if c["name"].startswith("shadow_acne") and "occlusion_rays_blocked" in d:
+                measured.append(f"- {c['name']}: {d['occlusion_rays_blocked']} of {d['occlusion_rays']} occlusion rays "
+                                f"blocked by the convex sphere itself, {d['self_shadowed_pixels']} self-shadowed pixels "
+                                f"({d['lit_pixels']} lit).")
+        if measured:
+            lines += ["", "Measured:", ""] + measured
+    f = m.get("fuzz")
+    if f:
+        lines += ["", f"## Fuzzing (libFuzzer, ASan + UBSan, {f['seconds_per_target']} s per target)", "",
+                  "| target | inputs | inputs/s | coverage (edges) | from seeds | corpus units | peak RSS MB | crashes |",
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        for name, c in f["targets"].items():
+            lines.append(f"| fuzz_{name} | {c['execs']} | {c['execs_per_second']} | {c['coverage_edges']} | "
+                         f"{c['initial_coverage_edges']} | {c['corpus_units']} | {c['peak_rss_mb']} | {c['crashes']} |")
+        for name, c in f["targets"].items():
+            for r in c.get("reproducers", []):
+                lines.append(f"- fuzz_{name} reproducer: `{r}`")
+            for line in c.get("findings", []):
+                lines.append(f"- fuzz_{name}: `{line.strip()}`")
+    s = m.get("sanitize")
+    if s:
+        lines += ["", "## Test suite under AddressSanitizer + UndefinedBehaviorSanitizer (`make test-sanitize`)", "",
+                  f"{s['tests']} tests, {s['failed']} failed, {s['skipped']} skipped."]
+        for name in s["failed_tests"]:
+            lines.append(f"- failed: `{name}`")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True)
+    fz = sub.add_parser("fuzz", help="run each fuzz target for a bounded time")
+    fz.add_argument("--build-dir", default="build-fuzz")
+    fz.add_argument("--seconds", type=int, default=60)
+    fz.add_argument("--out", default="results/fuzz.json")
+    rp = sub.add_parser("report", help="merge the counts into JSON and Markdown")
+    rp.add_argument("--verify", default="results/verify.json")
+    rp.add_argument("--fuzz", default="results/fuzz.json")
+    rp.add_argument("--sanitize", default="build-asan/sanitize.xml")
+    rp.add_argument("--json", default="results/robustness.json")
+    rp.add_argument("--md", default="paper_figures/ROBUSTNESS.md")
+    args = p.parse_args(argv)
+    return run_fuzzers(args) if args.command == "fuzz" else write_report(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
