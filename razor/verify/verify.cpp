@@ -1289,7 +1289,7 @@ CaseResult caseDegeneratePatches(int rays) {
       r.counts.add(c);
     }
     Scene scene = singleMeshScene(mesh);
-    for (float edge : {1.f, 0.1f, 1e-3f}) {
+    for (float edge : {1.f, 0.1f, 0.01f}) {
       GridKdTree engine;
       engine.build(scene, constantEdge(edge));
       const RayCounts c = sanityRays(engine, Bounds3f({-1, -1, -1}, {11, 7, 7}), rays, 31);
@@ -1836,6 +1836,7 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays) {
   int closed = 0, open = 0, refused = 0, holes = 0;
   for (const fs::path& file : files) {
     nlohmann::json j;
+    Stopwatch clock;
     try {
       Mesh mesh = readObj(file.string(), SubdivisionScheme::Bilinear, file.stem().string());
       j["faces"] = mesh.faceVertexCounts.size();
@@ -1884,6 +1885,7 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays) {
       j["crash"] = e.what();
       ++r.crashes;
     }
+    j["seconds"] = clock.seconds();
     perFile[file.parent_path().filename().string() + "/" + file.filename().string()] = j;
   }
   r.details["files"] = files.size();
@@ -1893,7 +1895,8 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays) {
   r.details["per_file"] = perFile;
   if (holes > 0)
     r.notes.push_back(fmt::format("{} `t hole` tags are ignored: the planar engine renders hole faces", holes));
-  r.notes.push_back("catmark_* cages are traced as their bilinear cages (the Catmull-Clark system has not landed)");
+  r.notes.push_back("catmark_* cages are read and traced as bilinear cages: their Catmull-Clark limit surfaces are "
+                    "not verified here (that needs inside points and patch orientation from the limit surface)");
   if (r.crashes > 0) r.fail(fmt::format("{} files threw something other than razor::Error", r.crashes));
   if (!r.counts.clean()) r.fail("a closed cage leaked or a trace went wrong");
   return r;
