@@ -12,6 +12,10 @@ struct SurfaceHit {
   float t = kInfinity;
   Vec3f position;       // from barycentrics, not origin + t * direction (smaller error)
   Vec3f positionError;  // conservative absolute error bound of `position`
+  // How far the same surface may lie from `position` for another ray: rays at other scales see
+  // other blends of the two levels (multiresolution engines; 0 for fixed tessellations).
+  // Rays leaving the surface start at least this far off it.
+  float lodSlack = 0;
   Vec3f geometricNormal;  // unit, of the hit triangle
   Vec3f shadingNormal;    // unit, interpolated
   Vec2f uv;

@@ -503,8 +503,11 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
   const float b[3] = {h.b0, h.b1, h.b2};
   Vec3f ns(0.f);
   Vec2f uv{0, 0};
+  float slack = 0;
   for (int a = 0; a < 3; ++a) {
     const float w = h.weight[a];
+    // Any blend of the pair lies between the fine vertex and its coarse point.
+    if (L.coarsePosition) slack = std::max(slack, length(L.position[v[a]] - L.coarsePosition[v[a]]));
     const Vec3f n = w >= 1 ? L.normal[v[a]] : L.coarseNormal[v[a]] + (L.normal[v[a]] - L.coarseNormal[v[a]]) * w;
     const Vec2f t = w >= 1 ? L.uv[v[a]] : L.coarseUv[v[a]] + (L.uv[v[a]] - L.coarseUv[v[a]]) * w;
     ns += n * b[a];
@@ -514,6 +517,7 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
   s.shadingNormal = lns > 0 ? ns / lns : s.geometricNormal;
   s.uv = uv;
   s.material = L.material;
+  s.lodSlack = slack;
   return s;
 }
 

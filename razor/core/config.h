@@ -23,10 +23,11 @@
 #ifndef RAZOR_SCAN_BUILD
 #define RAZOR_SCAN_BUILD 0
 #endif
-// Per-ray adaptive level of detail with geomorphs (paper 4.1). Not implemented yet: one
-// tessellation per patch from the camera distance.
+// Per-ray adaptive level of detail with geomorphs (paper 4.1). Off (variants/uniform_lod):
+// every ray of a frame at the one level that tessellates the nearest visible geometry finely
+// enough (the paper's Figure 9 comparison).
 #ifndef RAZOR_ADAPTIVE_LOD
-#define RAZOR_ADAPTIVE_LOD 0
+#define RAZOR_ADAPTIVE_LOD 1
 #endif
 // Split-phase shading at grid vertices (paper 4.3). Not implemented yet: hit-point shading.
 #ifndef RAZOR_SPLIT_SHADING

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <x86intrin.h>
 
@@ -55,6 +56,9 @@ struct FrameStats {
   double timeTessellate = 0, timeKdBuild = 0;  // the two parts of timeBuild
   ThreadCounters counters;
   uint64_t basePatches = 0, grids = 0, micropolygons = 0, gridVertices = 0;
+  uint64_t patchesBuilt = 0;  // base patches that got any geometry (all of them, when eager)
+  int uniformLevel = -1;      // the one level of a uniform-LOD frame; -1 when adaptive
+  std::vector<uint64_t> latticesPerLevel;  // grids made per discrete level (multires engines)
   uint64_t kdNodes = 0, kdLeaves = 0, kdMaxDepth = 0;
   double kdSahCost = 0;
   uint64_t builtMemoryBytes = 0;  // grids + kD-tree made for this frame

@@ -86,7 +86,11 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   settings_.threads = options.threads > 0 ? options.threads : logicalCores();
   if (options.threads < 0 || options.threads > 1024) throw Error("--threads {} is out of range (1..1024)", options.threads);
   settings_.effects = EffectSet::fromScene(scene);
+  engine_ = makeFrameEngine();
+  settings_.engine = engine_->name();
 }
+
+Renderer::~Renderer() = default;
 
 FrameResult Renderer::render(int frame) {
   FrameResult result;
@@ -99,14 +103,20 @@ FrameResult Renderer::render(int frame) {
   tbb::global_control parallelism(tbb::global_control::max_allowed_parallelism, size_t(settings_.threads));
   tbb::task_arena arena(settings_.threads);
 
-  // Build: animate the upper graph, tessellate for this camera, build the tree.
+  // Build: animate the upper graph, then start the engine on the frame (an eager engine
+  // tessellates and builds its tree here, a lazy one only what every ray needs).
   scene_.animate(float(frame));
   const PinholeCamera camera(scene_.camera, settings_.width, settings_.height);
-  GridBuildSettings build;
+  FrameContext context;
+  context.width = settings_.width;
+  context.height = settings_.height;
+  context.micropolygonPixels = settings_.micropolygonPixels;
+  context.displacement = settings_.effects.displacement;
+  context.threads = settings_.threads;
   const float mp = settings_.micropolygonPixels;
-  build.edgeTarget = [&camera, mp](const Bounds3f& region) { return mp * camera.pixelWidthNear(region); };
-  build.displacement = settings_.effects.displacement;
-  arena.execute([&] { engine_.build(scene_, build); });
+  context.edgeTarget = [&camera, mp](const Bounds3f& region) { return mp * camera.pixelWidthNear(region); };
+  context.cameraRay = [&camera](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  arena.execute([&] { engine_->beginFrame(scene_, context); });
   stats.timeBuild = total.seconds();
 
   // Render.
@@ -114,33 +124,21 @@ FrameResult Renderer::render(int frame) {
   shading.shadowRaysPerLight = settings_.shadowRays;
   shading.aoRays = settings_.aoRays;
   shading.maxDepth = scene_.settings.maxDepth;
-  const Integrator integrator(scene_, engine_, settings_.effects, shading);
+  const Integrator integrator(scene_, *engine_, settings_.effects, shading);
   result.image = Image(settings_.width, settings_.height);
   Stopwatch renderClock;
   arena.execute([&] { renderTiles(integrator, camera, frame, &result.image, &stats.counters); });
   const double renderSeconds = renderClock.seconds();
 
   // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
-  // visibility queries.
+  // visibility queries (a lazy engine's builds happen inside them and count as trace).
   const double traceShare = stats.counters.busyCycles > 0
                                 ? double(stats.counters.traceCycles) / double(stats.counters.busyCycles)
                                 : 0;
   stats.timeTrace = renderSeconds * traceShare;
   stats.timeShade = renderSeconds - stats.timeTrace;
+  engine_->endFrame(&stats);
   stats.timeTotal = total.seconds();
-
-  const GridBuildStats& gs = engine_.buildStats();
-  stats.timeTessellate = gs.secondsTessellate;
-  stats.timeKdBuild = gs.secondsTree;
-  stats.basePatches = gs.basePatches;
-  stats.grids = gs.grids;
-  stats.micropolygons = gs.micropolygons;
-  stats.gridVertices = gs.vertices;
-  stats.kdNodes = engine_.tree().stats().nodes;
-  stats.kdLeaves = engine_.tree().stats().leaves;
-  stats.kdMaxDepth = engine_.tree().stats().maxDepth;
-  stats.kdSahCost = engine_.tree().stats().sahCost;
-  stats.builtMemoryBytes = engine_.memoryBytes();
   stats.peakMemoryBytes = peakResidentBytes();
   for (Vec3f& p : result.image.pixels)
     if (!isFinite(p)) { p = Vec3f(0.f); ++stats.nanPixels; }

@@ -1,12 +1,15 @@
-// The frame loop: animate the persistent scene graph, build this frame's grids and kD-tree,
-// render tiles over a thread pool, discard what was built. Random numbers are keyed by
+// The frame loop: animate the persistent scene graph, start the variant's engine on the frame
+// (FrameEngine: what it builds up front and what rays build lazily), render tiles over a thread
+// pool, collect the statistics and discard what was built. Random numbers are keyed by
 // (pixel, sample, dimension), so the image is bit-identical for every thread count.
 #pragma once
 
 #include <cstdint>
 #include <string>
 
-#include "razor/accel/grid_kdtree.h"
+#include <memory>
+
+#include "razor/accel/frame_engine.h"
 #include "razor/core/stats.h"
 #include "razor/render/effects.h"
 #include "razor/render/image.h"
@@ -31,6 +34,7 @@ struct ResolvedSettings {
   int shadowRays = 1, aoRays = 1;
   float micropolygonPixels = 4;
   EffectSet effects;
+  std::string engine;  // the visibility engine of this variant
 };
 
 struct FrameResult {
@@ -41,6 +45,7 @@ struct FrameResult {
 class Renderer {
  public:
   Renderer(Scene& scene, const RenderOptions& options);  // throws razor::Error on bad options
+  ~Renderer();
   FrameResult render(int frame);
   const ResolvedSettings& settings() const { return settings_; }
 
@@ -51,7 +56,7 @@ class Renderer {
   Scene& scene_;
   RenderOptions options_;
   ResolvedSettings settings_;
-  GridKdTree engine_;
+  std::unique_ptr<FrameEngine> engine_;
 };
 
 }  // namespace razor

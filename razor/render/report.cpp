@@ -36,6 +36,9 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"trace_rays_per_second", s.timeTrace > 0 ? double(total) / s.timeTrace : 0.0},
       {"shaded_hits", s.counters.shadedHits},
       {"base_patches", s.basePatches},
+      {"patches_built", s.patchesBuilt},
+      {"uniform_level", s.uniformLevel},
+      {"lattices_per_level", s.latticesPerLevel},
       {"grids", s.grids},
       {"micropolygons", s.micropolygons},
       {"grid_vertices", s.gridVertices},
@@ -68,6 +71,7 @@ nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t see
       {"ao_rays", settings.aoRays},
       {"micropolygon_pixels", settings.micropolygonPixels},
       {"effects", settings.effects.describe()},
+      {"engine", settings.engine},
       {"machine", {{"cpu", cpuModelName()}, {"logical_cores", logicalCores()}}},
   };
   j["frames"] = nlohmann::json::array();

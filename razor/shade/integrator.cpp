@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "razor/shade/secondary_rays.h"
+
 namespace razor {
 
 Vec3f offsetRayOrigin(Vec3f p, Vec3f error, Vec3f n, Vec3f w) {
@@ -33,11 +35,10 @@ Vec3f cosineHemisphere(Vec3f n, float u1, float u2) {
   return s * (r * std::cos(phi)) + t * (r * std::sin(phi)) + n * std::sqrt(std::max(0.f, 1 - u1));
 }
 
-// The point's scale for rays leaving it: the footprint the arriving ray had there.
-RayDifferential leavingDifferential(float footprint) {
-  RayDifferential d;
-  d.originScale = footprint;
-  return d;
+// The origin of a ray leaving the hit towards w: off the surface by the position's error bound
+// and by the distance at which other rays may see the surface (their own level blend).
+Vec3f leaveSurface(const SurfaceHit& hit, Vec3f w) {
+  return offsetRayOrigin(hit.position, hit.positionError + Vec3f(hit.lodSlack), hit.geometricNormal, w);
 }
 
 }  // namespace
@@ -96,32 +97,36 @@ Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleSt
     specularWeight = f;
   }
 
+  // The beam's width at the hit: the scale at which rays leaving it start.
+  const float footprint = RayScale(ray, diff).at(hit.t);
   if (maxComponent(diffuseWeight) > 0) {
-    if (effects_.anyShadows()) color += direct(hit, n, diffuseWeight, stream, counters);
-    if (effects_.ambientOcclusion) color += ambient(hit, n, diffuseWeight, stream, counters);
+    if (effects_.anyShadows()) color += direct(hit, n, footprint, diffuseWeight, stream, counters);
+    if (effects_.ambientOcclusion) color += ambient(hit, n, footprint, diffuseWeight, stream, counters);
   }
   const bool reflects = (m.type == MaterialType::Mirror && effects_.mirror) ||
                         (m.type == MaterialType::Schlick && effects_.glossy);
   if (reflects && maxComponent(specularWeight) > 0 && depth < settings_.maxDepth) {
     Ray r;
-    r.direction = n * (2 * dot(n, wo)) - wo;
-    r.origin = offsetRayOrigin(hit.position, hit.positionError, ng, r.direction);
-    RayScale scale(ray, diff);
-    color += specularWeight * radiance(r, leavingDifferential(scale.at(hit.t)), stream, counters, depth + 1);
+    r.direction = reflect(ray.direction, n);
+    r.origin = leaveSurface(hit, r.direction);
+    const RayDifferential rd = reflectedDifferential(ray, diff, hit.t, n, footprint);
+    color += specularWeight * radiance(r, rd, stream, counters, depth + 1);
   }
   return color;
 }
 
-Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStream& stream,
-                         ThreadCounters& counters) const {
+Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo,
+                         SampleStream& stream, ThreadCounters& counters) const {
   const Vec3f f = albedo * (1 / kPi);  // Lambertian BRDF
   Vec3f sum(0.f);
-  const RayDifferential shadowDiff;  // shadow rays: level of detail arrives with its issue
   if (effects_.softShadows) {
     const int count = shadowGridX_ * shadowGridY_;
     for (const QuadLight& light : scene_.quadLights) {
       const Vec3f ln = light.normal();
       const float area = light.area();
+      // The area-light pair: neighbouring samples one stratum apart on the light.
+      const RayDifferential shadowDiff =
+          areaLightDifferential(footprint, light.edge0 / float(shadowGridX_), light.edge1 / float(shadowGridY_));
       Vec3f lightSum(0.f);
       for (int s = 0; s < count; ++s) {
         const float jitterU = stream.next(), jitterV = stream.next();
@@ -135,7 +140,7 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStr
         const float cosSurface = dot(n, wi), cosLight = -dot(ln, wi);
         if (cosSurface <= 0 || cosLight <= 0 || dot(hit.geometricNormal, wi) <= 0) continue;
         Ray shadow;
-        shadow.origin = offsetRayOrigin(hit.position, hit.positionError, hit.geometricNormal, wi);
+        shadow.origin = leaveSurface(hit, wi);
         shadow.direction = y - shadow.origin;
         shadow.tMax = 1 - 1e-4f;
         if (traceOccluded(shadow, shadowDiff, RayType::AreaShadow, counters)) continue;
@@ -145,6 +150,8 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStr
     }
   }
   if (effects_.hardShadows) {
+    RayDifferential shadowDiff;  // towards a point: the footprint alone
+    shadowDiff.originScale = footprint;
     for (const PointLight& light : scene_.pointLights) {
       Vec3f toLight = light.position - hit.position;
       const float dist2 = dot(toLight, toLight);
@@ -153,7 +160,7 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStr
       const float cosSurface = dot(n, wi);
       if (cosSurface <= 0 || dot(hit.geometricNormal, wi) <= 0) continue;
       Ray shadow;
-      shadow.origin = offsetRayOrigin(hit.position, hit.positionError, hit.geometricNormal, wi);
+      shadow.origin = leaveSurface(hit, wi);
       shadow.direction = light.position - shadow.origin;
       shadow.tMax = 1 - 1e-4f;
       if (traceOccluded(shadow, shadowDiff, RayType::PointShadow, counters)) continue;
@@ -163,21 +170,20 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStr
   return sum * f;
 }
 
-Vec3f Integrator::ambient(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStream& stream,
-                          ThreadCounters& counters) const {
+Vec3f Integrator::ambient(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo,
+                          SampleStream& stream, ThreadCounters& counters) const {
   // Diffuse reflection of a uniform sky of radiance B: albedo * B * (visible fraction, cosine
   // weighted), estimated with cosine-distributed rays.
   const int count = std::max(1, settings_.aoRays);
   int visible = 0;
-  const RayDifferential aoDiff;
   for (int s = 0; s < count; ++s) {
     const float u1 = stream.next(), u2 = stream.next();
     Vec3f w = cosineHemisphere(n, u1, u2);
     if (dot(w, hit.geometricNormal) <= 0) continue;
     Ray r;
-    r.origin = offsetRayOrigin(hit.position, hit.positionError, hit.geometricNormal, w);
+    r.origin = leaveSurface(hit, w);
     r.direction = w;
-    if (!traceOccluded(r, aoDiff, RayType::AmbientOcclusion, counters)) ++visible;
+    if (!traceOccluded(r, hemisphereDifferential(footprint, w, count), RayType::AmbientOcclusion, counters)) ++visible;
   }
   return albedo * scene_.settings.background * (float(visible) / count);
 }

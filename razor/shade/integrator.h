@@ -33,9 +33,10 @@ class Integrator {
                     ThreadCounters& counters) const;
   bool traceOccluded(const Ray& ray, const RayDifferential& diff, RayType type,
                      ThreadCounters& counters) const;
-  Vec3f direct(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStream& stream,
+  // `footprint`: the arriving beam's width at the hit, where the rays these spawn start.
+  Vec3f direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo, SampleStream& stream,
                ThreadCounters& counters) const;
-  Vec3f ambient(const SurfaceHit& hit, Vec3f n, Vec3f albedo, SampleStream& stream,
+  Vec3f ambient(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo, SampleStream& stream,
                 ThreadCounters& counters) const;
 
   const Scene& scene_;

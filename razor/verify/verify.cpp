@@ -867,7 +867,7 @@ RayCounts throughLatticePoints(const GridKdTree& engine, const std::vector<Vec3f
 }
 
 // Interior lattice points of every grid and the midpoints of their micro-edges and diagonals,
-// keeping those strictly inside `inner` (the surface's border is no shared edge).
+// keeping those `interior` accepts (the surface's border is no shared edge).
 std::vector<Vec3f> latticeTargets(const GridStore& store, const std::function<bool(Vec3f)>& interior) {
   std::vector<Vec3f> out;
   for (const Grid& g : store.grids) {
@@ -1814,14 +1814,14 @@ CaseResult caseTemporalStability() {
   return r;
 }
 
-CaseResult caseCorpus(const std::string& corpusDir, int rays) {
+CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<std::string>& subdirectories) {
   CaseResult r;
   r.name = "corpus_cages";
   r.description = "every OBJ of the corpus (OpenSubdiv regression cages, common test meshes) read as a bilinear mesh: "
                   "closed ones watertight, all build and trace without a crash";
   namespace fs = std::filesystem;
   std::vector<fs::path> files;
-  for (const char* sub : {"opensubdiv", "meshes"}) {
+  for (const std::string& sub : subdirectories) {
     std::error_code ec;
     for (const auto& entry : fs::directory_iterator(fs::path(corpusDir) / sub, ec))
       if (entry.path().extension() == ".obj") files.push_back(entry.path());

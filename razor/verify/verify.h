@@ -35,7 +35,7 @@ namespace razor::verify {
 struct RayCounts {
   uint64_t rays = 0;
   uint64_t misses = 0;          // closest hit found nothing where something must be hit
-  uint64_t doubleHits = 0;      // rays with two same-sense crossings at the same t
+  uint64_t doubleHits = 0;      // rays with a double hit (see above)
   uint64_t windingErrors = 0;   // rays whose signed crossing count is not the expected one
   uint64_t occludedMisses = 0;  // occluded() said free where the geometry must block
   uint64_t wrongClosest = 0;    // the closest hit is not the nearest crossing (or wrong cell)
@@ -157,24 +157,40 @@ WatertightResult verifyWatertight(const Mesh& mesh, const WatertightOptions& opt
 // ---------------------------------------------------------------------------------------------
 // The hard cases (each generates its geometry; `rays` scales the work)
 
+// Rays exactly through shared vertices, edges and cell diagonals of fans and planes (dyadic
+// coordinates, so the rays are exact), and nearly through them: one crossing each.
 CaseResult caseSharedVerticesAndEdges(int rays);
+// Rays grazing the faces of a closed box from just inside (per depth below the face), aimed
+// from inside at its edges and corners, and lying in a face's plane.
 CaseResult caseGrazingBox(int rays);
 // A UV sphere at scale `scale` and offset: rays from inside, and shadow rays spawned from hits
 // on its outside (a convex object: none may be blocked).
 CaseResult caseScale(const std::string& name, float scale, Vec3f offset, int rays);
+// 1e-4 micropolygons hit at their centroids along the axis from up to 1e6 away (the grid,
+// cell and triangle must match) and obliquely from nearby.
 CaseResult caseTinyMicropolygons(int rays);
+// Collapsed edges, zero-area, bow-tie, denormal and huge patches, coincident vertices: build,
+// trace and render without a crash, a non-finite hit or a NaN pixel.
 CaseResult caseDegeneratePatches(int rays);
+// A closed sphere three times over (two coincident, one shifted by 1e-6).
 CaseResult caseDuplicatedGeometry(int rays);
+// NaN, Inf, zero, denormal and huge ray components, under a watchdog (a hang exits with 124).
 CaseResult caseNanInfRays(int rays);
+// Non-finite OBJ vertices (refused by the reader) and transforms that overflow (scale 1e30
+// under 1e30: harmless to the rest of the image, reported by geometryWarnings()).
 CaseResult caseNanInfGeometry();
+// A convex sphere under a large quad light and a sky at `scale`: no occlusion ray may be
+// blocked, and razor::Renderer's image must equal the unoccluded estimate sample for sample.
 CaseResult caseShadowAcne(float scale);
 // A plane under a quad light with a blocker between them at scale `scale`: every shadow ray
 // from the viewed part of the plane must be blocked (no light leak).
 CaseResult caseLightLeak(float scale);
+// Two frames of a displaced sphere with the camera dollying 2%: the LOD popping, bounded.
 CaseResult caseTemporalStability();
-// Every OBJ cage of `corpusDir`/opensubdiv (and `corpusDir`/meshes) read as a bilinear mesh:
-// closed ones must be watertight, all must build and trace without crashing.
-CaseResult caseCorpus(const std::string& corpusDir, int rays);
+// Every OBJ cage of the `subdirectories` of `corpusDir` read as a bilinear mesh: closed ones
+// must be watertight, all must build and trace without crashing.
+CaseResult caseCorpus(const std::string& corpusDir, int rays,
+                      const std::vector<std::string>& subdirectories = {"opensubdiv", "meshes"});
 
 struct SuiteOptions {
   int rays = 4000;          // per ray experiment

@@ -188,7 +188,7 @@ TEST(HardCases, ExtremeOpenSubdivCagesBuildAndClosedOnesAreWatertight) {
     const Mesh m = readObj(kCorpus + "/opensubdiv/" + e.file, SubdivisionScheme::Bilinear, e.file);
     EXPECT_EQ(!openEdgeProblem(m).has_value(), e.closed) << e.file << ": " << openEdgeProblem(m).value_or("closed");
   }
-  const CaseResult r = caseCorpus(kCorpus, 400);
+  const CaseResult r = caseCorpus(kCorpus, 400, {"opensubdiv"});
   EXPECT_CASE_PASSES(r);
   EXPECT_GT(r.details.value("closed_and_verified", 0), 10) << explain(r);
 }

@@ -1,0 +1,104 @@
+#include "razor/accel/frame_engine.h"
+
+#include "razor/accel/grid_kdtree.h"
+#include "razor/accel/multires_engine.h"
+#include "razor/core/config.h"
+
+namespace razor {
+
+namespace {
+
+class EagerGridEngine final : public FrameEngine {
+ public:
+  void beginFrame(const Scene& scene, const FrameContext& context) override {
+    GridBuildSettings build;
+    build.edgeTarget = context.edgeTarget;
+    build.displacement = context.displacement;
+    build.threads = context.threads;
+    engine_.build(scene, build);
+  }
+  void endFrame(FrameStats* stats) override {
+    const GridBuildStats& gs = engine_.buildStats();
+    stats->timeTessellate = gs.secondsTessellate;
+    stats->timeKdBuild = gs.secondsTree;
+    stats->basePatches = gs.basePatches;
+    stats->patchesBuilt = gs.basePatches;
+    stats->grids = gs.grids;
+    stats->micropolygons = gs.micropolygons;
+    stats->gridVertices = gs.vertices;
+    const KdStats& ks = engine_.tree().stats();
+    stats->kdNodes = ks.nodes;
+    stats->kdLeaves = ks.leaves;
+    stats->kdMaxDepth = ks.maxDepth;
+    stats->kdSahCost = ks.sahCost;
+    stats->builtMemoryBytes = engine_.memoryBytes();
+  }
+  size_t memoryBytes() const override { return engine_.memoryBytes(); }
+  const char* name() const override { return "eager_grids"; }
+  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override {
+    return engine_.intersect(ray, diff, hit);
+  }
+  bool occluded(const Ray& ray, const RayDifferential& diff) const override { return engine_.occluded(ray, diff); }
+
+ private:
+  GridKdTree engine_;
+};
+
+// The paper's engine (4.1): per-ray levels and geomorphs, lattices made lazily by the rays. With
+// `adaptive` off every ray of the frame uses the one level at which the nearest visible geometry
+// is tessellated as the adaptive mode would (the paper's uniform LOD, Figure 9).
+class MultiresFrameEngine final : public FrameEngine {
+ public:
+  explicit MultiresFrameEngine(bool adaptive) : adaptive_(adaptive) {}
+  void beginFrame(const Scene& scene, const FrameContext& context) override {
+    MultiresSettings settings;
+    settings.micropolygonPixels = context.micropolygonPixels;
+    settings.displacement = context.displacement;
+    settings.threads = context.threads;
+    engine_.build(scene, settings);
+    uniformLevel_ = -1;
+    if (!adaptive_) {
+      uniformLevel_ = engine_.uniformLevel(context.width, context.height, context.cameraRay);
+      engine_.setFixedLevel(uniformLevel_);
+    }
+  }
+  void endFrame(FrameStats* stats) override {
+    const MultiresStats ms = engine_.stats();
+    stats->timeKdBuild = ms.secondsBuild;
+    stats->basePatches = ms.basePatches;
+    stats->patchesBuilt = ms.patchesTouched;
+    stats->grids = ms.lattices;
+    stats->micropolygons = ms.micropolygons;
+    stats->gridVertices = ms.vertices;
+    const KdStats& ks = engine_.tree().stats();
+    stats->kdNodes = ks.nodes;
+    stats->kdLeaves = ks.leaves;
+    stats->kdMaxDepth = ks.maxDepth;
+    stats->kdSahCost = ks.sahCost;
+    stats->builtMemoryBytes = engine_.memoryBytes();
+    stats->uniformLevel = uniformLevel_;
+    stats->latticesPerLevel.assign(ms.latticesPerLevel.begin(), ms.latticesPerLevel.end());
+    engine_.endFrame();
+  }
+  size_t memoryBytes() const override { return engine_.memoryBytes(); }
+  const char* name() const override { return adaptive_ ? "multires_adaptive" : "multires_uniform"; }
+  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override {
+    return engine_.intersect(ray, diff, hit);
+  }
+  bool occluded(const Ray& ray, const RayDifferential& diff) const override { return engine_.occluded(ray, diff); }
+
+ private:
+  bool adaptive_;
+  int uniformLevel_ = -1;
+  MultiresEngine engine_;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameEngine> makeEagerGridEngine() { return std::make_unique<EagerGridEngine>(); }
+
+std::unique_ptr<FrameEngine> makeFrameEngine() {
+  return std::make_unique<MultiresFrameEngine>(config::kAdaptiveLod);
+}
+
+}  // namespace razor

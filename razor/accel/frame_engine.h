@@ -1,0 +1,49 @@
+// The renderer's view of a visibility engine over one frame: build what the frame needs before
+// its rays (or nothing, for a lazy engine), answer the rays, then report what was built and
+// discard it. The variant decides which engine a binary uses (makeFrameEngine), so the
+// renderer, the integrator and the statistics are the same code for every ablation.
+#pragma once
+
+#include <functional>
+#include <memory>
+
+#include "razor/accel/accelerator.h"
+#include "razor/core/stats.h"
+#include "razor/geometry/planar.h"
+#include "razor/scene/scene.h"
+
+namespace razor {
+
+// What an engine may know of the frame's camera and quality before the first ray.
+struct FrameContext {
+  int width = 0, height = 0;
+  float micropolygonPixels = 4;  // wanted micropolygon edge, in pixels
+  bool displacement = true;      // the scene calls for displacement (effect set)
+  int threads = 1;
+  // The world-space micropolygon edge the camera asks for in a region (eager tessellation).
+  EdgeTarget edgeTarget;
+  // The camera ray through film position (px, py), in pixels (LOD probes).
+  std::function<void(float px, float py, Ray* ray, RayDifferential* diff)> cameraRay;
+};
+
+class FrameEngine : public Accelerator {
+ public:
+  // Starts the frame on the animated scene; runs inside the renderer's task arena.
+  virtual void beginFrame(const Scene& scene, const FrameContext& context) = 0;
+  // Adds what the frame built (and how long it took) to `stats`, then discards the frame's
+  // geometry. Call after the frame's last ray.
+  virtual void endFrame(FrameStats* stats) = 0;
+  // Bytes held for the current frame (what beginFrame built, and what rays made since).
+  virtual size_t memoryBytes() const = 0;
+  virtual const char* name() const = 0;
+};
+
+// The engine of this binary's variant (razor/core/config.h): the multiresolution engine with
+// per-ray adaptive level of detail, or at one uniform level (adaptive_lod=0).
+std::unique_ptr<FrameEngine> makeFrameEngine();
+
+// Razor's first engine, kept as the reference for tests and as the source of pre-tessellated
+// geometry: every patch tessellated once from the camera distance, a full SAH kD-tree.
+std::unique_ptr<FrameEngine> makeEagerGridEngine();
+
+}  // namespace razor
