@@ -24,9 +24,29 @@ endif()
 include(cmake/Dependencies.cmake)
 include(cmake/Variants.cmake)
 
-# The renderer's sources: every .cpp under razor/ that is neither a test nor the app.
+# The renderer's sources: every .cpp under razor/ that is neither a test nor the app. Those
+# that include razor/core/config.h read the variant's switches and are compiled once per variant
+# (RAZOR_VARIANT_SOURCES); the rest once, into razor_common. The rule that makes this exact:
+# only .cpp files include config.h (checked here), so no header carries a switch.
 file(GLOB_RECURSE RAZOR_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/razor/*.cpp)
 list(FILTER RAZOR_SOURCES EXCLUDE REGEX "_test\\.cpp$|/app/")
+file(GLOB_RECURSE RAZOR_HEADERS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/razor/*.h)
+foreach(header ${RAZOR_HEADERS})
+  file(STRINGS ${header} includes_config REGEX "#include \"razor/core/config.h\"")
+  if(includes_config)
+    message(FATAL_ERROR "${header} includes razor/core/config.h: only .cpp files may read the variant switches")
+  endif()
+endforeach()
+set(RAZOR_VARIANT_SOURCES "")
+set(RAZOR_COMMON_SOURCES "")
+foreach(source ${RAZOR_SOURCES})
+  file(STRINGS ${source} includes_config REGEX "#include \"razor/core/config.h\"")
+  if(includes_config)
+    list(APPEND RAZOR_VARIANT_SOURCES ${source})
+  else()
+    list(APPEND RAZOR_COMMON_SOURCES ${source})
+  endif()
+endforeach()
 file(GLOB_RECURSE RAZOR_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/razor/*_test.cpp)
 
 # One library and one binary per variant (variants/*.cmake): an ablation changes one switch.
