@@ -34,6 +34,12 @@
 #define RAZOR_SPLIT_SHADING 0
 #endif
 
+// The Embree visibility engine in place of Razor's (variants/embree*: the comparison tracer of
+// issue 6; the same camera, sampling, lights, BRDFs and effect set, Embree for visibility).
+#ifndef RAZOR_EMBREE_ENGINE
+#define RAZOR_EMBREE_ENGINE 0
+#endif
+
 namespace razor::config {
 
 inline constexpr const char* kVariant = RAZOR_VARIANT_NAME;
@@ -43,6 +49,7 @@ inline constexpr bool kHierarchicalBuild = RAZOR_HIERARCHICAL_BUILD;
 inline constexpr bool kScanBuild = RAZOR_SCAN_BUILD;
 inline constexpr bool kAdaptiveLod = RAZOR_ADAPTIVE_LOD;
 inline constexpr bool kSplitShading = RAZOR_SPLIT_SHADING;
+inline constexpr bool kEmbreeEngine = RAZOR_EMBREE_ENGINE;
 
 struct Switch {
   const char* name;
@@ -51,7 +58,7 @@ struct Switch {
 inline constexpr Switch kSwitches[] = {
     {"lazy_build", kLazyBuild},       {"hierarchical_build", kHierarchicalBuild},
     {"scan_build", kScanBuild},       {"adaptive_lod", kAdaptiveLod},
-    {"split_shading", kSplitShading},
+    {"split_shading", kSplitShading}, {"embree_engine", kEmbreeEngine},
 };
 
 // The instruction set this binary was compiled for.
