@@ -97,8 +97,10 @@ class MultiresFrameEngine final : public FrameEngine {
 
 std::unique_ptr<FrameEngine> makeEagerGridEngine() { return std::make_unique<EagerGridEngine>(); }
 
-std::unique_ptr<FrameEngine> makeFrameEngine() {
-  return std::make_unique<MultiresFrameEngine>(config::kAdaptiveLod);
+std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive) {
+  return std::make_unique<MultiresFrameEngine>(adaptive);
 }
+
+std::unique_ptr<FrameEngine> makeFrameEngine() { return makeMultiresFrameEngine(config::kAdaptiveLod); }
 
 }  // namespace razor

@@ -42,6 +42,10 @@ class FrameEngine : public Accelerator {
 // per-ray adaptive level of detail, or at one uniform level (adaptive_lod=0).
 std::unique_ptr<FrameEngine> makeFrameEngine();
 
+// The multiresolution engine, adaptive (per-ray LOD) or at one uniform level per frame,
+// whatever the variant (for tests and tools that compare the two in one binary).
+std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive);
+
 // Razor's first engine, kept as the reference for tests and as the source of pre-tessellated
 // geometry: every patch tessellated once from the camera distance, a full SAH kD-tree.
 std::unique_ptr<FrameEngine> makeEagerGridEngine();
