@@ -7,7 +7,7 @@ PRESET := $(if $(FULL),full,quick)
 PYTHON := .venv/bin/python
 DEBIAN_PACKAGES := cmake ninja-build pkg-config g++ python3-venv \
 	libembree-dev libosd-dev libopenimageio-dev openimageio-tools libbenchmark-dev \
-	libgtest-dev libtbb-dev nlohmann-json3-dev libcli11-dev libfmt-dev libtinyobjloader-dev
+	libgtest-dev libtbb-dev nlohmann-json3-dev libcli11-dev libfmt-dev libtinyobjloader-dev valgrind
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 # Robustness (issue 7): libFuzzer needs clang (Debian 12: clang 14, whose runtime package
 # libclang-rt-14-dev carries libFuzzer); the sanitizer and fuzz builds have their own dirs.

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pandas as pd
 
 # Columns that identify a configuration (repetitions of it are to be reduced by a median).
-CONFIG_COLUMNS = ["scene", "scene_size", "scene_seed", "frames", "variant", "quality",
+CONFIG_COLUMNS = ["scene", "scene_size", "scene_seed", "frames", "variant", "setting", "quality",
                   "threads", "width", "height", "spp", "extra_args"]
 
 

@@ -41,7 +41,39 @@ ANCHORS: dict[str, dict] = {
         "conditions": "Courtyard64 at 1024x1024, counted on one core (Figure 6)",
         "source": "Section 5.1, Figure 6",
     },
+    "batch_speedup_vs_mental_ray": {
+        "value": (3.6, 7.3), "unit": "x",
+        "conditions": "1024x1024, 16x supersampling, 96 shadow rays/pixel/light, two lights, two threads, "
+                      "Courtyard and Forest, vs Mental Ray (Figure 7)",
+        "source": "Section 5.2, Figure 7",
+    },
+    "issue6_razor_over_embree_trace_rays": {
+        "value": 0.5, "unit": "x",
+        "conditions": "issue 6 target (not a paper number): Razor's trace-only rays/s at least 0.5x "
+                      "Embree's on the same rays",
+        "source": "issue 6 targets",
+    },
 }
+
+# Figure 9, as uniform / adaptive ratios of the paper's own pairs (92 s vs 139 s, 247 MB vs
+# 3,694 MB, 39,081 vs 298,377 L2 miss events).
+ANCHORS.update({
+    "figure9_time_ratio": {
+        "value": 139 / 92, "unit": "x",
+        "conditions": "shadow-wall scene, uniform / adaptive LOD frame time (139 s / 92 s)",
+        "source": "Section 5.4, Figure 9",
+    },
+    "figure9_memory_ratio": {
+        "value": 3694 / 247, "unit": "x",
+        "conditions": "shadow-wall scene, uniform / adaptive LOD memory (3,694 MB / 247 MB)",
+        "source": "Section 5.4, Figure 9",
+    },
+    "figure9_l2_miss_ratio": {
+        "value": 298377 / 39081, "unit": "x",
+        "conditions": "shadow-wall scene, uniform / adaptive LOD L2 miss events (298,377 / 39,081)",
+        "source": "Section 5.4, Figure 9",
+    },
+})
 
 RAYS_PER_PIXEL_COURTYARD64 = 72
 TOLERANCE = 0.10  # within 10% of a point value counts as reproduced
@@ -154,3 +186,13 @@ class Comparison:
         if self.caveats:
             text += " " + " ".join(self.caveats)
         return text
+
+# Figure 8 / Section 4.2.2: the hierarchical build's tree against the tree built from all geometry
+# (the paper gives no number: "extremely close"; 1.0 within the tolerance stands for it).
+ANCHORS.update({
+    "figure8_hier_tree_quality": {
+        "value": 1.0, "unit": "x",
+        "conditions": "hierarchical / all-geometry kD-tree efficiency, 'extremely close' (no number given)",
+        "source": "Section 4.2.2, Section 5.3, Figure 8",
+    },
+})

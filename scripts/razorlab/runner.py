@@ -11,6 +11,8 @@ from __future__ import annotations
 import datetime as _dt
 import functools
 import json
+import math
+import re
 import shlex
 import shutil
 import subprocess
@@ -120,6 +122,72 @@ def render_command(job: dict[str, Any], binary: Path, exr: Path, png: Path,
     return cmd
 
 
+# Cache profiling (the adaptive_lod experiment's L2 misses, paper Figure 9). Hardware counters
+# through `perf stat` where the machine exposes them; otherwise valgrind's cachegrind, told to
+# simulate the paper machine's caches (Xeon X5355: 32 KB 8-way L1d, 4 MB 16-way L2 per core
+# pair, 64-byte lines) rather than this host's (a VM may report a last-level cache of hundreds
+# of MB, which nothing misses). Cachegrind is 20-100x slower: profiled settings render a reduced
+# frame. Columns: cache_tool, cache_data_refs, cache_l1d_misses,
+# cache_ll_misses (last level: L2 or L3 as the machine has them), cache_ll_miss_rate.
+CACHEGRIND_CACHES = ["--I1=32768,8,64", "--D1=32768,8,64", "--LL=4194304,16,64"]
+PERF_EVENTS = "L1-dcache-loads,L1-dcache-load-misses,LLC-loads,LLC-load-misses"
+_CACHEGRIND_LINE = re.compile(r"==\d+==\s+(D\s+refs|D1\s+misses|LLd\s+misses|LL\s+misses|I\s+refs):\s+([\d,]+)")
+
+
+@functools.lru_cache(maxsize=1)
+def perf_counters_work() -> bool:
+    """Whether `perf stat` can count cache events here (VMs and containers often cannot)."""
+    try:
+        proc = subprocess.run(["perf", "stat", "-x", ",", "-e", PERF_EVENTS, "true"],
+                              capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return proc.returncode == 0 and "<not supported>" not in proc.stderr and "<not counted>" not in proc.stderr
+
+
+def resolve_cache_profile(profile: str | None) -> str | None:
+    """auto -> perf where the counters work, else cachegrind."""
+    if profile == "auto":
+        return "perf" if perf_counters_work() else "cachegrind"
+    return profile
+
+
+def profiled_command(cmd: list[str], profile: str | None, scratch: Path) -> list[str]:
+    """The render command under the cache profiler (unchanged without one)."""
+    if profile == "cachegrind":
+        return ["valgrind", "--tool=cachegrind", "--cache-sim=yes", *CACHEGRIND_CACHES,
+                f"--cachegrind-out-file={scratch / 'cachegrind.out'}", *cmd]
+    if profile == "perf":
+        return ["perf", "stat", "-x", ",", "-e", PERF_EVENTS, "-o", str(scratch / "perf.csv"), *cmd]
+    return cmd
+
+
+def parse_cachegrind(stderr: str) -> dict[str, Any]:
+    """The data-cache summary cachegrind prints at exit."""
+    found: dict[str, int] = {}
+    for m in _CACHEGRIND_LINE.finditer(stderr):
+        found[" ".join(m.group(1).split())] = int(m.group(2).replace(",", ""))
+    if "D refs" not in found:
+        raise ValueError("no cachegrind summary in the output (is valgrind installed?)")
+    refs, ll = found["D refs"], found.get("LLd misses", found.get("LL misses", 0))
+    return {"cache_tool": "cachegrind", "cache_data_refs": refs, "cache_l1d_misses": found.get("D1 misses", 0),
+            "cache_ll_misses": ll, "cache_ll_miss_rate": ll / refs if refs else math.nan}
+
+
+def parse_perf(text: str) -> dict[str, Any]:
+    """perf stat -x, output: value,unit,event,..."""
+    counts: dict[str, int] = {}
+    for line in text.splitlines():
+        fields = line.split(",")
+        if len(fields) >= 3 and fields[0].strip().isdigit():
+            counts[fields[2].strip()] = int(fields[0])
+    if "L1-dcache-loads" not in counts:
+        raise ValueError(f"no cache counts in perf's output: {text[-300:]!r}")
+    refs, ll = counts["L1-dcache-loads"], counts.get("LLC-load-misses", 0)
+    return {"cache_tool": "perf", "cache_data_refs": refs, "cache_l1d_misses": counts.get("L1-dcache-load-misses", 0),
+            "cache_ll_misses": ll, "cache_ll_miss_rate": ll / refs if refs else math.nan}
+
+
 def _first_frame(frames: Any) -> int | None:
     """The first frame of a spec, for the frame column of a failed job's row."""
     try:
@@ -180,7 +248,8 @@ def run_job(job: dict[str, Any], bin_dir: str | Path, out_dir: str | Path) -> li
         scratch = Path(tmp)
         exr, png, kept = _image_paths(job, out_dir, scratch)
         stats_file = scratch / "stats.json"
-        cmd = render_command(job, binary, exr, png, stats_file)
+        profile = resolve_cache_profile(job.get("cache_profile"))
+        cmd = profiled_command(render_command(job, binary, exr, png, stats_file), profile, scratch)
         started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
         base = {**version, **host_facts(), "started_at": started, "command": shlex.join(cmd)}
         t0 = time.perf_counter()
@@ -203,6 +272,12 @@ def run_job(job: dict[str, Any], bin_dir: str | Path, out_dir: str | Path) -> li
             return failed_rows(job, f"no readable stats JSON: {err}\n{proc.stderr}", **base)
         if not stats.get("frames"):
             return failed_rows(job, f"stats JSON has no frame records\n{proc.stderr}", **base)
+        if profile:
+            try:
+                base.update(parse_cachegrind(proc.stderr) if profile == "cachegrind"
+                            else parse_perf((scratch / "perf.csv").read_text()))
+            except (OSError, ValueError) as err:
+                return failed_rows(job, f"cache profile ({profile}): {err}", **base)
 
         raw_dir = out_dir / "raw" / job["experiment"]
         raw_dir.mkdir(parents=True, exist_ok=True)

@@ -47,6 +47,48 @@ class Scene:
 
 
 @dataclass(frozen=True)
+class Setting:
+    """One point of a preset's `settings` axis: renderer arguments under a label, optionally
+    run under a cache profiler, optionally overriding job fields (e.g. a smaller frame for the
+    profiler). Why an axis of its own: sweeps over knobs that are no axis of the job (the
+    micropolygon size, say) stay one experiment, and the label names each point in the CSV."""
+
+    label: str
+    args: str = ""
+    cache_profile: str | None = None  # None, "cachegrind", "perf" or "auto" (perf where counters work)
+    overrides: tuple[tuple[str, Any], ...] = ()
+    repetitions: int | None = None  # at most this many repetitions (a profiled run needs one)
+
+
+SETTING_OVERRIDABLE = ("width", "height", "spp", "quality", "frames")
+CACHE_PROFILES = (None, "cachegrind", "perf", "auto")
+
+
+def parse_setting(data: Any) -> Setting:
+    """A setting from {"label", "args", "cache_profile", and overrides of job fields}."""
+    if isinstance(data, Setting):
+        return data
+    if not isinstance(data, dict) or "label" not in data:
+        raise ValueError(f"a setting is a dict with a 'label' (and 'args', 'cache_profile', overrides), got {data!r}")
+    known = {"label", "args", "cache_profile", "repetitions", *SETTING_OVERRIDABLE}
+    unknown = set(data) - known
+    if unknown:
+        raise ValueError(f"setting {data['label']!r}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+    profile = data.get("cache_profile")
+    if profile not in CACHE_PROFILES:
+        raise ValueError(f"setting {data['label']!r}: cache_profile {profile!r} is not one of {CACHE_PROFILES}")
+    label = str(data["label"])
+    if not label or any(c in label for c in "/: "):
+        raise ValueError(f"setting label {label!r} must be non-empty, without '/', ':' or spaces")
+    overrides = tuple((k, data[k]) for k in SETTING_OVERRIDABLE if k in data)
+    repetitions = data.get("repetitions")
+    if repetitions is not None and int(repetitions) < 1:
+        raise ValueError(f"setting {label!r}: repetitions must be at least 1")
+    return Setting(label=label, args=str(data.get("args", "")), cache_profile=profile, overrides=overrides,
+                   repetitions=None if repetitions is None else int(repetitions))
+
+
+@dataclass(frozen=True)
 class Preset:
     """One preset of an experiment: the axes whose cross product gives the jobs."""
 
@@ -61,6 +103,7 @@ class Preset:
     extra_args: tuple[str, ...] = ()
     timeout_s: float | None = None
     budget_s: float | None = None  # design budget for the preset's wall time, seconds
+    settings: tuple[Setting | None, ...] = (None,)  # the settings axis (None: no extra setting)
 
 
 @dataclass(frozen=True)
@@ -73,6 +116,10 @@ class Experiment:
     timing: bool
     presets: dict[str, Preset] = field(default_factory=dict)
     path: Path | None = None
+    # Image error against a reference (accuracy experiments): {"setting": label} and optionally
+    # {"variant": name}: each image is compared with the image of the reference setting (and
+    # variant) of the same scene, frame and resolution; see razorlab/accuracy.py.
+    reference: dict[str, str] | None = None
 
     def preset(self, name: str) -> Preset:
         """The named preset, with a message naming the ones that exist when it is absent."""
@@ -151,6 +198,7 @@ def parse_preset(data: dict[str, Any]) -> Preset:
         extra_args=tuple(str(a) for a in data.get("extra_args", ())),
         timeout_s=data.get("timeout_s"),
         budget_s=data.get("budget_s"),
+        settings=tuple(parse_setting(x) for x in data["settings"]) if data.get("settings") else (None,),
     )
 
 
@@ -164,8 +212,14 @@ def parse_experiment(data: dict[str, Any], path: Path | None = None) -> Experime
         presets = {name: parse_preset(p) for name, p in data["presets"].items()}
     except (TypeError, ValueError) as err:
         raise ValueError(f"experiment {data['name']!r}{where}: {err}") from err
+    reference = data.get("reference")
+    if reference is not None and (not isinstance(reference, dict) or "setting" not in reference
+                                  or set(reference) - {"setting", "variant"}):
+        raise ValueError(f"experiment {data['name']!r}{where}: reference must be "
+                         f"{{'setting': label[, 'variant': name]}}, got {reference!r}")
     return Experiment(name=data["name"], description=data["description"], feeds=data["feeds"],
-                      timing=bool(data.get("timing", False)), presets=presets, path=path)
+                      timing=bool(data.get("timing", False)), presets=presets, path=path,
+                      reference=reference)
 
 
 def load_experiment_file(path: Path) -> Experiment:
@@ -211,13 +265,15 @@ def frames_arg(frames: int | str) -> list[str]:
 
 
 def job_id(scene: Scene, frames: int | str, variant: str, quality: str, threads: int,
-           resolution: tuple[int, int], spp: int | None) -> str:
+           resolution: tuple[int, int], spp: int | None, setting: str | None = None) -> str:
     """A readable, unique, file-name-safe id for one configuration (repetitions share it)."""
     w, h = resolution
     parts = [scene.label, f"f{str(frames).replace(':', '-')}", variant, quality, f"t{threads}",
              f"{w}x{h}"]
     if spp is not None:
         parts.append(f"spp{spp}")
+    if setting is not None:
+        parts.append(setting)
     return "_".join(parts)
 
 
@@ -232,27 +288,37 @@ def expand(exp: Experiment, preset_name: str, nproc: int | None = None) -> list[
     nproc = usable_cores() if nproc is None else nproc
     threads = resolve_threads(preset.threads, nproc)
     configs = list(itertools.product(preset.scenes, preset.frames, preset.variants,
-                                     preset.qualities, threads, preset.resolutions, preset.spp))
+                                     preset.qualities, threads, preset.resolutions, preset.spp,
+                                     preset.settings))
     jobs = []
     for rep in range(preset.repetitions):
-        for scene, frames, variant, quality, t, res, spp in configs:
+        for scene, frames, variant, quality, t, res, spp, setting in configs:
+            fields = {"width": res[0], "height": res[1], "spp": spp, "quality": quality, "frames": str(frames)}
+            if setting and setting.repetitions is not None and rep >= setting.repetitions:
+                continue  # e.g. a profiled setting: one repetition is enough
+            fields.update(dict(setting.overrides) if setting else {})
+            args = " ".join(a for a in (" ".join(preset.extra_args), setting.args if setting else "") if a)
             jobs.append({
                 "experiment": exp.name,
                 "preset": preset_name,
                 "job_index": len(jobs),
-                "job_id": job_id(scene, frames, variant, quality, t, res, spp),
+                "job_id": job_id(scene, fields["frames"], variant, fields["quality"], t,
+                                 (int(fields["width"]), int(fields["height"])), fields["spp"],
+                                 setting.label if setting else None),
                 "repetition": rep,
                 "scene": scene.name,
                 "scene_size": scene.size,
                 "scene_seed": scene.seed,
-                "frames": str(frames),
+                "frames": str(fields["frames"]),
                 "variant": variant,
-                "quality": quality,
+                "quality": fields["quality"],
                 "threads": t,
-                "width": res[0],
-                "height": res[1],
-                "spp": spp,
-                "extra_args": " ".join(preset.extra_args),
+                "width": int(fields["width"]),
+                "height": int(fields["height"]),
+                "spp": fields["spp"],
+                "setting": setting.label if setting else None,
+                "cache_profile": setting.cache_profile if setting else None,
+                "extra_args": args,
                 "timeout_s": preset.timeout_s,
             })
     return jobs

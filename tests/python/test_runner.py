@@ -100,3 +100,45 @@ def test_a_timeout_is_recorded_as_failed(tiny_experiment, tmp_path):
     (slow / "razor").chmod(0o755)
     rows = runner.run_job(_job(tiny_experiment, timeout_s=0.5), slow, tmp_path / "r")
     assert rows[0]["status"] == "failed" and "timeout" in rows[0]["error"]
+
+
+# --- settings axis and cache profiles ------------------------------------------------------
+
+CACHEGRIND_STDERR = """==1== I   refs:      1,203,090,955
+==1== D   refs:        433,286,624  (335,302,781 rd   + 97,983,843 wr)
+==1== D1  misses:       59,678,043  ( 58,901,940 rd   +    776,103 wr)
+==1== LLd misses:        1,219,249  (    762,855 rd   +    456,394 wr)
+==1== LL misses:         1,237,111  (    780,717 rd   +    456,394 wr)
+"""
+
+
+def test_cachegrind_summary_is_parsed():
+    from razorlab.runner import parse_cachegrind
+
+    got = parse_cachegrind(CACHEGRIND_STDERR)
+    assert got["cache_data_refs"] == 433_286_624
+    assert got["cache_l1d_misses"] == 59_678_043
+    assert got["cache_ll_misses"] == 1_219_249
+    assert got["cache_ll_miss_rate"] == pytest.approx(1_219_249 / 433_286_624)
+    with pytest.raises(ValueError, match="no cachegrind summary"):
+        parse_cachegrind("razor: error: something else")
+
+
+def test_perf_csv_is_parsed():
+    from razorlab.runner import parse_perf
+
+    text = "1000,,L1-dcache-loads,100.00,,\n50,,L1-dcache-load-misses,100.00,,\n7,,LLC-load-misses,100.00,,\n"
+    got = parse_perf(text)
+    assert (got["cache_data_refs"], got["cache_l1d_misses"], got["cache_ll_misses"]) == (1000, 50, 7)
+    with pytest.raises(ValueError):
+        parse_perf("<not supported>,,L1-dcache-loads,,,\n")
+
+
+def test_profiled_command_wraps_only_when_asked(tmp_path):
+    from razorlab.runner import profiled_command
+
+    cmd = ["razor", "render", "x"]
+    assert profiled_command(cmd, None, tmp_path) == cmd
+    cg = profiled_command(cmd, "cachegrind", tmp_path)
+    assert cg[0] == "valgrind" and cg[-3:] == cmd and "--LL=4194304,16,64" in cg
+    assert profiled_command(cmd, "perf", tmp_path)[:2] == ["perf", "stat"]

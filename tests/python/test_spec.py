@@ -111,3 +111,35 @@ def test_scene_labels_and_frame_arguments():
     assert spec.frames_arg(4) == ["--frame", "4"]
     assert spec.frames_arg("0:9") == ["--frames", "0:9"]
     assert spec.usable_cores() >= 1
+
+
+def test_settings_axis_labels_args_overrides_and_repetitions():
+    exp = spec.parse_experiment({
+        "name": "sweep", "description": "d", "feeds": "f", "timing": True,
+        "presets": {"quick": {
+            "scenes": ["courtyard"], "threads": [1], "resolutions": [[64, 64]], "repetitions": 3,
+            "extra_args": ["--sample-seed", "1"],
+            "settings": [
+                {"label": "mp8", "args": "--micropolygon-pixels 8"},
+                {"label": "profiled", "cache_profile": "cachegrind", "width": 16, "height": 16, "repetitions": 1},
+            ]}}})
+    jobs = spec.expand(exp, "quick", nproc=2)
+    mp8 = [j for j in jobs if j["setting"] == "mp8"]
+    profiled = [j for j in jobs if j["setting"] == "profiled"]
+    assert len(mp8) == 3 and len(profiled) == 1
+    assert mp8[0]["extra_args"] == "--sample-seed 1 --micropolygon-pixels 8"
+    assert mp8[0]["job_id"].endswith("_mp8") and mp8[0]["cache_profile"] is None
+    assert (profiled[0]["width"], profiled[0]["height"], profiled[0]["cache_profile"]) == (16, 16, "cachegrind")
+    assert len({(j["job_id"], j["repetition"]) for j in jobs}) == len(jobs)
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"args": "x"}, "label"),
+    ({"label": "a b"}, "without"),
+    ({"label": "a", "cache_profile": "vtune"}, "cache_profile"),
+    ({"label": "a", "colour": 1}, "unknown keys"),
+    ({"label": "a", "repetitions": 0}, "at least 1"),
+])
+def test_bad_settings_are_refused_with_a_reason(bad, message):
+    with pytest.raises(ValueError, match=message):
+        spec.parse_setting(bad)
