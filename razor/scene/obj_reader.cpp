@@ -149,6 +149,20 @@ class ObjScanner {
       scanFace(tokens);
     } else if (keyword == "t") {
       scanTag(tokens);
+    } else if (keyword == "vw") {
+      scanSkinWeights(tokens);
+    }
+  }
+
+  // `vw vertex joint weight ...` (tinyobjloader's skin weights, unused here): tinyobjloader
+  // converts the vertex and joint numbers to int unchecked, so they must fit one.
+  void scanSkinWeights(const std::vector<std::string_view>& tokens) {
+    for (size_t k = 1; k < tokens.size() && tokens[k][0] != '#'; ++k) {
+      const std::optional<float> value = parseFiniteFloat(tokens[k]);
+      if (!value) failAt(path_, line_, "`vw` value '{}' is not a finite number", tokens[k]);
+      const bool isIndex = k == 1 || k % 2 == 0;  // vertex, then joint/weight pairs
+      if (isIndex && !(std::abs(double(*value)) < 2147483647.0))
+        failAt(path_, line_, "`vw` index '{}' is out of range", tokens[k]);
     }
   }
 

@@ -267,6 +267,12 @@ TEST(ObjReaderErrors, NonFiniteCoordinates) {
             std::string::npos);
   EXPECT_NE(errorOf(dir, "v 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 NaN\nf 1 2 3\n").find(":4: texture coordinate 'NaN'"),
             std::string::npos);
+  // Skin weights (tinyobjloader converts their indices to int unchecked: the fuzzer's
+  // fuzz/crashes/obj_reader-crash-1e7ac4cb... reproducer, now a seed).
+  EXPECT_NE(errorOf(dir, "v 0 0 0\nv 1 0 0\nv 1 1 0\nvw 1 1e39 0.5\nf 1 2 3\n").find(":4: `vw` value '1e39'"),
+            std::string::npos);
+  EXPECT_NE(errorOf(dir, "v 0 0 0\nv 1 0 0\nv 1 1 0\nvw 1 3e9 0.5\nf 1 2 3\n").find(":4: `vw` index '3e9' is out of range"),
+            std::string::npos);
 }
 
 TEST(ObjReaderErrors, MalformedTags) {

@@ -63,7 +63,7 @@ def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, s
         try:
             per_job[job] = {f"image_{name}": value
                             for name, value in image_error.errors(load(ref_images[k]), load(results_dir / row["image_exr"])).items()}
-        except (OSError, ValueError) as err:
+        except (OSError, ValueError, RuntimeError) as err:  # OpenEXR raises RuntimeError on a bad file
             per_job[job] = {"image_error_note": str(err)}
     for job, values in per_job.items():
         mask = df["job_id"] == job

@@ -12,6 +12,7 @@ import datetime as _dt
 import functools
 import json
 import math
+import os
 import re
 import shlex
 import shutil
@@ -146,9 +147,16 @@ def perf_counters_work() -> bool:
 
 
 def resolve_cache_profile(profile: str | None) -> str | None:
-    """auto -> perf where the counters work, else cachegrind."""
+    """auto -> perf where the counters work, else cachegrind where valgrind is installed, else
+    none. The environment variable RAZORLAB_CACHE_PROFILE (none, perf, cachegrind) overrides
+    every setting's choice, e.g. to skip profiling on a machine without either tool."""
+    forced = os.environ.get("RAZORLAB_CACHE_PROFILE")
+    if forced and profile:
+        profile = None if forced == "none" else forced
     if profile == "auto":
-        return "perf" if perf_counters_work() else "cachegrind"
+        if perf_counters_work():
+            return "perf"
+        return "cachegrind" if shutil.which("valgrind") else None
     return profile
 
 

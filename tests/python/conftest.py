@@ -16,8 +16,14 @@ sys.path.insert(0, str(REPO_ROOT / "scripts"))
 FAKE = TESTS_DIR / "fake_razor.py"
 
 
-def make_fake_bin(folder: Path, variants: tuple[str, ...] = ("full", "no_lazy")) -> Path:
+def all_variants() -> tuple[str, ...]:
+    """Every variant of the build (variants/*.cmake), so every experiment finds its binaries."""
+    return tuple(sorted(p.stem for p in (TESTS_DIR.parent.parent / "variants").glob("*.cmake")))
+
+
+def make_fake_bin(folder: Path, variants: tuple[str, ...] | None = None) -> Path:
     """razor and razor-<variant> wrappers around fake_razor.py, as CMake would name them."""
+    variants = variants or all_variants()
     folder.mkdir(parents=True, exist_ok=True)
     for variant in variants:
         name = "razor" if variant == "full" else f"razor-{variant}"
@@ -30,7 +36,7 @@ def make_fake_bin(folder: Path, variants: tuple[str, ...] = ("full", "no_lazy"))
 
 @pytest.fixture
 def fake_bin(tmp_path: Path) -> Path:
-    """A bin folder with the full and no_lazy fake binaries."""
+    """A bin folder with a fake binary for every variant."""
     return make_fake_bin(tmp_path / "bin")
 
 

@@ -89,7 +89,8 @@ def _script(name: str, *args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=300)
 
 
-def test_the_command_lines_reproduce_everything(fake_bin, tmp_path):
+def test_the_command_lines_reproduce_everything(fake_bin, tmp_path, monkeypatch):
+    monkeypatch.setenv("RAZORLAB_CACHE_PROFILE", "none")  # no valgrind over the fake binary
     results, figs = tmp_path / "results", tmp_path / "figs"
     dry = _script("run_experiment.py", "thread_scaling", "--dry-run", "--nproc", "4")
     assert dry.returncode == 0 and "t4_256x256" in dry.stdout

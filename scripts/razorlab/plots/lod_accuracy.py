@@ -50,10 +50,13 @@ def plot(df: pd.DataFrame, ctx: FigureContext) -> list[Path]:
     panels = [("geometric_error_mean_pixels", "geometric error (mean, pixels)"),
               ("image_relative_rmse", "image error (relative RMSE)")]
     for ax, (col, label) in zip(axes, panels):
-        if col not in tab:
-            ax.text(0.5, 0.5, f"no {col} in the CSV", ha="center", va="center", transform=ax.transAxes)
+        swept = tab[tab["setting"] != REFERENCE] if "setting" in tab else tab.iloc[0:0]
+        if col in swept:
+            swept = swept[swept[col] > 0]  # log axes; the reference itself has error 0
+        if col not in tab or swept.empty:
+            ax.text(0.5, 0.5, f"no positive {col} in the CSV", ha="center", va="center", transform=ax.transAxes)
             continue
-        for (scene, variant), part in tab[tab["setting"] != REFERENCE].groupby(["scene", "variant"]):
+        for (scene, variant), part in swept.groupby(["scene", "variant"]):
             name = scene if tab["variant"].nunique() == 1 else f"{scene} ({variant})"
             points = ax.scatter(part["time_total_s"], part[col], label=name)
             front = pareto(part, "time_total_s", col)
