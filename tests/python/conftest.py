@@ -23,7 +23,7 @@ def all_variants() -> tuple[str, ...]:
 
 def make_fake_bin(folder: Path, variants: tuple[str, ...] | None = None) -> Path:
     """razor and razor-<variant> wrappers around fake_razor.py, as CMake would name them."""
-    variants = variants or all_variants()
+    variants = variants or tuple(sorted(set(all_variants()) | {"full", "no_lazy"}))  # the tiny experiment's
     folder.mkdir(parents=True, exist_ok=True)
     for variant in variants:
         name = "razor" if variant == "full" else f"razor-{variant}"
