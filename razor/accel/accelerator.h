@@ -7,6 +7,8 @@
 
 namespace razor {
 
+struct LevelLattice;
+
 // What shading needs to know about a hit.
 struct SurfaceHit {
   float t = kInfinity;
@@ -20,6 +22,15 @@ struct SurfaceHit {
   Vec3f shadingNormal;    // unit, interpolated
   Vec2f uv;
   int material = 0;
+  // The grid vertices the hit interpolates, for split-phase shading (paper 4.3; shade/
+  // phase_one.h): the hit triangle's vertices in `lattice` (row-major indices), their
+  // barycentric weights and their geomorph weights (1: the fine vertex, 0: its coarse point;
+  // a blended vertex lies at coarse + w (fine - coarse)). Engines without lattices leave
+  // `lattice` null, and shading then evaluates at the hit point.
+  const LevelLattice* lattice = nullptr;
+  uint32_t vertex[3] = {0, 0, 0};
+  float barycentric[3] = {1, 0, 0};
+  float blend[3] = {1, 1, 1};
 };
 
 class Accelerator {

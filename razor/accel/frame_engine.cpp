@@ -1,5 +1,6 @@
 #include "razor/accel/frame_engine.h"
 
+#include "razor/accel/embree_engine.h"
 #include "razor/accel/grid_kdtree.h"
 #include "razor/accel/multires_engine.h"
 #include "razor/core/config.h"
@@ -55,6 +56,10 @@ class MultiresFrameEngine final : public FrameEngine {
     settings.micropolygonPixels = context.micropolygonPixels;
     settings.displacement = context.displacement;
     settings.threads = context.threads;
+    // The variant's kD-tree build (paper 4.2.2, Figure 8's ablations).
+    settings.build.lazy = config::kLazyBuild;
+    settings.build.hierarchical = config::kHierarchicalBuild;
+    settings.build.scan = config::kScanBuild;
     engine_.build(scene, settings);
     uniformLevel_ = -1;
     if (!adaptive_) {
@@ -70,11 +75,21 @@ class MultiresFrameEngine final : public FrameEngine {
     stats->grids = ms.lattices;
     stats->micropolygons = ms.micropolygons;
     stats->gridVertices = ms.vertices;
-    const KdStats& ks = engine_.tree().stats();
+    const LazyKdStats& ks = ms.tree;
     stats->kdNodes = ks.nodes;
     stats->kdLeaves = ks.leaves;
     stats->kdMaxDepth = ks.maxDepth;
-    stats->kdSahCost = ks.sahCost;
+    stats->kdSahCost = engine_.tree().sahCost();
+    stats->kdExpanded = ks.expanded;
+    stats->kdPending = ks.pending;
+    stats->kdProxiesOpened = ks.proxiesOpened;
+    stats->kdCandidates = ks.candidates;
+    stats->kdPrimitiveReferences = ks.primitiveReferences;
+    stats->sceneNodes = ms.hierarchy.sceneNodes;
+    stats->sceneNodesOpened = ms.hierarchy.sceneNodesOpened;
+    stats->patchClusters = ms.hierarchy.clusters;
+    stats->patchClustersOpened = ms.hierarchy.clustersOpened;
+    stats->patchesBounded = ms.hierarchy.patchesBounded;
     stats->builtMemoryBytes = engine_.memoryBytes();
     stats->uniformLevel = uniformLevel_;
     stats->latticesPerLevel.assign(ms.latticesPerLevel.begin(), ms.latticesPerLevel.end());
@@ -101,6 +116,12 @@ std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive) {
   return std::make_unique<MultiresFrameEngine>(adaptive);
 }
 
-std::unique_ptr<FrameEngine> makeFrameEngine() { return makeMultiresFrameEngine(config::kAdaptiveLod); }
+std::unique_ptr<FrameEngine> makeFrameEngine() {
+#if RAZOR_EMBREE_ENGINE
+  return makeEmbreeFrameEngine({.geometry = config::kEmbreeSubdivision ? EmbreeGeometry::Subdivision : EmbreeGeometry::Tessellated,
+                                .update = config::kEmbreeRefit ? EmbreeUpdate::Refit : EmbreeUpdate::Rebuild});
+#endif
+  return makeMultiresFrameEngine(config::kAdaptiveLod);
+}
 
 }  // namespace razor

@@ -101,8 +101,10 @@ const LevelLattice& MultiresEngine::lattice(uint32_t patch, int level) const {
 
 MultiresStats MultiresEngine::stats() const {
   MultiresStats st;
-  st.basePatches = bounds_.size();
+  st.basePatches = patchCount_;
   st.secondsBuild = secondsBuild_;
+  st.tree = tree_.stats();
+  if (hierarchy_) st.hierarchy = hierarchy_->stats();
   st.patchesTouched = counters_->touched.load();
   st.lattices = counters_->lattices.load();
   st.sharedLattices = counters_->shared.load();
@@ -114,13 +116,15 @@ MultiresStats MultiresEngine::stats() const {
 }
 
 size_t MultiresEngine::memoryBytes() const {
-  return tree_.memoryBytes() + bounds_.capacity() * sizeof(Bounds3f) +
-         bounds_.size() * sizeof(std::atomic<PatchSlots*>) + stats().latticeBytes;
+  return tree_.memoryBytes() + (hierarchy_ ? hierarchy_->memoryBytes() : 0) +
+         patchCount_ * sizeof(std::atomic<PatchSlots*>) + stats().latticeBytes;
 }
 
 void MultiresEngine::endFrame() {
+  tree_.clear();  // before the hierarchy it reads
+  hierarchy_.reset();
   if (slots_)
-    for (size_t p = 0; p < bounds_.size(); ++p) delete slots_[p].exchange(nullptr);
+    for (size_t p = 0; p < patchCount_; ++p) delete slots_[p].exchange(nullptr);
   threads_.clear();  // the arenas, with every lattice
   Counters& c = *counters_;
   for (auto* a : {&c.touched, &c.lattices, &c.shared, &c.cells, &c.vertices, &c.bytes}) a->store(0);
@@ -142,12 +146,18 @@ void MultiresEngine::build(const Scene& scene, const MultiresSettings& settings)
     surfaces[m] = catmullClark_[m].get();
   }
   const Vec3f d = scene.bounds().diagonal();
-  build(std::make_shared<ScenePatchSource>(scene, settings.displacement, std::move(surfaces)), settings,
-        scene.bounds().empty() ? 0.f : length(d));
+  start(std::make_shared<ScenePatchSource>(scene, settings.displacement, surfaces), settings,
+        scene.bounds().empty() ? 0.f : length(d), &scene, surfaces);
 }
 
 void MultiresEngine::build(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings,
                            float sceneDiagonal) {
+  start(std::move(source), settings, sceneDiagonal, nullptr, {});
+}
+
+void MultiresEngine::start(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings,
+                           float sceneDiagonal, const Scene* scene,
+                           const std::vector<const CatmullClarkMesh*>& surfaces) {
   endFrame();
   Stopwatch clock;
   settings_ = settings;
@@ -163,11 +173,13 @@ void MultiresEngine::build(std::shared_ptr<const PatchSource> source, const Mult
     levelScale2_[l] = float(levelScale_[l] * levelScale_[l]);
   }
   source_ = std::move(source);
-  const size_t n = source_->size();
-  bounds_.assign(n, Bounds3f());
-  tbb::parallel_for(size_t(0), n, [&](size_t i) { bounds_[i] = source_->bounds(i); });
-  slots_ = std::make_unique<std::atomic<PatchSlots*>[]>(n);
-  tree_.build(bounds_);
+  patchCount_ = source_->size();
+  slots_ = std::make_unique<std::atomic<PatchSlots*>[]>(patchCount_);
+  // The hierarchy: the scene graph with per-mesh patch clusters, or (any other patch source)
+  // one proxy over every patch. A lazy tree starts from its root alone.
+  hierarchy_ = scene ? std::make_unique<PatchHierarchy>(*scene, *source_, surfaces, settings_.displacement, &clusters_)
+                     : std::make_unique<PatchHierarchy>(*source_);
+  tree_.build(*hierarchy_, settings_.build);
   secondsBuild_ = clock.seconds();
 }
 
@@ -335,7 +347,7 @@ inline Vec3f blendVertex(Vec3f v, Vec3f p, float w) {
 template <bool kAnyHit>
 bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* best) const {
   if (!isFinite(ray.origin) || !isFinite(ray.direction) || !(dot(ray.direction, ray.direction) > 0) ||
-      std::isnan(ray.tMin) || std::isnan(ray.tMax) || !(ray.tMax > ray.tMin) || tree_.stats().nodes == 0)
+      std::isnan(ray.tMin) || std::isnan(ray.tMax) || !(ray.tMax > ray.tMin) || tree_.empty())
     return false;
   const RayLod lod(ray, diff, levels_, settings_.micropolygonPixels);
   LodSegment segs[kMaxLodSegments];
@@ -434,7 +446,7 @@ bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixe
   // segments: the same (patch, segment) pairs as a walk per segment, front to back.)
   auto testPatch = [&](uint32_t patch, float tMax) -> bool {
     float e0, e1;
-    if (!intersectBox(bounds_[patch], ray, invDir, tMax, &e0, &e1)) return false;
+    if (!intersectBox(hierarchy_->patchBounds(patch), ray, invDir, tMax, &e0, &e1)) return false;
     bool hitHere = false;
     for (int k = 0; k < n; ++k) {
       if (hi[k] < e0) continue;
@@ -518,6 +530,13 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
   s.uv = uv;
   s.material = L.material;
   s.lodSlack = slack;
+  // Where phase-one shading interpolates from (split-phase shading).
+  s.lattice = &L;
+  for (int a = 0; a < 3; ++a) {
+    s.vertex[a] = v[a];
+    s.barycentric[a] = b[a];
+    s.blend[a] = h.weight[a];
+  }
   return s;
 }
 

@@ -11,12 +11,16 @@
 // ray. The weights belong to vertices, not triangles, so the blend of two watertight levels is
 // watertight, and the surface a ray sees changes continuously along it: no tunneling (Figure 2).
 //
-// Structure, for now (the merged lazy multi-scale kD-tree is issue 4): a kD-tree over the
-// frame's base patch instances, built every frame from conservative bounds that hold every
-// level, and per patch and level a lattice with its BVH, made on first use by whichever thread
-// needs it (a level whose rates equal the coarser level's shares that lattice) and discarded
-// with the frame. A ray walks the kD-tree once; each patch it meets is intersected in every
-// segment whose window overlaps the patch's box, with that segment's pair.
+// Structure: the frame's kD-tree over the base patch instances (lazy_kdtree.h: lazy,
+// hierarchical over the scene graph and per-mesh patch clusters (lazy_scene_hierarchy.h), scan or
+// sorting SAH, as MultiresSettings::build says), its leaves holding patches whose conservative
+// bounds hold every level; and per patch and level a lattice with its BVH, made on first use by
+// whichever thread needs it (a level whose rates equal the coarser level's shares that lattice).
+// Tree, patch bounds and lattices are all discarded with the frame. A ray walks the kD-tree
+// once (expanding the lazy nodes it reaches); each patch it meets is intersected in every
+// segment whose window overlaps the patch's box, with that segment's pair. (The paper's merged
+// multi-scale tree, whose nodes are leaves for a level pair and split for finer ones, is not
+// built: below a patch the lattice BVH of the segment's level takes that role.)
 //
 // What rays must carry: differentials for every ray (a ray without any has scale 0 and asks
 // for the finest level everywhere), and, for rays leaving a surface, an origin offset relative
@@ -33,7 +37,8 @@
 #include <tbb/enumerable_thread_specific.h>
 
 #include "razor/accel/accelerator.h"
-#include "razor/accel/kdtree.h"
+#include "razor/accel/lazy_kdtree.h"
+#include "razor/accel/lazy_scene_hierarchy.h"
 #include "razor/geometry/levels.h"
 #include "razor/scene/scene.h"
 
@@ -66,11 +71,16 @@ struct MultiresSettings {
   // for 22 shapes at 1/16). On shadow_wall 1/16 makes 12% more micropolygons than 1/64.
   float segmentOverlap = 1.f / 16;
   LodMode mode = LodMode::Geomorph;
+  // How the frame's kD-tree is built (lazy, hierarchical, scan; the variant's switches).
+  KdBuildOptions build;
 };
 
 struct MultiresStats {
   uint64_t basePatches = 0;
-  double secondsBuild = 0;  // patch bounds and kD-tree
+  double secondsBuild = 0;  // what build() did before the first ray (all of the tree, if eager)
+  // The kD-tree and its hierarchy, so far (lazy: what rays reached):
+  LazyKdStats tree;
+  PatchHierarchy::Stats hierarchy;
   // Made lazily during the frame, so far:
   uint64_t patchesTouched = 0;  // patches with any lattice
   uint64_t lattices = 0;        // lattices made (levels that share a coarser one excluded)
@@ -132,8 +142,8 @@ class MultiresEngine final : public Accelerator {
 
   const LevelSet& levels() const { return levels_; }
   const MultiresSettings& settings() const { return settings_; }
-  const KdTree& tree() const { return tree_; }
-  size_t patchCount() const { return bounds_.size(); }
+  const LazyKdTree& tree() const { return tree_; }
+  size_t patchCount() const { return patchCount_; }
   MultiresStats stats() const;
   // The patch kd-tree, bounds and slots plus every lattice made so far.
   size_t memoryBytes() const;
@@ -151,6 +161,8 @@ class MultiresEngine final : public Accelerator {
   struct Hit;
   struct RayLod;
 
+  void start(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings, float sceneDiagonal,
+             const Scene* scene, const std::vector<const CatmullClarkMesh*>& surfaces);
   const PatchSlots& slotsOf(uint32_t patch) const;
   const Slot& slot(uint32_t patch, int level) const;
   void makeSlot(uint32_t patch, int level, Slot* slot) const;
@@ -165,9 +177,11 @@ class MultiresEngine final : public Accelerator {
   std::array<float, kMaxLevels> levelScale2_{};  // and its square
   std::shared_ptr<const PatchSource> source_;
   std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;  // per mesh, across frames
-  std::vector<Bounds3f> bounds_;
+  size_t patchCount_ = 0;
   std::unique_ptr<std::atomic<PatchSlots*>[]> slots_;
-  KdTree tree_;
+  MeshClusterCache clusters_;                // per mesh, across frames
+  std::unique_ptr<PatchHierarchy> hierarchy_;  // the frame's
+  LazyKdTree tree_;
   double secondsBuild_ = 0;
   mutable tbb::enumerable_thread_specific<ThreadData> threads_;
   struct Counters;

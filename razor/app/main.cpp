@@ -142,7 +142,22 @@ int main(int argc, char** argv) {
   render->add_option("--width", options.width, "image width")->check(CLI::Range(1, 32768));
   render->add_option("--height", options.height, "image height")->check(CLI::Range(1, 32768));
   render->add_option("--sample-seed", options.seed, "seed of the sample pattern");
+  render->add_option("--micropolygon-pixels", options.micropolygonPixels,
+                     "micropolygon edge target in pixels (default: the scene's, else the quality's)")
+      ->check(CLI::Range(0.01, 10000.0));
+  render->add_option("--shadow-rays", options.shadowRays, "shadow rays per sample per area light (default: scene, else quality)")
+      ->check(CLI::Range(1, 4096));
+  render->add_option("--ao-rays", options.aoRays, "ambient occlusion rays per sample (default: scene, else quality)")
+      ->check(CLI::Range(1, 4096));
+  render->add_option("--geometric-error-probes", options.geometricErrorProbes,
+                     "measure geometric error against a finer tessellation with N x N probe rays (stats JSON)")
+      ->check(CLI::Range(1, 4096));
+  std::vector<int> crop;
+  render->add_option("--crop", crop, "render only the window X,Y,W,H of the frame (pixels; same camera and level of detail)")
+      ->delimiter(',');
   render->add_option("--stats", stats, "write statistics JSON (one record per frame)");
+  render->add_flag("--repeat-trace", options.repeatTrace,
+                   "render each frame twice without discarding what the first pass built (time_retrace_s)");
   render->add_flag("--quiet", quiet, "no progress bar or per-frame summary");
 
   CLI::App* info = app.add_subcommand("info", "print facts about a scene as JSON");
@@ -166,6 +181,10 @@ int main(int argc, char** argv) {
     }
     if (*render) {
       if (out.empty() && png.empty() && stats.empty()) throw Error("render: give --out, --png or --stats");
+      if (!crop.empty()) {
+        if (crop.size() != 4) throw Error("--crop: expected X,Y,W,H (four integers), got {} values", crop.size());
+        std::copy(crop.begin(), crop.end(), options.crop.begin());
+      }
       return runRender(renderScene, options, out, png, stats, frames, frame, quiet);
     }
     if (*info) return runInfo(infoScene);

@@ -11,17 +11,21 @@
 #define RAZOR_VERSION "0.0.0"
 #endif
 
-// Lazy kD-tree build from the scene graph (paper 4.2.2). Not implemented yet: eager build.
+// Lazy kD-tree build from the scene graph (paper 4.2.2): each frame starts from one root node
+// and rays expand the nodes they reach. Off (variants/no_lazy*): the whole tree is built before
+// the first ray, by the same code.
 #ifndef RAZOR_LAZY_BUILD
-#define RAZOR_LAZY_BUILD 0
+#define RAZOR_LAZY_BUILD 1
 #endif
-// Scene-graph boxes as build proxies (paper 4.2.2). Not implemented yet.
+// Scene-graph nodes and per-mesh patch clusters as build proxies (paper 4.2.2). Off
+// (variants/no_hier*): the root holds every base patch.
 #ifndef RAZOR_HIERARCHICAL_BUILD
-#define RAZOR_HIERARCHICAL_BUILD 0
+#define RAZOR_HIERARCHICAL_BUILD 1
 #endif
-// Scan approximation of the SAH (Hunt et al. 2006). Not implemented yet: sorting SAH build.
+// Scan approximation of the SAH (Hunt, Mark and Stoll 2006). Off (variants/sort_build*): the
+// exact sorting SAH build in O(N log N) (Wald and Havran 2006).
 #ifndef RAZOR_SCAN_BUILD
-#define RAZOR_SCAN_BUILD 0
+#define RAZOR_SCAN_BUILD 1
 #endif
 // Per-ray adaptive level of detail with geomorphs (paper 4.1). Off (variants/uniform_lod):
 // every ray of a frame at the one level that tessellates the nearest visible geometry finely
@@ -29,15 +33,27 @@
 #ifndef RAZOR_ADAPTIVE_LOD
 #define RAZOR_ADAPTIVE_LOD 1
 #endif
-// Split-phase shading at grid vertices (paper 4.3). Not implemented yet: hit-point shading.
+// Split-phase shading (paper 4.3): the view-independent shader (texture, bump) runs once per
+// grid vertex, cached for the frame, and hits interpolate it. Off (variants/hit_shading): the
+// shader runs at every hit as in a conventional ray tracer, with its derivatives from three
+// evaluations per hit. Chosen in shade/shading_mode.cpp; both paths are common code.
 #ifndef RAZOR_SPLIT_SHADING
-#define RAZOR_SPLIT_SHADING 0
+#define RAZOR_SPLIT_SHADING 1
 #endif
 
 // The Embree visibility engine in place of Razor's (variants/embree*: the comparison tracer of
 // issue 6; the same camera, sampling, lights, BRDFs and effect set, Embree for visibility).
 #ifndef RAZOR_EMBREE_ENGINE
 #define RAZOR_EMBREE_ENGINE 0
+#endif
+// With the Embree engine: Catmull-Clark meshes as Embree's own subdivision surfaces (edge levels
+// from camera distance) instead of Razor's uniform pre-tessellation (variants/embree_subdiv).
+#ifndef RAZOR_EMBREE_SUBDIVISION
+#define RAZOR_EMBREE_SUBDIVISION 0
+#endif
+// With the Embree engine: refit the first frame's BVH instead of rebuilding it every frame.
+#ifndef RAZOR_EMBREE_REFIT
+#define RAZOR_EMBREE_REFIT 0
 #endif
 
 namespace razor::config {
@@ -50,6 +66,8 @@ inline constexpr bool kScanBuild = RAZOR_SCAN_BUILD;
 inline constexpr bool kAdaptiveLod = RAZOR_ADAPTIVE_LOD;
 inline constexpr bool kSplitShading = RAZOR_SPLIT_SHADING;
 inline constexpr bool kEmbreeEngine = RAZOR_EMBREE_ENGINE;
+inline constexpr bool kEmbreeSubdivision = RAZOR_EMBREE_SUBDIVISION;
+inline constexpr bool kEmbreeRefit = RAZOR_EMBREE_REFIT;
 
 struct Switch {
   const char* name;
@@ -59,6 +77,7 @@ inline constexpr Switch kSwitches[] = {
     {"lazy_build", kLazyBuild},       {"hierarchical_build", kHierarchicalBuild},
     {"scan_build", kScanBuild},       {"adaptive_lod", kAdaptiveLod},
     {"split_shading", kSplitShading}, {"embree_engine", kEmbreeEngine},
+    {"embree_subdivision", kEmbreeSubdivision}, {"embree_refit", kEmbreeRefit},
 };
 
 // The instruction set this binary was compiled for.

@@ -20,6 +20,31 @@ PinholeCamera::PinholeCamera(const Camera& c, int width, int height)
   tanHalfY_ = std::tan(c.fovYDegrees * kPi / 360);
   tanHalfX_ = tanHalfY_ * width_ / height_;
   pixelAngle_ = 2 * tanHalfY_ / height_;
+  if (!(c.aperture >= 0) || !std::isfinite(c.aperture)) throw Error("camera aperture {} is not a radius >= 0", c.aperture);
+  aperture_ = c.aperture;
+  // The plane of focus, at focus_distance along the view axis (0: at the target).
+  focus_ = c.focusDistance > 0 ? c.focusDistance : length(view);
+}
+
+void PinholeCamera::generate(float px, float py, float lensU, float lensV, Ray* ray, RayDifferential* diff) const {
+  generate(px, py, ray, diff);
+  if (aperture_ <= 0) return;
+  // Concentric map of the square onto the unit disk (Shirley and Chiu 1997).
+  const float a = 2 * lensU - 1, b = 2 * lensV - 1;
+  float r = 0, phi = 0;
+  if (a != 0 || b != 0) {
+    if (std::abs(a) > std::abs(b)) r = a, phi = (kPi / 4) * (b / a);
+    else r = b, phi = kPi / 2 - (kPi / 4) * (a / b);
+  }
+  const Vec3f lens = (right_ * std::cos(phi) + up_ * std::sin(phi)) * (r * aperture_);
+  // The pinhole ray's direction has unit component along the view axis, so it reaches the
+  // plane of focus at t = focus_; the lens ray goes there too, and keeps that unit component.
+  const Vec3f focusPoint = ray->direction * focus_;
+  ray->origin = eye_ + lens;
+  ray->direction = (focusPoint - lens) / focus_;
+  // Neighbour rays through the same lens point: their focus points move by the pinhole
+  // differentials times focus_, so the direction differentials are unchanged and the origins
+  // equal.
 }
 
 void PinholeCamera::generate(float px, float py, Ray* ray, RayDifferential* diff) const {

@@ -15,11 +15,15 @@ struct QualityPreset {
 };
 
 // fast: 1 sample, 1 shadow ray, 8-pixel micropolygons; balanced: 4, 4, 4 px; high: 8 samples,
-// 8 shadow rays, micropolygons of at most 2 pixels in area (edge sqrt(2) px).
+// 8 shadow rays, micropolygons of at most 2 pixels in area (edge sqrt(2) px). batch: the
+// paper's Figure 7 comparison with a batch renderer: 16x supersampling and 96 shadow rays per
+// pixel per light (6 per sample), micropolygons of at most 2 pixels (the figure's two lights
+// are the scene's).
 inline constexpr QualityPreset kQualityPresets[] = {
     {"fast", 1, 1, 2, 8.f},
     {"balanced", 4, 4, 4, 4.f},
     {"high", 8, 8, 8, 1.41421356f},
+    {"batch", 16, 6, 6, 1.41421356f},
 };
 
 // Throws razor::Error naming the valid presets.

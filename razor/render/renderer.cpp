@@ -9,6 +9,7 @@
 #include <unistd.h>
 #include <xmmintrin.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -17,6 +18,7 @@
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
 #include "razor/render/camera.h"
+#include "razor/render/geometric_error.h"
 #include "razor/shade/integrator.h"
 
 namespace razor {
@@ -76,13 +78,34 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   settings_.height = options.height > 0 ? options.height : scene.film.height;
   if (settings_.width > 32768 || settings_.height > 32768)
     throw Error("resolution {}x{} is out of range (1..32768)", settings_.width, settings_.height);
+  const auto [cx, cy, cw, ch] = options.crop;
+  if (cw == 0 && ch == 0) {
+    settings_.cropWidth = settings_.width;
+    settings_.cropHeight = settings_.height;
+  } else {
+    if (cx < 0 || cy < 0 || cw <= 0 || ch <= 0 || cx + cw > settings_.width || cy + ch > settings_.height)
+      throw Error("crop window {},{},{},{} does not lie inside the {}x{} frame (x,y,width,height)", cx, cy, cw, ch,
+                  settings_.width, settings_.height);
+    settings_.cropX = cx, settings_.cropY = cy, settings_.cropWidth = cw, settings_.cropHeight = ch;
+  }
   settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
                               : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
                                                                : q.samplesPerPixel;
   if (settings_.samplesPerPixel > 65536) throw Error("samples per pixel {} is out of range (1..65536)", settings_.samplesPerPixel);
-  settings_.shadowRays = scene.settings.shadowRays > 0 ? scene.settings.shadowRays : q.shadowRaysPerLight;
-  settings_.aoRays = scene.settings.aoRays > 0 ? scene.settings.aoRays : q.aoRays;
-  settings_.micropolygonPixels = scene.settings.micropolygonPixels > 0 ? scene.settings.micropolygonPixels : q.micropolygonPixels;
+  settings_.shadowRays = options.shadowRays > 0           ? options.shadowRays
+                         : scene.settings.shadowRays > 0 ? scene.settings.shadowRays
+                                                         : q.shadowRaysPerLight;
+  settings_.aoRays = options.aoRays > 0 ? options.aoRays : scene.settings.aoRays > 0 ? scene.settings.aoRays : q.aoRays;
+  if (options.shadowRays < 0 || options.shadowRays > 4096 || options.aoRays < 0 || options.aoRays > 4096)
+    throw Error("shadow rays {} / ambient occlusion rays {} per sample are out of range (1..4096)", options.shadowRays,
+                options.aoRays);
+  settings_.micropolygonPixels = options.micropolygonPixels > 0      ? options.micropolygonPixels
+                                 : scene.settings.micropolygonPixels > 0 ? scene.settings.micropolygonPixels
+                                                                         : q.micropolygonPixels;
+  if (!(settings_.micropolygonPixels >= 0.01f && settings_.micropolygonPixels <= 1e4f))
+    throw Error("micropolygon size {} pixels is out of range (0.01..10000)", settings_.micropolygonPixels);
+  if (options.geometricErrorProbes < 0 || options.geometricErrorProbes > 4096)
+    throw Error("--geometric-error-probes {} is out of range (0..4096)", options.geometricErrorProbes);
   settings_.threads = options.threads > 0 ? options.threads : logicalCores();
   if (options.threads < 0 || options.threads > 1024) throw Error("--threads {} is out of range (1..1024)", options.threads);
   settings_.effects = EffectSet::fromScene(scene);
@@ -124,8 +147,9 @@ FrameResult Renderer::render(int frame) {
   shading.shadowRaysPerLight = settings_.shadowRays;
   shading.aoRays = settings_.aoRays;
   shading.maxDepth = scene_.settings.maxDepth;
+  shading.mode = variantShadingMode();
   const Integrator integrator(scene_, *engine_, settings_.effects, shading);
-  result.image = Image(settings_.width, settings_.height);
+  result.image = Image(settings_.cropWidth, settings_.cropHeight);
   Stopwatch renderClock;
   arena.execute([&] { renderTiles(integrator, camera, frame, &result.image, &stats.counters); });
   const double renderSeconds = renderClock.seconds();
@@ -137,8 +161,32 @@ FrameResult Renderer::render(int frame) {
                                 : 0;
   stats.timeTrace = renderSeconds * traceShare;
   stats.timeShade = renderSeconds - stats.timeTrace;
+  if (options_.repeatTrace) {
+    // The same pixels again over what the first pass built (nothing is discarded in between).
+    Image again(settings_.width, settings_.height);
+    ThreadCounters counters;
+    Stopwatch retraceClock;
+    arena.execute([&] { renderTiles(integrator, camera, frame, &again, &counters); });
+    stats.timeRetrace = retraceClock.seconds();
+  }
+  double measureSeconds = 0;  // a measurement, not part of the frame's time
+  if (options_.geometricErrorProbes > 0) {
+    Stopwatch measureClock;
+    arena.execute([&] {
+      const GeometricError e = measureGeometricError(scene_, *engine_, settings_.width, settings_.height, mp,
+                                                     context.cameraRay, options_.geometricErrorProbes,
+                                                     settings_.effects.displacement);
+      stats.geometricErrorProbes = e.probes;
+      stats.geometricErrorSilhouettes = e.silhouetteMisses;
+      stats.geometricErrorMeanPixels = e.meanPixels;
+      stats.geometricErrorP99Pixels = e.p99Pixels;
+      stats.geometricErrorMaxPixels = e.maxPixels;
+      stats.geometricErrorReferenceLevel = e.referenceLevel;
+    });
+    measureSeconds = measureClock.seconds();
+  }
   engine_->endFrame(&stats);
-  stats.timeTotal = total.seconds();
+  stats.timeTotal = total.seconds() - measureSeconds - std::max(stats.timeRetrace, 0.0);  // measurements excluded
   stats.peakMemoryBytes = peakResidentBytes();
   for (Vec3f& p : result.image.pixels)
     if (!isFinite(p)) { p = Vec3f(0.f); ++stats.nanPixels; }
@@ -147,12 +195,18 @@ FrameResult Renderer::render(int frame) {
 
 void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& camera, int frame,
                            Image* image, ThreadCounters* counters) {
-  const int width = settings_.width, height = settings_.height, spp = settings_.samplesPerPixel;
-  const int tilesX = (width + kTileSize - 1) / kTileSize, tilesY = (height + kTileSize - 1) / kTileSize;
+  // Pixels are numbered in the whole frame (so a crop renders exactly the samples of the whole
+  // frame there); the tiles cover the crop window.
+  const int width = settings_.width, spp = settings_.samplesPerPixel;
+  const int left = settings_.cropX, top = settings_.cropY;
+  const int right = left + settings_.cropWidth, bottom = top + settings_.cropHeight;
+  const int tilesX = (settings_.cropWidth + kTileSize - 1) / kTileSize;
+  const int tilesY = (settings_.cropHeight + kTileSize - 1) / kTileSize;
   // Stratify the pixel samples on the squarest grid the count allows.
   int strataX = int(std::sqrt(float(spp)));
   while (spp % strataX) --strataX;
   const int strataY = spp / strataX;
+  const bool depthOfField = settings_.effects.depthOfField && camera.aperture() > 0;
   const uint64_t frameSeed = mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame));
   tbb::enumerable_thread_specific<ThreadCounters> perThread;
   ProgressBar progress(options_.progress, tilesX * tilesY);
@@ -162,9 +216,9 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
     ThreadCounters& local = perThread.local();
     const uint64_t start = cycleCount();
     for (int tile = range.begin(); tile < range.end(); ++tile) {
-      const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
-      for (int y = y0; y < std::min(y0 + kTileSize, height); ++y)
-        for (int x = x0; x < std::min(x0 + kTileSize, width); ++x) {
+      const int x0 = left + (tile % tilesX) * kTileSize, y0 = top + (tile / tilesX) * kTileSize;
+      for (int y = y0; y < std::min(y0 + kTileSize, bottom); ++y)
+        for (int x = x0; x < std::min(x0 + kTileSize, right); ++x) {
           Vec3f sum(0.f);
           const uint32_t pixelIndex = uint32_t(y) * uint32_t(width) + uint32_t(x);
           for (int s = 0; s < spp; ++s) {
@@ -174,10 +228,15 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
             Stratified2D::sample(s, strataX, strataY, jx, jy, &fx, &fy);
             Ray ray;
             RayDifferential diff;
-            camera.generate(x + fx, y + fy, &ray, &diff);
+            if (depthOfField) {  // a lens sample per (pixel, sample)
+              const float lu = stream.next(), lv = stream.next();
+              camera.generate(x + fx, y + fy, lu, lv, &ray, &diff);
+            } else {
+              camera.generate(x + fx, y + fy, &ray, &diff);
+            }
             sum += integrator.radiance(ray, diff, stream, local);
           }
-          image->at(x, y) = sum / float(spp);
+          image->at(x - left, y - top) = sum / float(spp);
         }
       progress.step();
     }

@@ -4,6 +4,7 @@
 // (pixel, sample, dimension), so the image is bit-identical for every thread count.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 
@@ -25,12 +26,22 @@ struct RenderOptions {
   int width = 0, height = 0;  // 0: the scene's film
   uint64_t seed = 0;
   bool progress = false;    // a progress bar on stderr for renders over a second
+  float micropolygonPixels = 0;  // > 0: the micropolygon edge target, over the scene and preset
+  int shadowRays = 0, aoRays = 0;  // > 0: per sample (per area light), over the scene and preset
+  int geometricErrorProbes = 0;  // > 0: measure geometric error with N x N probes (lod_accuracy)
+  // Render each frame's pixels a second time before its engine discards what the first pass
+  // built; the second pass's time is FrameStats::timeRetrace (build ablation, paper 5.3).
+  bool repeatTrace = false;
+  // A window of the frame, in pixels (x, y, width, height); width 0: the whole frame. The camera
+  // and the level of detail stay those of the whole frame; the image holds the window only.
+  std::array<int, 4> crop{0, 0, 0, 0};
 };
 
 // What a frame's settings came to, after the scene, the preset and the options.
 struct ResolvedSettings {
   const QualityPreset* quality = nullptr;
   int width = 0, height = 0, samplesPerPixel = 1, threads = 1;
+  int cropX = 0, cropY = 0, cropWidth = 0, cropHeight = 0;  // the pixels rendered
   int shadowRays = 1, aoRays = 1;
   float micropolygonPixels = 4;
   EffectSet effects;

@@ -1,5 +1,7 @@
 #include "razor/render/renderer.h"
 
+#include "razor/core/error.h"
+
 #include <gtest/gtest.h>
 
 #include <array>
@@ -147,6 +149,32 @@ TEST(Renderer, AnimationRebuildsEachFrameFromTheSceneGraph) {
   const float shadowed = renderer.render(1).image.mean().x;
   EXPECT_GT(lit, 1.f);
   EXPECT_EQ(shadowed, 0.f);
+}
+
+}  // namespace razor
+
+namespace razor {
+
+TEST(Renderer, ACropWindowRendersExactlyThoseSamplesOfTheWholeFrame) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  RenderOptions options;
+  options.threads = 2;
+  options.samplesPerPixel = 2;
+  Renderer whole(scene, options);
+  const FrameResult full = whole.render(0);
+  options.crop = {5, 9, 12, 7};
+  Renderer cropped(scene, options);
+  const FrameResult part = cropped.render(0);
+  ASSERT_EQ(part.image.width, 12);
+  ASSERT_EQ(part.image.height, 7);
+  for (int y = 0; y < 7; ++y)
+    for (int x = 0; x < 12; ++x) {
+      const Vec3f a = part.image.at(x, y), b = full.image.at(x + 5, y + 9);
+      ASSERT_EQ(std::memcmp(&a, &b, sizeof a), 0) << x << "," << y;
+    }
+  EXPECT_EQ(part.stats.counters.rays[size_t(RayType::Camera)], 12u * 7u * 2u);
+  options.crop = {30, 0, 3, 1};  // past the 32-pixel film
+  EXPECT_THROW(Renderer(scene, options), razor::Error);
 }
 
 }  // namespace razor

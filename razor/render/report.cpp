@@ -22,7 +22,7 @@ nlohmann::json frameJson(const FrameStats& s) {
   nlohmann::json rays = nlohmann::json::object();
   for (size_t t = 0; t < size_t(RayType::Count); ++t) rays[rayTypeName(RayType(t))] = s.counters.rays[t];
   const uint64_t total = s.counters.totalRays();
-  return {
+  nlohmann::json j = {
       {"frame", s.frame},
       {"time_total_s", s.timeTotal},
       {"time_build_s", s.timeBuild},
@@ -35,6 +35,10 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"rays_per_second", s.timeTotal > 0 ? double(total) / s.timeTotal : 0.0},
       {"trace_rays_per_second", s.timeTrace > 0 ? double(total) / s.timeTrace : 0.0},
       {"shaded_hits", s.counters.shadedHits},
+      {"texture_lookups", s.counters.textureLookups},
+      {"phase_one_grids", s.counters.phaseOneGrids},
+      {"phase_one_vertices", s.counters.phaseOneVertices},
+      {"shader_evaluations", s.counters.shaderEvaluations},
       {"base_patches", s.basePatches},
       {"patches_built", s.patchesBuilt},
       {"uniform_level", s.uniformLevel},
@@ -46,10 +50,36 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"kd_leaves", s.kdLeaves},
       {"kd_max_depth", s.kdMaxDepth},
       {"kd_sah_cost", s.kdSahCost},
+      {"kd_expanded", s.kdExpanded},
+      {"kd_pending", s.kdPending},
+      {"kd_proxies_opened", s.kdProxiesOpened},
+      {"kd_candidates", s.kdCandidates},
+      {"kd_primitive_references", s.kdPrimitiveReferences},
+      {"scene_nodes", s.sceneNodes},
+      {"scene_nodes_opened", s.sceneNodesOpened},
+      {"patch_clusters", s.patchClusters},
+      {"patch_clusters_opened", s.patchClustersOpened},
+      {"patches_bounded", s.patchesBounded},
+      {"time_retrace_s", s.timeRetrace},
       {"built_memory_bytes", s.builtMemoryBytes},
       {"peak_memory_bytes", s.peakMemoryBytes},
       {"nan_pixels", s.nanPixels},
   };
+  // Seconds per effect: the render time split by each effect's share of the busy cycles.
+  nlohmann::json effectTime = nlohmann::json::object();
+  const double renderSeconds = s.timeTrace + s.timeShade;
+  for (size_t e = 0; e < size_t(EffectTimer::Count); ++e)
+    effectTime[effectTimerName(EffectTimer(e))] =
+        s.counters.busyCycles > 0 ? renderSeconds * double(s.counters.effectCycles[e]) / double(s.counters.busyCycles) : 0.0;
+  j["effect_time_s"] = effectTime;
+  if (s.geometricErrorProbes > 0 || s.geometricErrorSilhouettes > 0)
+    j["geometric_error"] = {{"probes", s.geometricErrorProbes},
+                            {"silhouette_changes", s.geometricErrorSilhouettes},
+                            {"mean_pixels", s.geometricErrorMeanPixels},
+                            {"p99_pixels", s.geometricErrorP99Pixels},
+                            {"max_pixels", s.geometricErrorMaxPixels},
+                            {"reference_level", s.geometricErrorReferenceLevel}};
+  return j;
 }
 
 nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t seed,

@@ -428,7 +428,7 @@ class SceneReader {
   void readRender(const Field& f) {
     expectKeys(f, {"quality", "shadow_rays", "ao_rays", "micropolygon_pixels", "max_depth", "background", "effects"});
     RenderSettings& s = scene_.settings;
-    s.quality = choice<std::string>(f["quality"], s.quality, {{"fast", "fast"}, {"balanced", "balanced"}, {"high", "high"}});
+    s.quality = choice<std::string>(f["quality"], s.quality, {{"fast", "fast"}, {"balanced", "balanced"}, {"high", "high"}, {"batch", "batch"}});
     s.shadowRays = integer(f["shadow_rays"], s.shadowRays, {0, kMaxRaysPerPoint});
     s.aoRays = integer(f["ao_rays"], s.aoRays, {0, kMaxRaysPerPoint});
     s.micropolygonPixels = number(f["micropolygon_pixels"], s.micropolygonPixels, {0, 1024});

@@ -540,7 +540,7 @@ TEST(SceneFileErrors, ChoicesListTheValidValues) {
   EXPECT_EQ(message, file + ": field 'nodes[0].mesh.scheme': expected \"bilinear\" or \"catmull-clark\", got \"loop\"");
   expectError(dir, R"({"materials": {"m": {"type": "glass"}}})",
               {"field 'materials.m.type': expected \"diffuse\", \"mirror\" or \"schlick\", got \"glass\""});
-  expectError(dir, R"({"render": {"quality": "ultra"}})", {"field 'render.quality': expected \"fast\", \"balanced\" or \"high\""});
+  expectError(dir, R"({"render": {"quality": "ultra"}})", {"field 'render.quality': expected \"fast\", \"balanced\", \"high\" or \"batch\""});
   expectError(dir, R"({"lights": [{"type": "spot"}]})", {"field 'lights[0].type'", "\"quad\" or \"point\""});
   expectError(dir, R"({"lights": [{"corner": [0, 0, 0]}]})", {"field 'lights[0]': a light needs a 'type'"});
   expectError(dir, R"({"materials": {"m": {"displacement": {"kind": "bumps"}}}})", {"field 'materials.m.displacement.kind'", "\"waves\""});

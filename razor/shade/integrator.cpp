@@ -45,7 +45,9 @@ Vec3f leaveSurface(const SurfaceHit& hit, Vec3f w) {
 
 Integrator::Integrator(const Scene& scene, const Accelerator& accel, const EffectSet& effects,
                        const ShadingSettings& settings)
-    : scene_(scene), accel_(accel), effects_(effects), settings_(settings) {
+    : scene_(scene), accel_(accel), effects_(effects), settings_(settings), maps_(scene, effects), phaseOne_(maps_) {
+  shaded_.resize(scene.materials.size());
+  for (size_t m = 0; m < shaded_.size(); ++m) shaded_[m] = maps_.hasAlbedo(int(m)) || maps_.hasBump(int(m));
   // Strata as square as the count allows: n = x * y with x the largest divisor <= sqrt(n).
   const int n = std::max(1, settings_.shadowRaysPerLight);
   shadowGridX_ = int(std::sqrt(float(n)));
@@ -80,20 +82,23 @@ Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleSt
 
   const Material& m = scene_.materials[hit.material];
   const Vec3f wo = -normalize(ray.direction);
+  // The view-independent surface values (phase one) where the material has any.
+  SurfacePoint sp{m.albedo, hit.shadingNormal};
+  if (shaded_[size_t(hit.material)]) sp = surface(ray, diff, hit, sp, counters);
   // Two-sided surfaces: face both normals toward the arriving ray.
   Vec3f ng = dot(hit.geometricNormal, wo) < 0 ? -hit.geometricNormal : hit.geometricNormal;
-  Vec3f n = dot(hit.shadingNormal, ng) < 0 ? -hit.shadingNormal : hit.shadingNormal;
+  Vec3f n = dot(sp.normal, ng) < 0 ? -sp.normal : sp.normal;
   hit.geometricNormal = ng;
 
   Vec3f color(0.f);
-  Vec3f diffuseWeight = m.albedo;
+  Vec3f diffuseWeight = sp.albedo;
   Vec3f specularWeight(0.f);
   if (m.type == MaterialType::Mirror) {
     diffuseWeight = Vec3f(0.f);
     specularWeight = m.reflectance;
   } else if (m.type == MaterialType::Schlick) {
     Vec3f f = schlickFresnel(m.reflectance, std::max(0.f, dot(n, wo)));
-    diffuseWeight = m.albedo * (Vec3f(1.f) - f);
+    diffuseWeight = sp.albedo * (Vec3f(1.f) - f);
     specularWeight = f;
   }
 
@@ -101,7 +106,11 @@ Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleSt
   const float footprint = RayScale(ray, diff).at(hit.t);
   if (maxComponent(diffuseWeight) > 0) {
     if (effects_.anyShadows()) color += direct(hit, n, footprint, diffuseWeight, stream, counters);
-    if (effects_.ambientOcclusion) color += ambient(hit, n, footprint, diffuseWeight, stream, counters);
+    if (effects_.ambientOcclusion) {
+      const uint64_t start = cycleCount();
+      color += ambient(hit, n, footprint, diffuseWeight, stream, counters);
+      counters.effectCycles[size_t(EffectTimer::AmbientOcclusion)] += cycleCount() - start;
+    }
   }
   const bool reflects = (m.type == MaterialType::Mirror && effects_.mirror) ||
                         (m.type == MaterialType::Schlick && effects_.glossy);
@@ -109,10 +118,23 @@ Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleSt
     Ray r;
     r.direction = reflect(ray.direction, n);
     r.origin = leaveSurface(hit, r.direction);
+    const uint64_t start = cycleCount();
     const RayDifferential rd = reflectedDifferential(ray, diff, hit.t, n, footprint);
     color += specularWeight * radiance(r, rd, stream, counters, depth + 1);
+    if (depth == 0) counters.effectCycles[size_t(EffectTimer::Reflection)] += cycleCount() - start;
   }
   return color;
+}
+
+SurfacePoint Integrator::surface(const Ray& ray, const RayDifferential& diff, const SurfaceHit& hit,
+                                 SurfacePoint base, ThreadCounters& counters) const {
+  // Split: phase one where the engine tells the grid (the cache times itself, and only its
+  // fills cost); engines without lattices shade at the hit.
+  if (settings_.mode == ShadingMode::Split && hit.lattice) return phaseOne_.interpolate(hit, base, counters);
+  const uint64_t start = cycleCount();
+  SurfacePoint s = shadeHitPoint(maps_, ray, diff, hit, base, counters);
+  counters.effectCycles[size_t(EffectTimer::HitShader)] += cycleCount() - start;
+  return s;
 }
 
 Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo,
@@ -120,6 +142,7 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f 
   const Vec3f f = albedo * (1 / kPi);  // Lambertian BRDF
   Vec3f sum(0.f);
   if (effects_.softShadows) {
+    const uint64_t start = cycleCount();
     const int count = shadowGridX_ * shadowGridY_;
     for (const QuadLight& light : scene_.quadLights) {
       const Vec3f ln = light.normal();
@@ -148,8 +171,10 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f 
       }
       sum += lightSum * (area / count);
     }
+    counters.effectCycles[size_t(EffectTimer::SoftShadows)] += cycleCount() - start;
   }
   if (effects_.hardShadows) {
+    const uint64_t start = cycleCount();
     RayDifferential shadowDiff;  // towards a point: the footprint alone
     shadowDiff.originScale = footprint;
     for (const PointLight& light : scene_.pointLights) {
@@ -166,6 +191,7 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f 
       if (traceOccluded(shadow, shadowDiff, RayType::PointShadow, counters)) continue;
       sum += light.intensity * (cosSurface / dist2);
     }
+    counters.effectCycles[size_t(EffectTimer::HardShadows)] += cycleCount() - start;
   }
   return sum * f;
 }

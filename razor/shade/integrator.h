@@ -1,22 +1,37 @@
-// Hit-point shading for now (split-phase shading arrives with its issue): Lambertian and
-// Schlick BRDFs, mirror reflection, quad area lights sampled with stratified shadow rays (soft
-// shadows), point lights (hard shadows), and ambient occlusion against a uniform sky. Values
+// Phase two of shading (paper 4.3) and the effects it runs: the surface's view-independent
+// values (albedo from a texture, bumped normal) come from phase one (shade/phase_one.h),
+// interpolated from the grid's vertices (split-phase shading) or evaluated at the hit
+// (hit-point shading, the hit_shading variant); then Lambertian and Schlick BRDFs, mirror
+// reflection, quad area lights sampled with stratified shadow rays (soft shadows), point lights
+// (hard shadows), and ambient occlusion against a uniform sky. Only the frame's effects run
+// (EffectSet): a material's texture or bump map is read only when the effect is on. Values
 // are physically based radiance: a quad light of radiance L over a Lambertian surface of
 // albedo rho gives rho / pi * L * integral of cos cos / d^2 over the light, up to noise.
 #pragma once
+
+#include <vector>
 
 #include "razor/accel/accelerator.h"
 #include "razor/core/rng.h"
 #include "razor/core/stats.h"
 #include "razor/render/effects.h"
 #include "razor/scene/scene.h"
+#include "razor/shade/phase_one.h"
 
 namespace razor {
+
+enum class ShadingMode {
+  Split,     // phase one at grid vertices, cached; phase two interpolates (the paper's)
+  HitPoint,  // the surface shader at every hit (a conventional ray tracer)
+};
+// The variant's mode (razor/core/config.h's split_shading switch).
+ShadingMode variantShadingMode();
 
 struct ShadingSettings {
   int shadowRaysPerLight = 4;
   int aoRays = 4;
   int maxDepth = 4;
+  ShadingMode mode = ShadingMode::Split;
 };
 
 class Integrator {
@@ -27,6 +42,9 @@ class Integrator {
   // Radiance arriving along the ray. `stream` is the (pixel, sample)'s random numbers.
   Vec3f radiance(const Ray& ray, const RayDifferential& diff, SampleStream& stream,
                  ThreadCounters& counters, int depth = 0) const;
+  // The frame's phase-one results so far (split-phase shading); the cache dies with the
+  // Integrator, which the renderer makes per frame.
+  const PhaseOneCache& phaseOne() const { return phaseOne_; }
 
  private:
   bool traceClosest(const Ray& ray, const RayDifferential& diff, RayType type, SurfaceHit* hit,
@@ -39,10 +57,17 @@ class Integrator {
   Vec3f ambient(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo, SampleStream& stream,
                 ThreadCounters& counters) const;
 
+  // The surface shader's values at the hit: phase one interpolated, or evaluated there.
+  SurfacePoint surface(const Ray& ray, const RayDifferential& diff, const SurfaceHit& hit, SurfacePoint base,
+                       ThreadCounters& counters) const;
+
   const Scene& scene_;
   const Accelerator& accel_;
   EffectSet effects_;
   ShadingSettings settings_;
+  TextureMaps maps_;          // throws for unreadable textures
+  PhaseOneCache phaseOne_;
+  std::vector<uint8_t> shaded_;  // per material: has a texture or bump map in use
   int shadowGridX_, shadowGridY_;  // strata of the shadow-ray samples on each light
 };
 

@@ -196,3 +196,19 @@ ANCHORS.update({
         "source": "Section 4.2.2, Section 5.3, Figure 8",
     },
 })
+
+# Section 5.5: Forest at "high" (micropolygons of at most 2 pixels, 8 samples per pixel) on a
+# 1024x1024 image: phase one shades 7.9M microvertices, slightly fewer than the 8M hits a
+# conventional ray tracer would shade.
+ANCHORS.update({
+    "forest_high_microvertices_shaded": {
+        "value": 7.9e6, "unit": "microvertices",
+        "conditions": "Forest, high quality (2-pixel micropolygons, 8 spp), 1024x1024, one core (Figure 6)",
+        "source": "Section 5.5, Figure 6",
+    },
+    "forest_high_microvertices_per_camera_sample": {
+        "value": 7.9e6 / (8 * 1024 * 1024), "unit": "x",
+        "conditions": "phase-one microvertices per camera sample, Forest high 1024x1024 (7.9M / 8.4M)",
+        "source": "Section 5.5",
+    },
+})

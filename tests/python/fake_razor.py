@@ -142,6 +142,7 @@ def main(argv: list[str]) -> int:
     r.add_argument("--micropolygon-pixels", type=float)
     r.add_argument("--geometric-error-probes", type=int)
     r.add_argument("--shadow-rays", type=int)
+    r.add_argument("--ao-rays", type=int)
     r.add_argument("--crop")
     r.add_argument("--repeat-trace", action="store_true")
     i = sub.add_parser("info")

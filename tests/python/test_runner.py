@@ -87,9 +87,9 @@ def test_a_failing_render_is_recorded_not_raised(tiny_experiment, fake_bin, tmp_
 
 
 def test_a_missing_binary_is_recorded_as_failed(tiny_experiment, fake_bin, tmp_path):
-    rows = runner.run_job(_job(tiny_experiment, variant="embree"), fake_bin, tmp_path)
+    rows = runner.run_job(_job(tiny_experiment, variant="no_such_variant"), fake_bin, tmp_path)
     assert rows[0]["status"] == "failed"
-    assert "razor-embree" in rows[0]["error"]
+    assert "razor-no_such_variant" in rows[0]["error"]
 
 
 def test_a_timeout_is_recorded_as_failed(tiny_experiment, tmp_path):

@@ -1,0 +1,268 @@
+// The Embree comparison tracer's own measurements (issue 6), all on one thread:
+//  - BM_EmbreeFrameUpdate: the per-frame cost of keeping Embree's BVH in step with the animated
+//    scene graph: rebuild (LOW and MEDIUM quality) against refit, tessellation included, and the
+//    trace speed of the tree each leaves (a refit tree is the first frame's tree stretched).
+//  - BM_EmbreeRays: rtcIntersect1 / rtcIntersect8 / rtcIntersect16 (and rtcOccluded1 / 16) on the
+//    very same rays and triangles, beside the engines' Accelerator::intersect (Embree's, with the
+//    SurfaceHit it makes, and Razor's multiresolution engine) on those rays.
+// Run: build/razor_bench --benchmark_filter=Embree --benchmark_min_time=1
+#include <benchmark/benchmark.h>
+
+#include <tbb/global_control.h>
+
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "razor/accel/embree_engine.h"
+#include "razor/render/camera.h"
+#include "razor/scene/generators.h"
+
+namespace razor {
+namespace {
+
+constexpr int kBenchWidth = 256;
+
+struct BenchScene {
+  Scene scene;
+  PinholeCamera camera;
+  explicit BenchScene(const char* name, int size)
+      : scene(generateScene(name, {size, 1})), camera(scene.camera, kBenchWidth, kBenchWidth) {}
+  FrameContext context() const {
+    FrameContext c;
+    c.width = c.height = kBenchWidth;
+    c.micropolygonPixels = 4;
+    c.threads = 1;
+    const PinholeCamera* cam = &camera;
+    c.edgeTarget = [cam](const Bounds3f& region) { return 4 * cam->pixelWidthNear(region); };
+    c.cameraRay = [cam](float px, float py, Ray* ray, RayDifferential* diff) { cam->generate(px, py, ray, diff); };
+    return c;
+  }
+};
+
+// Camera rays in 4x4 pixel blocks (a 16-wide packet is one block, an 8-wide one half of it),
+// and one shadow ray from each camera hit to a random point of the first quad light.
+struct RaySet {
+  std::vector<Ray> camera, shadow;
+  std::vector<RayDifferential> diffs;
+};
+
+RaySet makeRays(const BenchScene& b, const EmbreeEngine& engine) {
+  RaySet set;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> U(0.f, 1.f);
+  for (int by = 0; by < kBenchWidth; by += 4)
+    for (int bx = 0; bx < kBenchWidth; bx += 4)
+      for (int y = by; y < by + 4; ++y)
+        for (int x = bx; x < bx + 4; ++x) {
+          Ray ray;
+          RayDifferential diff;
+          b.camera.generate(x + 0.5f, y + 0.5f, &ray, &diff);
+          set.camera.push_back(ray);
+          set.diffs.push_back(diff);
+          SurfaceHit hit;
+          if (!b.scene.quadLights.empty() && engine.intersect(ray, diff, &hit)) {
+            const QuadLight& light = b.scene.quadLights[0];
+            const Vec3f target = light.corner + light.edge0 * U(rng) + light.edge1 * U(rng);
+            Ray s;
+            const Vec3f n = dot(hit.geometricNormal, target - hit.position) < 0 ? -hit.geometricNormal : hit.geometricNormal;
+            s.origin = hit.position + n * (maxComponent(hit.positionError) * 2);
+            s.direction = target - s.origin;
+            s.tMin = 0;
+            s.tMax = 1 - 1e-4f;
+            set.shadow.push_back(s);
+          }
+        }
+  return set;
+}
+
+void toRtc(const Ray& r, RTCRay* out) {
+  *out = {};
+  out->org_x = r.origin.x, out->org_y = r.origin.y, out->org_z = r.origin.z;
+  out->dir_x = r.direction.x, out->dir_y = r.direction.y, out->dir_z = r.direction.z;
+  out->tnear = r.tMin, out->tfar = r.tMax, out->mask = ~0u;
+}
+
+template <int N, typename Packet>
+void fillPacket(const Ray* rays, Packet* p, int* valid) {
+  for (int k = 0; k < N; ++k) {
+    const Ray& r = rays[k];
+    p->ray.org_x[k] = r.origin.x, p->ray.org_y[k] = r.origin.y, p->ray.org_z[k] = r.origin.z;
+    p->ray.dir_x[k] = r.direction.x, p->ray.dir_y[k] = r.direction.y, p->ray.dir_z[k] = r.direction.z;
+    p->ray.tnear[k] = r.tMin, p->ray.tfar[k] = r.tMax, p->ray.time[k] = 0, p->ray.mask[k] = ~0u;
+    p->ray.id[k] = k, p->ray.flags[k] = 0;
+    p->hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+    p->hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
+    valid[k] = -1;
+  }
+}
+
+struct Fixture {
+  std::unique_ptr<BenchScene> scene;
+  std::unique_ptr<EmbreeEngine> engine;
+  RaySet rays;
+  static Fixture& get() {
+    static Fixture f = [] {
+      Fixture x;
+      x.scene = std::make_unique<BenchScene>("courtyard", 2);
+      x.engine = std::make_unique<EmbreeEngine>();
+      x.engine->beginFrame(x.scene->scene, x.scene->context());
+      x.rays = makeRays(*x.scene, *x.engine);
+      return x;
+    }();
+    return f;
+  }
+};
+
+// Argument: 0 rtcIntersect1, 8 rtcIntersect8, 16 rtcIntersect16 (coherent context for packets).
+void BM_EmbreeRaysCamera(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  Fixture& f = Fixture::get();
+  const RTCScene scene = f.engine->rtcScene();
+  const std::vector<Ray>& rays = f.rays.camera;
+  const int width = int(state.range(0));
+  uint64_t hits = 0;
+  for (auto _ : state) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    if (width == 0) {
+      for (const Ray& r : rays) {
+        RTCRayHit rh;
+        toRtc(r, &rh.ray);
+        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+        rtcIntersect1(scene, &context, &rh);
+        hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      }
+    } else {
+      context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+      int valid[16];
+      if (width == 8) {
+        for (size_t i = 0; i + 8 <= rays.size(); i += 8) {
+          RTCRayHit8 p;
+          fillPacket<8>(&rays[i], &p, valid);
+          rtcIntersect8(valid, scene, &context, &p);
+          for (int k = 0; k < 8; ++k) hits += p.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        }
+      } else {
+        for (size_t i = 0; i + 16 <= rays.size(); i += 16) {
+          RTCRayHit16 p;
+          fillPacket<16>(&rays[i], &p, valid);
+          rtcIntersect16(valid, scene, &context, &p);
+          for (int k = 0; k < 16; ++k) hits += p.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+        }
+      }
+    }
+  }
+  benchmark::DoNotOptimize(hits);
+  state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * rays.size()), benchmark::Counter::kIsRate);
+  state.counters["quads"] = double(f.engine->buildStats().quads);
+}
+BENCHMARK(BM_EmbreeRaysCamera)->Arg(0)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
+
+// Shadow rays, any hit: rtcOccluded1 (0) against rtcOccluded16 (16, incoherent as they are).
+void BM_EmbreeRaysShadow(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  Fixture& f = Fixture::get();
+  const RTCScene scene = f.engine->rtcScene();
+  const std::vector<Ray>& rays = f.rays.shadow;
+  uint64_t blocked = 0;
+  for (auto _ : state) {
+    RTCIntersectContext context;
+    rtcInitIntersectContext(&context);
+    if (state.range(0) == 0) {
+      for (const Ray& r : rays) {
+        RTCRay ray;
+        toRtc(r, &ray);
+        rtcOccluded1(scene, &context, &ray);
+        blocked += ray.tfar < 0;
+      }
+    } else {
+      int valid[16];
+      for (size_t i = 0; i + 16 <= rays.size(); i += 16) {
+        RTCRayHit16 p;
+        fillPacket<16>(&rays[i], &p, valid);
+        rtcOccluded16(valid, scene, &context, &p.ray);
+        for (int k = 0; k < 16; ++k) blocked += p.ray.tfar[k] < 0;
+      }
+    }
+  }
+  benchmark::DoNotOptimize(blocked);
+  state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * rays.size()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_EmbreeRaysShadow)->Arg(0)->Arg(16)->Unit(benchmark::kMillisecond);
+
+// The same camera rays through the renderer's interface: Embree's engine (rtcIntersect1 plus the
+// SurfaceHit) and Razor's multiresolution engine (0: Embree, 1: Razor). Razor's lazy engine
+// builds what the rays need inside the first pass; later passes reuse it (trace only).
+void BM_EngineRaysCamera(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  Fixture& f = Fixture::get();
+  std::unique_ptr<FrameEngine> razor;
+  const Accelerator* engine = f.engine.get();
+  if (state.range(0) == 1) {
+    razor = makeMultiresFrameEngine(true);
+    razor->beginFrame(f.scene->scene, f.scene->context());
+    engine = razor.get();
+    SurfaceHit hit;
+    for (size_t i = 0; i < f.rays.camera.size(); ++i) engine->intersect(f.rays.camera[i], f.rays.diffs[i], &hit);
+  }
+  uint64_t hits = 0;
+  for (auto _ : state) {
+    SurfaceHit hit;
+    for (size_t i = 0; i < f.rays.camera.size(); ++i) hits += engine->intersect(f.rays.camera[i], f.rays.diffs[i], &hit);
+  }
+  benchmark::DoNotOptimize(hits);
+  state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * f.rays.camera.size()), benchmark::Counter::kIsRate);
+  if (razor) {
+    FrameStats stats;
+    razor->endFrame(&stats);
+  }
+}
+BENCHMARK(BM_EngineRaysCamera)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+
+// One frame's update of the animated Courtyard: 0 rebuild at LOW, 1 rebuild at MEDIUM, 2 refit
+// (the first frame built outside the loop). Each iteration moves to the next frame (animate
+// counts as the scene graph's work, not the engine's, and is outside the timing), then
+// updates the engine; `trace Mrays/s` is the camera rays' speed on the tree of the last frame.
+void BM_EmbreeFrameUpdate(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  BenchScene b("courtyard", 2);
+  EmbreeSettings settings;
+  settings.quality = state.range(0) == 1 ? RTC_BUILD_QUALITY_MEDIUM : RTC_BUILD_QUALITY_LOW;
+  settings.update = state.range(0) == 2 ? EmbreeUpdate::Refit : EmbreeUpdate::Rebuild;
+  EmbreeEngine engine(settings);
+  b.scene.animate(0);
+  engine.beginFrame(b.scene, b.context());
+  int frame = 0;
+  double tessellate = 0, commit = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    b.scene.animate(float(++frame % 24));
+    state.ResumeTiming();
+    engine.beginFrame(b.scene, b.context());
+    tessellate += engine.buildStats().secondsTessellate;
+    commit += engine.buildStats().secondsCommit;
+  }
+  state.counters["tessellate_ms"] = 1e3 * tessellate / double(state.iterations());
+  state.counters["commit_ms"] = 1e3 * commit / double(state.iterations());
+  state.counters["quads"] = double(engine.buildStats().quads);
+  // Trace speed of the resulting tree (camera rays of this frame).
+  uint64_t rays = 0, hits = 0;
+  Stopwatch clock;
+  for (int pass = 0; pass < 3; ++pass)
+    for (int y = 0; y < kBenchWidth; ++y)
+      for (int x = 0; x < kBenchWidth; ++x) {
+        Ray ray;
+        RayDifferential diff;
+        b.camera.generate(x + 0.5f, y + 0.5f, &ray, &diff);
+        SurfaceHit hit;
+        hits += engine.intersect(ray, diff, &hit);
+        ++rays;
+      }
+  benchmark::DoNotOptimize(hits);
+  state.counters["trace_Mrays/s"] = double(rays) / clock.seconds() * 1e-6;
+}
+BENCHMARK(BM_EmbreeFrameUpdate)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace razor

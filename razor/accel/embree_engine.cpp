@@ -1,0 +1,588 @@
+#include "razor/accel/embree_engine.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+
+#include "razor/core/error.h"
+#include "razor/core/stats.h"
+#include "razor/geometry/catmull_clark.h"
+
+namespace razor {
+
+static_assert(sizeof(Vec3f) == 12 && sizeof(Vec2f) == 8, "Embree buffers share Razor's vectors");
+
+namespace {
+
+// The inverse of an affine transform (for displacement, which Razor evaluates in object space).
+Transform inverseOf(const Transform& t) {
+  const auto& a = t.m;
+  const float det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+                    a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+                    a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+  Transform r;
+  if (det == 0) return r;
+  const float s = 1 / det;
+  r.m[0][0] = (a[1][1] * a[2][2] - a[1][2] * a[2][1]) * s;
+  r.m[0][1] = (a[0][2] * a[2][1] - a[0][1] * a[2][2]) * s;
+  r.m[0][2] = (a[0][1] * a[1][2] - a[0][2] * a[1][1]) * s;
+  r.m[1][0] = (a[1][2] * a[2][0] - a[1][0] * a[2][2]) * s;
+  r.m[1][1] = (a[0][0] * a[2][2] - a[0][2] * a[2][0]) * s;
+  r.m[1][2] = (a[0][2] * a[1][0] - a[0][0] * a[1][2]) * s;
+  r.m[2][0] = (a[1][0] * a[2][1] - a[1][1] * a[2][0]) * s;
+  r.m[2][1] = (a[0][1] * a[2][0] - a[0][0] * a[2][1]) * s;
+  r.m[2][2] = (a[0][0] * a[1][1] - a[0][1] * a[1][0]) * s;
+  for (int i = 0; i < 3; ++i)
+    r.m[i][3] = -(r.m[i][0] * a[0][3] + r.m[i][1] * a[1][3] + r.m[i][2] * a[2][3]);
+  return r;
+}
+
+float uniformScaleOf(const Transform& t) {
+  const auto& a = t.m;
+  const float det = a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+                    a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+                    a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
+  return std::cbrt(std::abs(det));
+}
+
+int powerOfTwoAtLeast(float x, int limit) {
+  int r = 1;
+  while (r < limit && float(r) < x) r *= 2;
+  return r;
+}
+
+void errorCallback(void* user, RTCError code, const char* message) {
+  *static_cast<std::string*>(user) = message ? message : "";
+}
+
+bool memoryCallback(void* user, ssize_t bytes, bool) {
+  static_cast<std::atomic<int64_t>*>(user)->fetch_add(bytes, std::memory_order_relaxed);
+  return true;
+}
+
+}  // namespace
+
+// One Catmull-Clark mesh instance as an Embree subdivision surface, in world space.
+struct EmbreeEngine::SubdivisionGeometry {
+  RTCGeometry geometry = nullptr;
+  int node = -1, mesh = -1, material = 0;
+  bool hasUvs = false;
+  Transform toWorld, toObject;
+  float scale = 1;  // of the node's transform (displacement heights are in object units)
+  Displacement displacement;
+  std::vector<Vec3f> positions;  // world space, one padding element (Embree reads 16 bytes)
+  std::vector<float> levels;     // per face edge
+  std::vector<uint32_t> faceCounts, indices, uvIndices;
+  std::vector<Vec2f> uvs;        // and one padding element
+  std::vector<uint32_t> creaseEdges, cornerVertices, holes;
+  std::vector<float> creaseWeights, cornerWeights;
+  uint64_t micropolygons = 0;
+
+  ~SubdivisionGeometry() {
+    if (geometry) rtcReleaseGeometry(geometry);
+  }
+  // Procedural displacement along the limit normal, evaluated where Razor evaluates it (object
+  // space, patch parameter for uv when the mesh has none).
+  static void displace(const RTCDisplacementFunctionNArguments* args) {
+    const auto* self = static_cast<const SubdivisionGeometry*>(args->geometryUserPtr);
+    for (unsigned i = 0; i < args->N; ++i) {
+      Vec3f n(args->Ng_x[i], args->Ng_y[i], args->Ng_z[i]);
+      const float len = length(n);
+      if (!(len > 0)) continue;
+      n = n / len;
+      const Vec3f pw(args->P_x[i], args->P_y[i], args->P_z[i]);
+      const Vec3f po = self->toObject.point(pw);
+      Vec2f uv(args->u[i], args->v[i]);
+      if (self->hasUvs) {
+        float tc[2] = {uv.x, uv.y};
+        rtcInterpolate1(args->geometry, args->primID, args->u[i], args->v[i],
+                        RTC_BUFFER_TYPE_VERTEX_ATTRIBUTE, 0, tc, nullptr, nullptr, 2);
+        uv = Vec2f(tc[0], tc[1]);
+      }
+      const float h = displacementHeight(self->displacement, po, uv) * self->scale;
+      args->P_x[i] += n.x * h;
+      args->P_y[i] += n.y * h;
+      args->P_z[i] += n.z * h;
+    }
+  }
+};
+
+EmbreeEngine::EmbreeEngine(const EmbreeSettings& settings) : settings_(settings) {
+  device_ = rtcNewDevice("verbose=0");
+  if (!device_) throw Error("Embree: cannot create a device (error {})", int(rtcGetDeviceError(nullptr)));
+  rtcSetDeviceErrorFunction(device_, errorCallback, &lastError_);
+  rtcSetDeviceMemoryMonitorFunction(device_, memoryCallback, &deviceBytes_);
+}
+
+EmbreeEngine::~EmbreeEngine() {
+  subdivision_.clear();
+  if (quads_) rtcReleaseGeometry(quads_);
+  if (scene_) rtcReleaseScene(scene_);
+  rtcReleaseDevice(device_);
+}
+
+void EmbreeEngine::check(const char* what) const {
+  const RTCError e = rtcGetDeviceError(device_);
+  if (e != RTC_ERROR_NONE)
+    throw Error("Embree failed in {} (error {}: {})", what, int(e), lastError_);
+}
+
+const char* EmbreeEngine::name() const {
+  return settings_.geometry == EmbreeGeometry::Subdivision ? "embree_subdivision" : "embree_tessellated";
+}
+
+size_t EmbreeEngine::memoryBytes() const {
+  // Embree's own allocations (BVH, its subdivision caches) plus the shared buffers we hold.
+  size_t bytes = size_t(std::max<int64_t>(0, deviceBytes_.load()));
+  bytes += store_.positions.capacity() * sizeof(Vec3f) + store_.normals.capacity() * sizeof(Vec3f) +
+           store_.uvs.capacity() * sizeof(Vec2f) + store_.grids.capacity() * sizeof(Grid);
+  bytes += quadIndices_.capacity() * sizeof(uint32_t) + firstQuad_.capacity() * sizeof(uint32_t);
+  for (const auto& s : subdivision_)
+    if (s) bytes += s->positions.capacity() * sizeof(Vec3f) + s->levels.capacity() * sizeof(float) +
+                    (s->indices.capacity() + s->faceCounts.capacity() + s->uvIndices.capacity()) * 4;
+  return bytes;
+}
+
+// Beginning of a frame: tessellate (or re-evaluate at the kept rates), then build or refit.
+void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
+  Stopwatch clock;
+  size_t signature = scene.nodes.size() * 1000003u + scene.meshes.size();
+  for (const Mesh& m : scene.meshes) signature = signature * 31 + m.faceVertexIndices.size();
+  const bool refit = settings_.update == EmbreeUpdate::Refit && built_ && signature == sceneSignature_;
+  sceneSignature_ = signature;
+  stats_ = {};
+  stats_.refitted = refit;
+
+  if (!refit) {
+    subdivision_.clear();
+    if (quads_) rtcReleaseGeometry(quads_);
+    quads_ = nullptr;
+    quadsId_ = RTC_INVALID_GEOMETRY_ID;
+    if (scene_) rtcReleaseScene(scene_);
+    scene_ = rtcNewScene(device_);
+    int flags = RTC_SCENE_FLAG_DYNAMIC;
+    if (settings_.robust) flags |= RTC_SCENE_FLAG_ROBUST;
+    if (settings_.compact) flags |= RTC_SCENE_FLAG_COMPACT;
+    rtcSetSceneFlags(scene_, RTCSceneFlags(flags));
+    rtcSetSceneBuildQuality(scene_, settings_.update == EmbreeUpdate::Refit ? RTC_BUILD_QUALITY_LOW : settings_.quality);
+  }
+
+  tessellate(scene, context, refit);
+  const uint64_t quadCount = firstQuad_.empty() ? 0 : firstQuad_.back();
+  if (quadCount > 0) {
+    if (!refit) {
+      quads_ = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_QUAD);
+      rtcSetSharedGeometryBuffer(quads_, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, store_.positions.data(), 0,
+                                 sizeof(Vec3f), store_.positions.size() - 1);
+      rtcSetSharedGeometryBuffer(quads_, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, quadIndices_.data(), 0,
+                                 4 * sizeof(uint32_t), quadCount);
+      rtcSetGeometryBuildQuality(quads_, settings_.update == EmbreeUpdate::Refit ? RTC_BUILD_QUALITY_REFIT
+                                                                                 : settings_.quality);
+      rtcCommitGeometry(quads_);
+      quadsId_ = rtcAttachGeometry(scene_, quads_);
+    } else {
+      rtcUpdateGeometryBuffer(quads_, RTC_BUFFER_TYPE_VERTEX, 0);
+      rtcCommitGeometry(quads_);
+    }
+  }
+  buildSubdivision(scene, context, refit);
+  check("building the frame's geometry");
+  stats_.secondsTessellate = clock.seconds();
+
+  Stopwatch commit;
+  rtcCommitScene(scene_);
+  check("rtcCommitScene");
+  stats_.secondsCommit = commit.seconds();
+  built_ = true;
+}
+
+// The pre-tessellated part: Razor's own uniform tessellation at the camera's rate (the walk of
+// GridKdTree::build), then one quad per grid cell.
+void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, bool keepRates) {
+  const bool subdivision = settings_.geometry == EmbreeGeometry::Subdivision;
+  if (catmullClark_.size() < scene.meshes.size()) catmullClark_.resize(scene.meshes.size());
+  std::vector<const CatmullClarkMesh*> surfaces(scene.meshes.size(), nullptr);
+  for (size_t m = 0; m < scene.meshes.size(); ++m) {
+    const Mesh& mesh = scene.meshes[m];
+    if (mesh.scheme != SubdivisionScheme::CatmullClark || subdivision) continue;
+    if (!catmullClark_[m]) catmullClark_[m] = std::make_unique<CatmullClarkMesh>(mesh);
+    else catmullClark_[m]->setPositions(mesh.positions);
+    surfaces[m] = catmullClark_[m].get();
+  }
+  auto displacementOf = [&](const PatchRef& r) -> const Displacement* {
+    const Material& material = scene.materials[scene.meshes[r.mesh].material];
+    const bool displaced = context.displacement && material.displacement.kind != Displacement::Kind::None;
+    return displaced ? &material.displacement : nullptr;
+  };
+  auto patchOf = [&](const PatchRef& r) {
+    const SceneNode& node = scene.nodes[r.node];
+    const Mesh& mesh = scene.meshes[r.mesh];
+    PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], node.world, scene.materials[mesh.material]);
+    patch.displacement = displacementOf(r);
+    return patch;
+  };
+
+  if (!keepRates) {
+    refs_.clear();
+    for (uint32_t n = 0; n < scene.nodes.size(); ++n) {
+      const int mesh = scene.nodes[n].mesh;
+      if (mesh < 0) continue;
+      const bool catmullClark = scene.meshes[mesh].scheme == SubdivisionScheme::CatmullClark;
+      if (catmullClark && subdivision) continue;  // an Embree subdivision surface instead
+      const uint32_t count = catmullClark ? uint32_t(surfaces[mesh]->patchCount()) : uint32_t(scene.meshes[mesh].patches.size());
+      for (uint32_t p = 0; p < count; ++p) refs_.push_back({n, p, mesh});
+    }
+    rates_.assign(refs_.size(), PatchRates{});
+    tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
+      const PatchRef& r = refs_[i];
+      const CatmullClarkMesh* surface = surfaces[r.mesh];
+      rates_[i] = surface ? catmullClarkRates(*surface, int(r.patch), scene.nodes[r.node].world, context.edgeTarget)
+                          : planarRates(patchOf(r), context.edgeTarget);
+    });
+    firstGrid_.assign(refs_.size() + 1, 0);
+    for (size_t i = 0; i < refs_.size(); ++i) firstGrid_[i + 1] = firstGrid_[i] + rates_[i].gridCount();
+    store_.clear();
+    store_.grids.resize(firstGrid_.back());
+    uint64_t vertices = 0, nodes = 0, cells = 0;
+    firstQuad_.assign(store_.grids.size() + 1, 0);
+    for (size_t i = 0; i < refs_.size(); ++i) {
+      const int cu = std::min(rates_[i].nu, kMaxGridCells), cv = std::min(rates_[i].nv, kMaxGridCells);
+      const int bvhNodes = GridStore::bvhNodeCount(cu, cv);
+      for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) {
+        Grid& grid = store_.grids[g];
+        grid.firstVertex = uint32_t(vertices);
+        grid.firstNode = uint32_t(nodes);
+        grid.nu = uint16_t(cu);
+        grid.nv = uint16_t(cv);
+        grid.basePatch = uint32_t(i);
+        vertices += uint64_t(cu + 1) * (cv + 1);
+        nodes += bvhNodes;
+        cells += uint64_t(cu) * cv;
+        firstQuad_[g + 1] = uint32_t(cells);
+      }
+    }
+    if (vertices >= std::numeric_limits<uint32_t>::max())
+      throw Error("Embree engine: {} tessellated vertices exceed 32-bit indices", vertices);
+    store_.positions.resize(vertices + 1);  // one padding element: Embree reads 16 bytes per vertex
+    store_.normals.resize(vertices);
+    store_.uvs.resize(vertices);
+    store_.bvh.resize(nodes);
+    quadIndices_.resize(4 * cells);
+  }
+
+  tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
+    const PatchRef& r = refs_[i];
+    const SceneNode& node = scene.nodes[r.node];
+    const int material = scene.meshes[r.mesh].material;
+    const CatmullClarkMesh* surface = surfaces[r.mesh];
+    for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) {
+      store_.grids[g].material = material;
+      const SubPatch sub = subPatchOfGrid(rates_[i], int(g - firstGrid_[i]));
+      if (surface) tessellateCatmullClarkGrid(*surface, int(r.patch), node.world, rates_[i], sub, &store_, g, displacementOf(r));
+      else tessellatePlanarGrid(patchOf(r), rates_[i], sub, &store_, g);
+      if (keepRates) continue;
+      // Quad (10, 11, 01, 00): Embree splits a quad (a, b, c, d) into (a, b, d) and (c, d, b),
+      // which are the grid's own triangles (00, 10, 11) and (00, 11, 01).
+      const Grid& grid = store_.grids[g];
+      const uint32_t row = grid.nu + 1;
+      uint32_t* q = &quadIndices_[4 * size_t(firstQuad_[g])];
+      for (uint32_t j = 0; j < grid.nv; ++j)
+        for (uint32_t k = 0; k < grid.nu; ++k, q += 4) {
+          const uint32_t v00 = grid.firstVertex + j * row + k;
+          q[0] = v00 + 1;
+          q[1] = v00 + row + 1;
+          q[2] = v00 + row;
+          q[3] = v00;
+        }
+    }
+  });
+  // Razor's grid BVHs are of no use to Embree (a refit re-tessellates into them, so keeps them).
+  if (settings_.update == EmbreeUpdate::Rebuild) {
+    store_.bvh.clear();
+    store_.bvh.shrink_to_fit();
+  }
+  stats_.basePatches += refs_.size();
+  stats_.grids = store_.grids.size();
+  stats_.quads = firstQuad_.empty() ? 0 : firstQuad_.back();
+  stats_.vertices = store_.normals.size();
+}
+
+// The Catmull-Clark meshes as Embree subdivision surfaces, one per mesh instance.
+void EmbreeEngine::buildSubdivision(const Scene& scene, const FrameContext& context, bool update) {
+  if (settings_.geometry != EmbreeGeometry::Subdivision) return;
+  if (!update) {
+    for (uint32_t n = 0; n < scene.nodes.size(); ++n) {
+      const int m = scene.nodes[n].mesh;
+      if (m < 0 || scene.meshes[m].scheme != SubdivisionScheme::CatmullClark) continue;
+      const Mesh& mesh = scene.meshes[m];
+      auto s = std::make_unique<SubdivisionGeometry>();
+      s->node = int(n);
+      s->mesh = m;
+      s->material = mesh.material;
+      s->faceCounts.assign(mesh.faceVertexCounts.begin(), mesh.faceVertexCounts.end());
+      s->indices.assign(mesh.faceVertexIndices.begin(), mesh.faceVertexIndices.end());
+      s->hasUvs = !mesh.uvs.empty() && mesh.faceUvIndices.size() == mesh.faceVertexIndices.size();
+      int boundary = 2, fvarBoundary = 5;
+      for (const MeshTag& t : mesh.tags) {
+        auto sharp = [&](size_t i) {
+          const float w = t.floats.size() == 1 ? t.floats[0] : (i < t.floats.size() ? t.floats[i] : 0.f);
+          return w >= 10 ? std::numeric_limits<float>::infinity() : std::max(0.f, w);  // 10: infinitely sharp
+        };
+        if (t.name == "crease") {
+          for (size_t k = 0; k + 1 < t.ints.size(); k += 2) {
+            s->creaseEdges.push_back(uint32_t(t.ints[k]));
+            s->creaseEdges.push_back(uint32_t(t.ints[k + 1]));
+            s->creaseWeights.push_back(sharp(k / 2));
+          }
+        } else if (t.name == "corner") {
+          for (size_t k = 0; k < t.ints.size(); ++k) {
+            s->cornerVertices.push_back(uint32_t(t.ints[k]));
+            s->cornerWeights.push_back(sharp(k));
+          }
+        } else if (t.name == "hole") {
+          for (int f : t.ints) s->holes.push_back(uint32_t(f));
+        } else if (t.name == "interpolateboundary" && t.ints.size() == 1) {
+          boundary = t.ints[0];
+        } else if (t.name == "facevaryinginterpolateboundary" && t.ints.size() == 1) {
+          fvarBoundary = t.ints[0];
+        }
+      }
+      s->levels.assign(s->indices.size(), 1.f);
+      s->positions.resize(mesh.positions.size() + 1);
+      RTCGeometry g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_SUBDIVISION);
+      s->geometry = g;
+      rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_FACE, 0, RTC_FORMAT_UINT, s->faceCounts.data(), 0, 4, s->faceCounts.size());
+      rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT, s->indices.data(), 0, 4, s->indices.size());
+      rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, s->positions.data(), 0, sizeof(Vec3f),
+                                 mesh.positions.size());
+      rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_LEVEL, 0, RTC_FORMAT_FLOAT, s->levels.data(), 0, 4, s->levels.size());
+      if (!s->creaseWeights.empty()) {
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_EDGE_CREASE_INDEX, 0, RTC_FORMAT_UINT2, s->creaseEdges.data(), 0, 8,
+                                   s->creaseWeights.size());
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_EDGE_CREASE_WEIGHT, 0, RTC_FORMAT_FLOAT, s->creaseWeights.data(), 0,
+                                   4, s->creaseWeights.size());
+      }
+      if (!s->cornerWeights.empty()) {
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX_CREASE_INDEX, 0, RTC_FORMAT_UINT, s->cornerVertices.data(), 0,
+                                   4, s->cornerVertices.size());
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX_CREASE_WEIGHT, 0, RTC_FORMAT_FLOAT, s->cornerWeights.data(),
+                                   0, 4, s->cornerWeights.size());
+      }
+      if (!s->holes.empty())
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_HOLE, 0, RTC_FORMAT_UINT, s->holes.data(), 0, 4, s->holes.size());
+      // OpenSubdiv's boundary options as Embree's modes: none, edge and corner, edge only.
+      rtcSetGeometrySubdivisionMode(g, 0, boundary == 0   ? RTC_SUBDIVISION_MODE_NO_BOUNDARY
+                                          : boundary == 1 ? RTC_SUBDIVISION_MODE_PIN_CORNERS
+                                                          : RTC_SUBDIVISION_MODE_SMOOTH_BOUNDARY);
+      if (s->hasUvs) {
+        s->uvIndices.assign(mesh.faceUvIndices.begin(), mesh.faceUvIndices.end());
+        s->uvs = mesh.uvs;
+        s->uvs.push_back(Vec2f(0, 0));
+        rtcSetGeometryTopologyCount(g, 2);
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 1, RTC_FORMAT_UINT, s->uvIndices.data(), 0, 4, s->uvIndices.size());
+        rtcSetGeometryVertexAttributeCount(g, 1);
+        rtcSetSharedGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX_ATTRIBUTE, 0, RTC_FORMAT_FLOAT2, s->uvs.data(), 0, sizeof(Vec2f),
+                                   mesh.uvs.size());
+        rtcSetGeometryVertexAttributeTopology(g, 0, 1);
+        // Face-varying boundary: linear none, corners only (+1, +2), boundaries, all.
+        rtcSetGeometrySubdivisionMode(g, 1, fvarBoundary == 0   ? RTC_SUBDIVISION_MODE_SMOOTH_BOUNDARY
+                                            : fvarBoundary <= 3 ? RTC_SUBDIVISION_MODE_PIN_CORNERS
+                                            : fvarBoundary == 4 ? RTC_SUBDIVISION_MODE_PIN_BOUNDARY
+                                                                : RTC_SUBDIVISION_MODE_PIN_ALL);
+      }
+      const Material& material = scene.materials[mesh.material];
+      if (context.displacement && material.displacement.kind != Displacement::Kind::None) {
+        s->displacement = material.displacement;
+        rtcSetGeometryUserData(g, s.get());
+        rtcSetGeometryDisplacementFunction(g, &SubdivisionGeometry::displace);
+      }
+      rtcSetGeometryBuildQuality(g, settings_.update == EmbreeUpdate::Refit ? RTC_BUILD_QUALITY_REFIT : settings_.quality);
+      const unsigned id = rtcAttachGeometry(scene_, g);
+      if (subdivision_.size() <= id) subdivision_.resize(id + 1);
+      subdivision_[id] = std::move(s);
+    }
+  }
+  // Per frame: world-space cage and edge levels from the camera (kept on a refit, whose topology
+  // and levels are the first frame's).
+  for (auto& sp : subdivision_) {
+    if (!sp) continue;
+    SubdivisionGeometry& s = *sp;
+    const SceneNode& node = scene.nodes[s.node];
+    const Mesh& mesh = scene.meshes[s.mesh];
+    s.toWorld = node.world;
+    s.toObject = inverseOf(node.world);
+    s.scale = uniformScaleOf(node.world);
+    for (size_t v = 0; v < mesh.positions.size(); ++v) s.positions[v] = node.world.point(mesh.positions[v]);
+    if (!update) {
+      size_t offset = 0;
+      s.micropolygons = 0;
+      for (size_t f = 0; f < s.faceCounts.size(); ++f) {
+        const uint32_t n = s.faceCounts[f];
+        float maxLevel = 1;
+        for (uint32_t k = 0; k < n; ++k) {
+          const Vec3f a = s.positions[s.indices[offset + k]], b = s.positions[s.indices[offset + (k + 1) % n]];
+          Bounds3f box;
+          box.extend(a);
+          box.extend(b);
+          const float target = context.edgeTarget ? context.edgeTarget(box) : 0.f;
+          const float want = target > 0 ? length(b - a) / target : 1.f;
+          s.levels[offset + k] = float(powerOfTwoAtLeast(want, 256));
+          maxLevel = std::max(maxLevel, s.levels[offset + k]);
+        }
+        // An estimate: a quad face at its largest edge level in both directions (n-gons: n quads
+        // at half that level).
+        s.micropolygons += n == 4 ? uint64_t(maxLevel * maxLevel) : uint64_t(n * std::max(1.f, maxLevel * maxLevel / 4));
+        offset += n;
+      }
+      rtcUpdateGeometryBuffer(s.geometry, RTC_BUFFER_TYPE_LEVEL, 0);
+    }
+    rtcUpdateGeometryBuffer(s.geometry, RTC_BUFFER_TYPE_VERTEX, 0);
+    rtcCommitGeometry(s.geometry);
+    stats_.basePatches += s.faceCounts.size() - s.holes.size();
+    stats_.subdivisionFaces += s.faceCounts.size();
+    stats_.subdivisionMicropolygons += s.micropolygons;
+  }
+}
+
+void EmbreeEngine::endFrame(FrameStats* stats) {
+  stats->timeTessellate = stats_.secondsTessellate;
+  stats->timeKdBuild = stats_.secondsCommit;
+  stats->basePatches = stats_.basePatches;
+  stats->patchesBuilt = stats_.basePatches;
+  stats->grids = stats_.grids;
+  stats->micropolygons = stats_.quads + stats_.subdivisionMicropolygons;
+  stats->gridVertices = stats_.vertices;
+  stats->builtMemoryBytes = memoryBytes();
+}
+
+namespace {
+
+// Embree (this build asserts it) takes only finite rays with 0 <= tnear <= tfar; anything else
+// misses, as Razor's engines do.
+bool validRay(const Ray& ray) {
+  return isFinite(ray.origin) && isFinite(ray.direction) && (ray.direction.x != 0 || ray.direction.y != 0 || ray.direction.z != 0) && ray.tMin >= 0 &&
+         std::isfinite(ray.tMin) && ray.tMax >= ray.tMin;
+}
+
+void toRtcRay(const Ray& ray, RTCRay* r) {
+  r->org_x = ray.origin.x;
+  r->org_y = ray.origin.y;
+  r->org_z = ray.origin.z;
+  r->dir_x = ray.direction.x;
+  r->dir_y = ray.direction.y;
+  r->dir_z = ray.direction.z;
+  r->tnear = ray.tMin;
+  r->tfar = ray.tMax;
+  r->time = 0;
+  r->mask = ~0u;
+  r->id = 0;
+  r->flags = 0;
+}
+
+}  // namespace
+
+bool EmbreeEngine::intersect(const Ray& ray, const RayDifferential&, SurfaceHit* hit) const {
+  if (!validRay(ray)) return false;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh;
+  toRtcRay(ray, &rh.ray);
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene_, &context, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+  *hit = surfaceHit(rh);
+  return true;
+}
+
+bool EmbreeEngine::occluded(const Ray& ray, const RayDifferential&) const {
+  if (!validRay(ray)) return false;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay r;
+  toRtcRay(ray, &r);
+  rtcOccluded1(scene_, &context, &r);
+  return r.tfar < 0;  // Embree sets tfar to -inf on a hit
+}
+
+SurfaceHit EmbreeEngine::surfaceHit(const RTCRayHit& rh) const {
+  SurfaceHit s;
+  s.t = rh.ray.tfar;
+  if (rh.hit.geomID == quadsId_) {
+    // The grid and cell of the quad, and the hit's weights on the grid triangle it lies in.
+    const uint32_t quad = rh.hit.primID;
+    const uint32_t g = uint32_t(std::upper_bound(firstQuad_.begin(), firstQuad_.end(), quad) - firstQuad_.begin()) - 1;
+    const Grid& grid = store_.grids[g];
+    const uint32_t cell = quad - firstQuad_[g], row = grid.nu + 1;
+    const uint32_t v00 = (cell / grid.nu) * row + cell % grid.nu, v10 = v00 + 1, v01 = v00 + row, v11 = v01 + 1;
+    const float u = std::clamp(rh.hit.u, 0.f, 1.f), v = std::clamp(rh.hit.v, 0.f, 1.f);
+    uint32_t idx[3];
+    float w[3];
+    if (u + v <= 1) {  // Embree's first triangle (10, 11, 00): the grid's (00, 10, 11)
+      idx[0] = v00, idx[1] = v10, idx[2] = v11;
+      w[0] = v, w[1] = 1 - u - v, w[2] = u;
+    } else {  // the second, (01, 00, 11) at (1 - u, 1 - v): the grid's (00, 11, 01)
+      idx[0] = v00, idx[1] = v11, idx[2] = v01;
+      w[0] = 1 - u, w[1] = 1 - v, w[2] = u + v - 1;
+    }
+    const Vec3f* P = &store_.positions[grid.firstVertex];
+    const Vec3f* N = &store_.normals[grid.firstVertex];
+    const Vec2f* T = &store_.uvs[grid.firstVertex];
+    const Vec3f p0 = P[idx[0]], p1 = P[idx[1]], p2 = P[idx[2]];
+    s.position = p0 * w[0] + p1 * w[1] + p2 * w[2];
+    // Error of the barycentric interpolation (pbrt-v4, 6.8.5), and at least what Embree's own
+    // tests need: their t carries an error relative to the coordinates' magnitude in every
+    // direction (a plane at y = 0 has no error in y by pbrt's bound, yet Embree's test of a ray
+    // leaving it may find it again at t ~ 0), so the bound is also isotropic, relative to scale.
+    s.positionError = max((abs(p0 * w[0]) + abs(p1 * w[1]) + abs(p2 * w[2])) * gamma(7),
+                          Vec3f(maxComponent(max(max(abs(p0), abs(p1)), abs(p2))) * gamma(16)));
+    const Vec3f ng = cross(p1 - p0, p2 - p0);
+    const float len = length(ng);
+    s.geometricNormal = len > 0 ? ng / len : Vec3f(0, 0, 1);
+    const Vec3f ns = N[idx[0]] * w[0] + N[idx[1]] * w[1] + N[idx[2]] * w[2];
+    const float lns = length(ns);
+    s.shadingNormal = lns > 0 ? ns / lns : s.geometricNormal;
+    s.uv = T[idx[0]] * w[0] + T[idx[1]] * w[1] + T[idx[2]] * w[2];
+    s.material = grid.material;
+    return s;
+  }
+  // A subdivision surface: the point on Embree's tessellation (origin + t direction, with the
+  // bound of that evaluation and of t itself), the normal of the micro-triangle hit, and the
+  // limit surface's shading normal and uv at (u, v).
+  const SubdivisionGeometry& geometry = *subdivision_[rh.hit.geomID];
+  const Vec3f o(rh.ray.org_x, rh.ray.org_y, rh.ray.org_z), d(rh.ray.dir_x, rh.ray.dir_y, rh.ray.dir_z);
+  s.position = o + d * s.t;
+  // Embree's t from its (robust) test carries a few ulps of relative error beyond the
+  // evaluation itself: bound both generously.
+  s.positionError = Vec3f(maxComponent(abs(o) + abs(d * s.t)) * gamma(32));
+  const Vec3f ng(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z);
+  const float len = length(ng);
+  s.geometricNormal = len > 0 ? ng / len : Vec3f(0, 0, 1);
+  float P[3], dPdu[3], dPdv[3];
+  rtcInterpolate1(geometry.geometry, rh.hit.primID, rh.hit.u, rh.hit.v, RTC_BUFFER_TYPE_VERTEX, 0, P, dPdu, dPdv, 3);
+  const Vec3f n = cross(Vec3f(dPdu[0], dPdu[1], dPdu[2]), Vec3f(dPdv[0], dPdv[1], dPdv[2]));
+  const float ln = length(n);
+  s.shadingNormal = ln > 0 ? n / ln : s.geometricNormal;
+  // Displaced surfaces shade with their micro-geometry's normal (as Razor's displaced grids do).
+  if (geometry.displacement.kind != Displacement::Kind::None) s.shadingNormal = s.geometricNormal;
+  if (geometry.hasUvs) {
+    float tc[2];
+    rtcInterpolate1(geometry.geometry, rh.hit.primID, rh.hit.u, rh.hit.v, RTC_BUFFER_TYPE_VERTEX_ATTRIBUTE, 0, tc,
+                    nullptr, nullptr, 2);
+    s.uv = Vec2f(tc[0], tc[1]);
+  } else {
+    s.uv = Vec2f(rh.hit.u, rh.hit.v);
+  }
+  s.material = geometry.material;
+  return s;
+}
+
+std::unique_ptr<FrameEngine> makeEmbreeFrameEngine(const EmbreeSettings& settings) {
+  return std::make_unique<EmbreeEngine>(settings);
+}
+
+}  // namespace razor

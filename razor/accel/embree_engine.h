@@ -1,0 +1,114 @@
+// The comparison tracer's visibility engine (issue 6): Embree 3 in place of Razor's kD-tree and
+// multiresolution grids, behind the same FrameEngine interface, so the camera, sampling, lights,
+// BRDFs and effects are Razor's own code and a comparison measures only the architecture.
+//
+// Geometry two ways (EmbreeGeometry):
+//  - Tessellated: every base patch tessellated uniformly at the rate primary rays need (Razor's
+//    own GridStore tessellation, FrameContext::edgeTarget, watertight), each grid cell one
+//    RTC_GEOMETRY_TYPE_QUAD whose triangle split is the grid's (00,10,11) + (00,11,01), so Embree
+//    and GridKdTree intersect the very same triangles.
+//  - Subdivision: each Catmull-Clark mesh instance is an RTC_GEOMETRY_TYPE_SUBDIVISION in world
+//    space (creases, corners, holes, boundary mode from the mesh's tags; face-varying uvs), its
+//    edge levels from camera distance (cage edge length over the edge target near it, rounded up
+//    to a power of two like Razor's rates); procedural displacement through Embree's
+//    displacement function. Bilinear meshes are pre-tessellated as above.
+//
+// Dynamic scenes (EmbreeUpdate): Rebuild makes a new scene and BVH every frame from the animated
+// scene graph at the frame's rates (RTC_SCENE_FLAG_DYNAMIC, build quality from the settings);
+// Refit keeps the first frame's topology (tessellation rates, edge levels) and only moves the
+// vertices (RTC_BUILD_QUALITY_REFIT), so its rates go stale as the camera moves. Either way the
+// time is the frame's build time. RTC_SCENE_FLAG_ROBUST (watertight traversal and triangle tests)
+// is on by default: rays leave Razor's grids through shared edges, where Embree's fast test may
+// let them through.
+#pragma once
+
+#include <embree3/rtcore.h>
+
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "razor/accel/frame_engine.h"
+#include "razor/geometry/grid.h"
+#include "razor/geometry/planar.h"
+
+namespace razor {
+
+class CatmullClarkMesh;
+
+enum class EmbreeGeometry { Tessellated, Subdivision };
+enum class EmbreeUpdate { Rebuild, Refit };
+
+struct EmbreeSettings {
+  EmbreeGeometry geometry = EmbreeGeometry::Tessellated;
+  EmbreeUpdate update = EmbreeUpdate::Rebuild;
+  RTCBuildQuality quality = RTC_BUILD_QUALITY_LOW;  // what Embree advises for per-frame rebuilds
+  bool robust = true;
+  bool compact = false;  // RTC_SCENE_FLAG_COMPACT (less memory, slower rays)
+};
+
+class EmbreeEngine final : public FrameEngine {
+ public:
+  explicit EmbreeEngine(const EmbreeSettings& settings = {});
+  ~EmbreeEngine() override;
+  EmbreeEngine(const EmbreeEngine&) = delete;
+  EmbreeEngine& operator=(const EmbreeEngine&) = delete;
+
+  void beginFrame(const Scene& scene, const FrameContext& context) override;
+  void endFrame(FrameStats* stats) override;
+  size_t memoryBytes() const override;
+  const char* name() const override;
+  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
+  bool occluded(const Ray& ray, const RayDifferential& diff) const override;
+
+  // For benchmarks and tests: the committed Embree scene of the frame, the tessellation behind
+  // its quad geometry, and what the last beginFrame did.
+  RTCScene rtcScene() const { return scene_; }
+  const GridStore& grids() const { return store_; }
+  struct BuildStats {
+    uint64_t basePatches = 0, grids = 0, quads = 0, vertices = 0;
+    uint64_t subdivisionFaces = 0, subdivisionMicropolygons = 0;  // estimated from edge levels
+    double secondsTessellate = 0, secondsCommit = 0;
+    bool refitted = false;
+  };
+  const BuildStats& buildStats() const { return stats_; }
+  // Turns an Embree hit (geometry, primitive, u, v, t, Ng) into what shading needs.
+  SurfaceHit surfaceHit(const RTCRayHit& rh) const;
+
+ private:
+  struct SubdivisionGeometry;
+  void tessellate(const Scene& scene, const FrameContext& context, bool keepRates);
+  void buildSubdivision(const Scene& scene, const FrameContext& context, bool update);
+  void check(const char* what) const;
+
+  EmbreeSettings settings_;
+  RTCDevice device_ = nullptr;
+  RTCScene scene_ = nullptr;
+  RTCGeometry quads_ = nullptr;
+  unsigned quadsId_ = RTC_INVALID_GEOMETRY_ID;
+  std::atomic<int64_t> deviceBytes_{0};
+  std::string lastError_;  // the device's last error message
+
+  // The pre-tessellated geometry: grids of Razor's tessellation and one quad per grid cell.
+  GridStore store_;
+  std::vector<uint32_t> quadIndices_;  // 4 per quad
+  std::vector<uint32_t> firstQuad_;    // per grid, and the total at the end
+  struct PatchRef {
+    uint32_t node, patch;
+    int mesh;
+  };
+  std::vector<PatchRef> refs_;
+  std::vector<PatchRates> rates_;  // per ref (kept for refits)
+  std::vector<uint32_t> firstGrid_;
+  std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;
+
+  std::vector<std::unique_ptr<SubdivisionGeometry>> subdivision_;  // per geometry id, or null
+  BuildStats stats_;
+  bool built_ = false;
+  size_t sceneSignature_ = 0;  // base patches and meshes: a refit needs the same topology
+};
+
+std::unique_ptr<FrameEngine> makeEmbreeFrameEngine(const EmbreeSettings& settings);
+
+}  // namespace razor

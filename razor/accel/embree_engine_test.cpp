@@ -1,0 +1,224 @@
+#include "razor/accel/embree_engine.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "razor/accel/grid_kdtree.h"
+#include "razor/render/camera.h"
+#include "razor/scene/generators.h"
+
+namespace razor {
+
+namespace {
+
+struct Rig {
+  Scene scene;
+  PinholeCamera camera;
+  float micropolygonPixels = 4;
+  Rig(const std::string& name, int size, int width)
+      : scene(generateScene(name, {size, 1})), camera(scene.camera, width, width) {}
+  FrameContext context(int width) const {
+    FrameContext c;
+    c.width = c.height = width;
+    c.micropolygonPixels = micropolygonPixels;
+    c.threads = 1;
+    const float mp = micropolygonPixels;
+    const PinholeCamera* cam = &camera;
+    c.edgeTarget = [cam, mp](const Bounds3f& region) { return mp * cam->pixelWidthNear(region); };
+    c.cameraRay = [cam](float px, float py, Ray* ray, RayDifferential* diff) { cam->generate(px, py, ray, diff); };
+    return c;
+  }
+  GridBuildSettings gridSettings() const {
+    GridBuildSettings s;
+    const float mp = micropolygonPixels;
+    const PinholeCamera* cam = &camera;
+    s.edgeTarget = [cam, mp](const Bounds3f& region) { return mp * cam->pixelWidthNear(region); };
+    return s;
+  }
+};
+
+struct Agreement {
+  int rays = 0, bothHit = 0, bothMiss = 0, disagree = 0, tOff = 0, occludedOff = 0, materialOff = 0;
+};
+
+// Camera rays, then rays from the hit points in random directions (like shadow and AO rays
+// leaving the surface by the hit's error bound): both engines must agree on hit or miss, on t,
+// and on occlusion.
+Agreement compare(const Rig& rig, const Accelerator& razor, const Accelerator& embree, int width, uint64_t seed) {
+  Agreement a;
+  std::mt19937 rng{uint32_t(seed)};
+  std::uniform_real_distribution<float> U(0.f, 1.f);
+  for (int k = 0; k < 1500; ++k) {
+    Ray ray;
+    RayDifferential diff;
+    rig.camera.generate(U(rng) * width, U(rng) * width, &ray, &diff);
+    for (int bounce = 0; bounce < 2; ++bounce) {
+      SurfaceHit hr, he;
+      const bool r = razor.intersect(ray, diff, &hr), e = embree.intersect(ray, diff, &he);
+      ++a.rays;
+      if (r != e) {
+        ++a.disagree;
+        break;
+      }
+      if (!r) {
+        ++a.bothMiss;
+        break;
+      }
+      ++a.bothHit;
+      if (std::abs(hr.t - he.t) > 1e-4f * std::max(1.f, hr.t)) ++a.tOff;
+      EXPECT_NEAR(length(he.geometricNormal), 1.f, 1e-4f);
+      EXPECT_NEAR(length(he.shadingNormal), 1.f, 1e-4f);
+      a.materialOff += hr.material != he.material;
+      // A ray leaving the surface: random direction on the side of the incoming ray.
+      Vec3f n = hr.geometricNormal;
+      if (dot(n, ray.direction) > 0) n = -n;
+      const float z = U(rng), phi = 2 * kPi * U(rng), r2 = std::sqrt(std::max(0.f, 1 - z * z));
+      Vec3f w(r2 * std::cos(phi), r2 * std::sin(phi), z);
+      if (dot(w, n) < 0) w = -w;
+      Ray next;
+      next.origin = hr.position + n * (maxComponent(hr.positionError) * 4 + 1e-5f * length(hr.position));
+      next.direction = w;
+      next.tMin = 0;
+      next.tMax = 2 + U(rng) * 20;
+      if (razor.occluded(next, diff) != embree.occluded(next, diff)) ++a.occludedOff;
+      next.tMax = kInfinity;
+      ray = next;
+    }
+  }
+  return a;
+}
+
+void expectAgreement(const std::string& name, int size, EmbreeGeometry geometry = EmbreeGeometry::Tessellated) {
+  const int width = 96;
+  Rig rig(name, size, width);
+  GridKdTree razor;
+  razor.build(rig.scene, rig.gridSettings());
+  EmbreeSettings settings;
+  settings.geometry = geometry;
+  EmbreeEngine embree(settings);
+  embree.beginFrame(rig.scene, rig.context(width));
+  if (geometry == EmbreeGeometry::Tessellated) {
+    EXPECT_EQ(embree.buildStats().quads, razor.buildStats().micropolygons);
+    EXPECT_EQ(embree.buildStats().basePatches, razor.buildStats().basePatches);
+  }
+  const Agreement a = compare(rig, razor, embree, width, 7);
+  SCOPED_TRACE(name);
+  EXPECT_GT(a.bothHit, a.rays / 4);
+  // The same triangles, both watertight: disagreements only where rays graze a shared edge
+  // or silhouette (a few in a thousand), and none in t beyond rounding.
+  const double limit = geometry == EmbreeGeometry::Tessellated ? 0.003 : 0.05;
+  EXPECT_LE(a.disagree, limit * a.rays) << a.disagree << " of " << a.rays;
+  EXPECT_LE(a.tOff, limit * a.bothHit + (geometry == EmbreeGeometry::Tessellated ? 0 : a.bothHit)) << a.tOff;
+  EXPECT_LE(a.occludedOff, limit * a.bothHit + 2) << a.occludedOff << " of " << a.bothHit;
+  EXPECT_LE(a.materialOff, limit * a.bothHit) << a.materialOff << " of " << a.bothHit;
+  FrameStats stats;
+  embree.endFrame(&stats);
+  EXPECT_GT(stats.builtMemoryBytes, 0u);
+  EXPECT_GT(stats.micropolygons, 0u);
+}
+
+}  // namespace
+
+TEST(EmbreeEngine, AgreesWithGridKdTreeOnCourtyard) { expectAgreement("courtyard", 1); }
+TEST(EmbreeEngine, AgreesWithGridKdTreeOnForest) { expectAgreement("forest", 1); }
+TEST(EmbreeEngine, AgreesWithGridKdTreeOnShadowWall) { expectAgreement("shadow_wall", 1); }
+TEST(EmbreeEngine, AgreesWithGridKdTreeOnDisplacement) { expectAgreement("displacement", 1); }
+TEST(EmbreeEngine, SubdivisionSurfacesCloseToRazorsLimitSurface) {
+  expectAgreement("forest", 1, EmbreeGeometry::Subdivision);
+}
+
+// Hit point and weights on one quad of each triangle, and a triangle stored as a degenerate
+// quad (v0, v1, v2, v2): Embree's quad hit maps back to the grid's own triangle.
+TEST(EmbreeEngine, QuadHitsMapToTheGridsTriangles) {
+  Scene scene;
+  Material material;
+  const int mat = scene.addMaterial(material);
+  Mesh m;
+  m.name = "quad_and_triangle";
+  m.restPositions = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {2, 0, 0}};
+  m.faceVertexCounts = {4, 3};
+  m.faceVertexIndices = {0, 1, 2, 3, 1, 4, 2};
+  m.material = mat;
+  scene.addNode(Scene::kRoot, "mesh", {}, scene.addMesh(std::move(m)));
+  scene.updateWorld();
+  FrameContext context;
+  context.edgeTarget = [](const Bounds3f&) { return 0.5f; };
+  EmbreeEngine embree;
+  embree.beginFrame(scene, context);
+  GridKdTree razor;
+  GridBuildSettings gs;
+  gs.edgeTarget = context.edgeTarget;
+  razor.build(scene, gs);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> U(-0.2f, 2.2f);
+  int hits = 0;
+  for (int k = 0; k < 2000; ++k) {
+    Ray ray;
+    const Vec3f target(U(rng), U(rng) * 0.6f, 0);
+    ray.origin = Vec3f(0.3f, 0.4f, 2.f);
+    ray.direction = target - ray.origin;
+    SurfaceHit he, hr;
+    const bool e = embree.intersect(ray, {}, &he), r = razor.intersect(ray, {}, &hr);
+    ASSERT_EQ(e, r) << target.x << " " << target.y;
+    if (!e) continue;
+    ++hits;
+    EXPECT_NEAR(he.t, hr.t, 1e-5f);
+    EXPECT_NEAR(he.position.x, target.x, 2e-5f);
+    EXPECT_NEAR(he.position.y, target.y, 2e-5f);
+    EXPECT_NEAR(he.position.z, 0.f, 1e-6f);
+    EXPECT_LE(std::abs(he.position.z), he.positionError.z + 1e-7f);
+    EXPECT_NEAR(he.uv.x, hr.uv.x, 1e-4f);
+    EXPECT_NEAR(he.uv.y, hr.uv.y, 1e-4f);
+    EXPECT_NEAR(std::abs(he.geometricNormal.z), 1.f, 1e-6f);
+    EXPECT_TRUE(embree.occluded(ray, {}));
+  }
+  EXPECT_GT(hits, 500);
+}
+
+// A refit keeps the first frame's topology and moves the vertices: the second frame's hits
+// follow the animated scene.
+TEST(EmbreeEngine, RefitFollowsTheAnimatedScene) {
+  const int width = 64;
+  Rig rig("courtyard", 1, width);
+  EmbreeSettings refit;
+  refit.update = EmbreeUpdate::Refit;
+  EmbreeEngine a(refit), b;
+  rig.scene.animate(0);
+  a.beginFrame(rig.scene, rig.context(width));
+  rig.scene.animate(5);
+  a.beginFrame(rig.scene, rig.context(width));
+  b.beginFrame(rig.scene, rig.context(width));
+  EXPECT_TRUE(a.buildStats().refitted);
+  EXPECT_FALSE(b.buildStats().refitted);
+  int same = 0, total = 0;
+  for (int y = 0; y < width; y += 4)
+    for (int x = 0; x < width; x += 4) {
+      Ray ray;
+      RayDifferential diff;
+      rig.camera.generate(x + 0.5f, y + 0.5f, &ray, &diff);
+      SurfaceHit ha, hb;
+      const bool ea = a.intersect(ray, diff, &ha), eb = b.intersect(ray, diff, &hb);
+      ++total;
+      same += ea == eb && (!ea || std::abs(ha.t - hb.t) < 0.01f * hb.t);
+    }
+  EXPECT_GE(same, total * 95 / 100);
+}
+
+TEST(EmbreeEngine, BadRaysMissQuietly) {
+  Rig rig("shadow_wall", 1, 32);
+  EmbreeEngine embree;
+  embree.beginFrame(rig.scene, rig.context(32));
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  Ray ray;
+  ray.origin = Vec3f(nan, 0, 0);
+  ray.direction = Vec3f(0, 0, 1);
+  SurfaceHit hit;
+  EXPECT_FALSE(embree.intersect(ray, {}, &hit));
+  ray.origin = Vec3f(0, 1, 0);
+  ray.direction = Vec3f(0, 0, 0);
+  EXPECT_FALSE(embree.intersect(ray, {}, &hit));
+  EXPECT_FALSE(embree.occluded(ray, {}));
+}
+
+}  // namespace razor

@@ -1,0 +1,697 @@
+#include "razor/accel/lazy_kdtree.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
+#include <tbb/task_group.h>
+
+#include <algorithm>
+#include <numeric>
+
+
+namespace razor {
+
+std::string KdBuildOptions::name() const {
+  std::string s = lazy ? "lazy" : "eager";
+  s += hierarchical ? "+hier" : "+flat";
+  s += scan ? "+scan" : "+sort";
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Storage
+
+template <typename T>
+uint32_t LazyKdTree::Chunked<T>::allocate(uint32_t n) {
+  const uint32_t i = size_.fetch_add(n, std::memory_order_relaxed);
+  const uint32_t c = i >> kBits;
+  if (c >= kMaxChunks) throw std::length_error("LazyKdTree: more than 2^30 nodes");
+  if (!chunks_[c].load(std::memory_order_acquire)) {
+    T* fresh = new T[kSize]();
+    T* expected = nullptr;
+    if (!chunks_[c].compare_exchange_strong(expected, fresh, std::memory_order_acq_rel)) delete[] fresh;
+  }
+  return i;
+}
+
+template <typename T>
+size_t LazyKdTree::Chunked<T>::bytes() const {
+  return size_t(size()) * sizeof(T);
+}
+
+namespace {
+
+// A box event of the sorting build: where an item's box starts, ends, or lies flat, on one axis.
+// At equal positions ends sort before flat boxes before starts (Wald and Havran 2006).
+enum EventType : uint32_t { kEnd = 0, kPlanar = 1, kStart = 2 };
+struct Event {
+  float pos;
+  uint32_t packed;  // item << 2 | type
+  uint32_t item() const { return packed >> 2; }
+  uint32_t type() const { return packed & 3; }
+  bool operator<(const Event& b) const { return pos < b.pos || (pos == b.pos && type() < b.type()); }
+};
+
+struct Split {
+  int axis = -1;
+  float position = 0;
+  float cost = kInfinity;
+};
+
+bool overlaps(const Bounds3f& a, const Bounds3f& b) {
+  for (int k = 0; k < 3; ++k)
+    if (!(a.lower[k] <= b.upper[k] && a.upper[k] >= b.lower[k])) return false;
+  return true;
+}
+
+bool usable(const Bounds3f& b) { return !b.empty() && isFinite(b.lower) && isFinite(b.upper); }
+
+float clippedArea(const Bounds3f& item, const Bounds3f& box) { return intersectBounds(item, box).surfaceArea(); }
+
+// Subtrees with more items than this expand their two children in parallel (eager builds).
+constexpr size_t kParallelExpandThreshold = 4096;
+// Hierarchical: a proxy whose box (clipped to the node) has this share of the node's surface
+// area or more is opened before any split is chosen.
+constexpr float kBigProxy = 0.5f;
+// The empty bonus needs the empty child to span this share of the node's extent on the axis.
+constexpr float kMinEmptyShare = 0.02f;
+
+}  // namespace
+
+// Leaves' primitive lists: a per-thread bump allocator of 64 KB blocks, freed with the frame.
+struct PrimitiveArena {
+  static constexpr size_t kBlock = 16384;  // uint32s
+  std::vector<std::unique_ptr<uint32_t[]>> blocks;
+  uint32_t* next = nullptr;
+  size_t left = 0, used = 0;
+  uint32_t* allocate(size_t n) {
+    if (n > left) {
+      const size_t size = std::max(kBlock, n);
+      blocks.push_back(std::make_unique<uint32_t[]>(size));
+      next = blocks.back().get();
+      left = size;
+    }
+    uint32_t* p = next;
+    next += n;
+    left -= n;
+    used += n * sizeof(uint32_t);
+    return p;
+  }
+  void clear() {
+    blocks.clear();
+    next = nullptr;
+    left = used = 0;
+  }
+};
+
+struct LazyKdTree::Items {
+  std::vector<BuildItem> items;
+  std::array<std::vector<Event>, 3> events;  // sort builds: per axis, sorted
+};
+
+struct LazyKdTree::LazyNode {
+  std::atomic<uint8_t> state{0};  // 0: lazy, 1: being expanded, 2: expanded
+  Bounds3f box;
+  int depth = 0;
+  int badRefines = 0;
+  Items items;
+};
+
+struct LazyKdTree::Counters {
+  std::atomic<uint64_t> leaves{0}, emptyLeaves{0}, expanded{0}, proxiesOpened{0}, candidates{0}, references{0};
+  std::atomic<uint32_t> maxDepth{0};
+  std::atomic<uint64_t> records{0};  // lazy node records alive
+  void reset() {
+    records.store(0);
+    for (auto* a : {&leaves, &emptyLeaves, &expanded, &proxiesOpened, &candidates, &references}) a->store(0);
+    maxDepth.store(0);
+  }
+};
+
+// ---------------------------------------------------------------------------------------------
+// The builder: one node's expansion
+
+struct LazyKdTree::Builder {
+  LazyKdTree& tree;
+  tbb::enumerable_thread_specific<PrimitiveArena> arenas;  // leaves' primitive lists
+
+  explicit Builder(LazyKdTree& t) : tree(t) {}
+  const KdBuildOptions& opt() const { return tree.options_; }
+
+  // Events of items [first, end) of `items` (indices into `items`), sorted per axis.
+  static void makeEvents(const std::vector<BuildItem>& items, size_t first, std::array<std::vector<Event>, 3>* out,
+                         bool parallel) {
+    for (int a = 0; a < 3; ++a) {
+      std::vector<Event>& ev = (*out)[a];
+      ev.clear();
+      ev.reserve(2 * (items.size() - first));
+      for (size_t i = first; i < items.size(); ++i) {
+        const Bounds3f& b = items[i].box;
+        const uint32_t id = uint32_t(i) << 2;
+        if (b.lower[a] == b.upper[a]) {
+          ev.push_back({b.lower[a], id | kPlanar});
+        } else {
+          ev.push_back({b.lower[a], id | kStart});
+          ev.push_back({b.upper[a], id | kEnd});
+        }
+      }
+      if (parallel) tbb::parallel_sort(ev.begin(), ev.end());
+      else std::sort(ev.begin(), ev.end());
+    }
+  }
+
+  float cost(const Bounds3f& box, int axis, float p, float below, float above) const {
+    const Vec3f d = box.diagonal();
+    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
+    const float invArea = 1 / box.surfaceArea();
+    const float areaBelow = 2 * (d[a1] * d[a2] + (p - box.lower[axis]) * (d[a1] + d[a2]));
+    const float areaAbove = 2 * (d[a1] * d[a2] + (box.upper[axis] - p) * (d[a1] + d[a2]));
+    // The empty bonus only for a real piece of empty space: a sliver (as between a proxy's
+    // padded box and its children's) would otherwise look like a 50% gain at every level.
+    const float extent = box.upper[axis] - box.lower[axis];
+    const float empty = below == 0 ? p - box.lower[axis] : above == 0 ? box.upper[axis] - p : 0.f;
+    const float bonus = empty >= kMinEmptyShare * extent && empty > 0 ? opt().emptyBonus : 0.f;
+    return opt().traversalCost +
+           opt().intersectionCost * (1 - bonus) * (areaBelow * invArea * below + areaAbove * invArea * above);
+  }
+
+  // The exact SAH sweep over one axis's sorted events.
+  void sweep(const std::vector<Event>& ev, int axis, const std::vector<BuildItem>& items, const Bounds3f& box,
+             float total, Split* best) const {
+    const float lo = box.lower[axis], hi = box.upper[axis];
+    float below = 0, above = total;
+    const size_t m = ev.size();
+    size_t i = 0;
+    while (i < m) {
+      const float p = ev[i].pos;
+      float ends = 0, planar = 0, starts = 0;
+      for (; i < m && ev[i].pos == p && ev[i].type() == kEnd; ++i) ends += float(items[ev[i].item()].primitives);
+      for (; i < m && ev[i].pos == p && ev[i].type() == kPlanar; ++i) planar += float(items[ev[i].item()].primitives);
+      for (; i < m && ev[i].pos == p && ev[i].type() == kStart; ++i) starts += float(items[ev[i].item()].primitives);
+      above -= ends + planar;
+      if (p > lo && p < hi) {  // flat boxes in the plane go below
+        const float c = cost(box, axis, p, below + planar, above);
+        if (c < best->cost) *best = {axis, p, c};
+      }
+      below += starts + planar;
+    }
+  }
+
+  Split sortSplit(const Items& I, const Bounds3f& box, float total) const {
+    Split best;
+    for (int a = 0; a < 3; ++a)
+      if (box.upper[a] > box.lower[a]) sweep(I.events[a], a, I.items, box, total, &best);
+    return best;
+  }
+
+  // The exact sweep from events sorted here (scan builds' small nodes).
+  Split exactSplit(const Items& I, const Bounds3f& box, float total) const {
+    std::array<std::vector<Event>, 3> ev;
+    makeEvents(I.items, 0, &ev, false);
+    Split best;
+    for (int a = 0; a < 3; ++a)
+      if (box.upper[a] > box.lower[a]) sweep(ev[a], a, I.items, box, total, &best);
+    return best;
+  }
+
+  // Counts at sorted sample planes S: below[j] the weight of boxes starting before S[j],
+  // above[j] of those ending after it, by one binning pass.
+  static void countAt(const std::vector<BuildItem>& items, int axis, const std::vector<float>& S,
+                      std::vector<float>* below, std::vector<float>* above) {
+    const size_t m = S.size();
+    std::vector<float> hl(m + 1, 0.f), hr(m + 1, 0.f);
+    for (const BuildItem& it : items) {
+      const float w = float(it.primitives);
+      hl[std::upper_bound(S.begin(), S.end(), it.box.lower[axis]) - S.begin()] += w;
+      hr[std::lower_bound(S.begin(), S.end(), it.box.upper[axis]) - S.begin()] += w;
+    }
+    below->assign(m, 0.f);
+    above->assign(m, 0.f);
+    float run = 0;
+    for (size_t j = 0; j < m; ++j) { run += hl[j]; (*below)[j] = run; }
+    run = 0;
+    for (size_t j = m; j-- > 0;) { run += hr[j + 1]; (*above)[j] = run; }
+  }
+
+  // Hunt, Mark and Stoll 2006: uniform samples, adaptive samples where the counts change most,
+  // and the SAH minimised on the model that interpolates the counts linearly between samples.
+  Split scanSplit(const Items& I, const Bounds3f& box) const {
+    Split best;
+    const int k = std::max(opt().scanSamples, 1);
+    std::vector<float> S, below, above;
+    for (int a = 0; a < 3; ++a) {
+      const float lo = box.lower[a], hi = box.upper[a];
+      if (!(hi > lo)) continue;
+      // Stage 1: the box's ends as sentinels, k uniform samples between them.
+      S.clear();
+      S.push_back(lo);
+      for (int j = 1; j <= k; ++j) S.push_back(lo + (hi - lo) * float(j) / float(k + 1));
+      S.push_back(hi);
+      countAt(I.items, a, S, &below, &above);
+      // Stage 2: k more samples at the quantiles of the count change |dBelow| + |dAbove|.
+      float minLower = hi, maxUpper = lo;
+      for (const BuildItem& it : I.items) {
+        minLower = std::min(minLower, it.box.lower[a]);
+        maxUpper = std::max(maxUpper, it.box.upper[a]);
+      }
+      std::vector<float> change(S.size() - 1);
+      float sum = 0;
+      for (size_t j = 0; j + 1 < S.size(); ++j) {
+        change[j] = (below[j + 1] - below[j]) + (above[j] - above[j + 1]);
+        sum += change[j];
+      }
+      std::vector<float> T(S.begin(), S.end());
+      if (sum > 0) {
+        size_t j = 0;
+        float acc = 0;
+        for (int q = 0; q < k; ++q) {
+          const float target = sum * (float(q) + 0.5f) / float(k);
+          while (j + 1 < change.size() && acc + change[j] < target) acc += change[j++];
+          const float f = change[j] > 0 ? std::clamp((target - acc) / change[j], 0.f, 1.f) : 0.5f;
+          T.push_back(S[j] + (S[j + 1] - S[j]) * f);
+        }
+      }
+      // The items' own extent: the planes that cut off empty space.
+      if (minLower > lo && minLower < hi) T.push_back(minLower);
+      if (maxUpper > lo && maxUpper < hi) T.push_back(maxUpper);
+      std::sort(T.begin(), T.end());
+      T.erase(std::unique(T.begin(), T.end()), T.end());
+      countAt(I.items, a, T, &below, &above);
+      // The cost at each inner sample, and the quadratic's minimum between samples.
+      const Vec3f d = box.diagonal();
+      const int a1 = (a + 1) % 3, a2 = (a + 2) % 3;
+      const float cross = d[a1] * d[a2], perimeter = d[a1] + d[a2];
+      const float scale = opt().intersectionCost * 2 / box.surfaceArea();
+      for (size_t j = 0; j + 1 < T.size(); ++j) {
+        if (T[j] > lo && T[j] < hi) {
+          const float c = cost(box, a, T[j], below[j], above[j]);
+          if (c < best.cost) best = {a, T[j], c};
+        }
+        // Between T[j] and T[j+1]: x = T[j] + s h, counts linear in s, areas linear in s.
+        const float h = T[j + 1] - T[j];
+        if (!(h > 0)) continue;
+        const float l0 = below[j], dl = below[j + 1] - below[j];
+        const float r0 = above[j], dr = above[j + 1] - above[j];
+        const float al0 = cross + (T[j] - lo) * perimeter, ar0 = cross + (hi - T[j]) * perimeter;
+        const float dA = h * perimeter;  // d(areaBelow)/ds = +dA, d(areaAbove)/ds = -dA (halved)
+        // f(s) = (al0 + dA s)(l0 + dl s) + (ar0 - dA s)(r0 + dr s): quadratic q2 s^2 + q1 s + q0.
+        const float q2 = dA * dl - dA * dr;
+        const float q1 = al0 * dl + dA * l0 + ar0 * dr - dA * r0;
+        if (!(q2 > 0)) continue;  // concave or linear: the minimum is at a sample
+        const float s = -q1 / (2 * q2);
+        if (!(s > 0 && s < 1)) continue;
+        const float x = T[j] + s * h;
+        if (!(x > lo && x < hi)) continue;
+        const float c = opt().traversalCost +
+                        scale * ((al0 + dA * s) * (l0 + dl * s) + (ar0 - dA * s) * (r0 + dr * s));
+        if (c < best.cost) best = {a, x, c};
+      }
+    }
+    return best;
+  }
+
+  // Replaces the proxies marked in `open` by their children that overlap `box`.
+  void openProxies(Items* I, const Bounds3f& box, const std::vector<char>& open) const {
+    const bool sort = !opt().scan;
+    std::vector<BuildItem> next;
+    next.reserve(I->items.size());
+    std::vector<uint32_t> remap(I->items.size(), ~0u);
+    for (size_t i = 0; i < I->items.size(); ++i)
+      if (!open[i]) {
+        remap[i] = uint32_t(next.size());
+        next.push_back(I->items[i]);
+      }
+    const size_t kept = next.size();
+    uint64_t opened = 0;
+    for (size_t i = 0; i < I->items.size(); ++i) {
+      if (!open[i]) continue;
+      ++opened;
+      for (const BuildItem& c : tree.hierarchy_->open(I->items[i]))
+        if (usable(c.box) && overlaps(c.box, box)) next.push_back(c);
+    }
+    tree.counters_->proxiesOpened.fetch_add(opened, std::memory_order_relaxed);
+    if (sort) {
+      std::array<std::vector<Event>, 3> fresh;
+      makeEvents(next, kept, &fresh, false);
+      for (int a = 0; a < 3; ++a) {
+        std::vector<Event> old;
+        old.reserve(I->events[a].size());
+        for (const Event& e : I->events[a])
+          if (remap[e.item()] != ~0u) old.push_back({e.pos, (remap[e.item()] << 2) | e.type()});
+        I->events[a].resize(old.size() + fresh[a].size());
+        std::merge(old.begin(), old.end(), fresh[a].begin(), fresh[a].end(), I->events[a].begin());
+      }
+    }
+    I->items = std::move(next);
+  }
+
+  void openAll(Items* I, const Bounds3f& box) const {
+    std::vector<char> open(I->items.size());
+    for (size_t i = 0; i < open.size(); ++i) open[i] = I->items[i].proxy;
+    openProxies(I, box, open);
+  }
+
+  // Hierarchical: open the proxies that fill half the node or more (no plane separates them
+  // from the rest) or hold a large share of its primitives (the split's resolution), then
+  // proxies, largest first, until the node has enough candidates.
+  void openForCandidates(Items* I, const Bounds3f& box) const {
+    const float nodeArea = box.surfaceArea();
+    for (;;) {
+      uint64_t total = 0;
+      for (const BuildItem& it : I->items) total += it.primitives;
+      const float heavy = float(total) * opt().proxyShare;
+      std::vector<char> open(I->items.size(), 0);
+      bool any = false;
+      for (size_t i = 0; i < I->items.size(); ++i)
+        if (I->items[i].proxy && (clippedArea(I->items[i].box, box) >= kBigProxy * nodeArea ||
+                                  (I->items[i].primitives > 1 && float(I->items[i].primitives) > heavy)))
+          open[i] = any = true;
+      if (!any) break;
+      openProxies(I, box, open);
+    }
+    while (I->items.size() < size_t(opt().minCandidates)) {
+      int pick = -1;
+      float area = -1;
+      for (size_t i = 0; i < I->items.size(); ++i)
+        if (I->items[i].proxy) {
+          const float a = clippedArea(I->items[i].box, box);
+          if (a > area) { area = a; pick = int(i); }
+        }
+      if (pick < 0) return;
+      std::vector<char> open(I->items.size(), 0);
+      open[pick] = 1;
+      openProxies(I, box, open);
+    }
+  }
+
+  // Decides node `n`: a split (children's items in `below`, `above`) or a leaf (n's items).
+  Split decide(LazyNode* n, Items* below, Items* above) const {
+    Items& I = n->items;
+    const Bounds3f& box = n->box;
+    if (opt().hierarchical) openForCandidates(&I, box);
+    for (int round = 0;; ++round) {
+      if (I.items.empty()) return {};
+      float total = 0;
+      bool hasProxy = false;
+      for (const BuildItem& it : I.items) {
+        total += float(it.primitives);
+        hasProxy |= it.proxy;
+      }
+      const bool forcedLeaf = opt().singleLeaf || n->depth >= tree.maxDepth_ || (!hasProxy && I.items.size() <= 1);
+      if (forcedLeaf) {
+        if (hasProxy) { openAll(&I, box); continue; }
+        return {};
+      }
+      tree.counters_->candidates.fetch_add(I.items.size(), std::memory_order_relaxed);
+      const Split s = !opt().scan ? sortSplit(I, box, total)
+                      : I.items.size() < size_t(opt().scanExactBelow) ? exactSplit(I, box, total)
+                                                                      : scanSplit(I, box);
+      const float leafCost = opt().intersectionCost * total;
+      // A proxy is no primitive: a plane through it costs it on both sides until it opens, so a
+      // split over proxies is never counted as a bad refinement.
+      const int bad = n->badRefines + (s.cost > leafCost && !hasProxy ? 1 : 0);
+      const bool wantLeaf = s.axis < 0 || (s.cost > 4 * leafCost && total < 16) || bad >= 3;
+      if (wantLeaf) {
+        if (hasProxy) { openAll(&I, box); continue; }
+        return {};
+      }
+      if (hasProxy && round < opt().refineRounds) {
+        // Proxies the plane cuts through would go to both sides whole: open them and choose
+        // again from their children.
+        std::vector<char> open(I.items.size(), 0);
+        bool any = false;
+        for (size_t i = 0; i < I.items.size(); ++i) {
+          const BuildItem& it = I.items[i];
+          if (it.proxy && it.box.lower[s.axis] < s.position && it.box.upper[s.axis] > s.position) open[i] = any = true;
+        }
+        if (any) { openProxies(&I, box, open); continue; }
+      }
+      partition(I, s, below, above);
+      n->badRefines = bad;
+      return s;
+    }
+  }
+
+  void partition(const Items& I, const Split& s, Items* below, Items* above) const {
+    const int a = s.axis;
+    const float p = s.position;
+    const size_t n = I.items.size();
+    std::vector<uint32_t> toBelow(n, ~0u), toAbove(n, ~0u);
+    for (size_t i = 0; i < n; ++i) {
+      const Bounds3f& b = I.items[i].box;
+      // A box flat in the plane goes below (it is hit from either side at the plane).
+      if (b.lower[a] < p || (b.lower[a] == p && b.upper[a] == p)) {
+        toBelow[i] = uint32_t(below->items.size());
+        below->items.push_back(I.items[i]);
+      }
+      if (b.upper[a] > p) {
+        toAbove[i] = uint32_t(above->items.size());
+        above->items.push_back(I.items[i]);
+      }
+    }
+    if (opt().scan) return;
+    for (int k = 0; k < 3; ++k) {
+      below->events[k].reserve(2 * below->items.size());
+      above->events[k].reserve(2 * above->items.size());
+      for (const Event& e : I.events[k]) {
+        const uint32_t i = e.item();
+        if (toBelow[i] != ~0u) below->events[k].push_back({e.pos, (toBelow[i] << 2) | e.type()});
+        if (toAbove[i] != ~0u) above->events[k].push_back({e.pos, (toAbove[i] << 2) | e.type()});
+      }
+    }
+  }
+
+  // Expands lazy node `index` (whose record is `n`, claimed by this thread) and publishes it.
+  void expand(uint32_t index, LazyNode* n) {
+    Counters& c = *tree.counters_;
+    Items below, above;
+    const Split s = decide(n, &below, &above);
+    uint64_t w;
+    if (s.axis < 0) {
+      const std::vector<BuildItem>& items = n->items.items;
+      const uint32_t count = uint32_t(items.size());
+      uint32_t* prims = nullptr;
+      if (count > 0) {
+        prims = arenas.local().allocate(count);
+        for (uint32_t i = 0; i < count; ++i) prims[i] = items[i].id;
+      }
+      const uint32_t record = tree.leaves_->allocate(1);
+      (*tree.leaves_)[record] = prims;
+      w = (uint64_t(record) << 32) | (uint64_t(count) << 3) | 3;
+      c.leaves.fetch_add(1, std::memory_order_relaxed);
+      if (count == 0) c.emptyLeaves.fetch_add(1, std::memory_order_relaxed);
+      c.references.fetch_add(count, std::memory_order_relaxed);
+    } else {
+      const uint32_t pair = tree.nodes_->allocate(2);
+      Bounds3f boxes[2] = {n->box, n->box};
+      boxes[0].upper[s.axis] = s.position;
+      boxes[1].lower[s.axis] = s.position;
+      Items* sides[2] = {&below, &above};
+      for (int k = 0; k < 2; ++k) {
+        auto* child = new LazyNode();
+        child->box = boxes[k];
+        child->depth = n->depth + 1;
+        child->badRefines = n->badRefines;
+        child->items = std::move(*sides[k]);
+        const uint32_t record = tree.lazy_->allocate(1);
+        (*tree.lazy_)[record] = child;
+        c.records.fetch_add(1, std::memory_order_relaxed);
+        (*tree.nodes_)[pair + k].store((uint64_t(record) << 32) | 7, std::memory_order_relaxed);
+      }
+      w = (uint64_t(std::bit_cast<uint32_t>(s.position)) << 32) | (uint64_t(pair) << 2) | uint64_t(s.axis);
+      uint32_t depth = c.maxDepth.load(std::memory_order_relaxed);
+      while (uint32_t(n->depth + 1) > depth && !c.maxDepth.compare_exchange_weak(depth, uint32_t(n->depth + 1))) {}
+    }
+    n->items = Items();  // the children own what they need
+    (*tree.nodes_)[index].store(w, std::memory_order_release);
+    c.expanded.fetch_add(1, std::memory_order_relaxed);
+    n->state.store(2, std::memory_order_release);
+    n->state.notify_all();
+  }
+
+  // Eager: expands node `index` and everything below it (built or lazy; no rays meanwhile).
+  void expandAll(uint32_t index) {
+    const uint64_t w = tree.word(index);
+    size_t size = 0;
+    if (isLazy(w)) {
+      LazyNode* n = (*tree.lazy_)[payloadOf(w)];
+      uint8_t state = 0;
+      if (!n->state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) return;
+      size = n->items.items.size();
+      expand(index, n);
+      // No other thread can hold the record of a node expanded here: free it now.
+      (*tree.lazy_)[payloadOf(w)] = nullptr;
+      delete n;
+      tree.counters_->records.fetch_sub(1, std::memory_order_relaxed);
+    }
+    const uint64_t e = tree.word(index);
+    if (isLeaf(e)) return;
+    const uint32_t ch = childrenOf(e);
+    if (size > kParallelExpandThreshold) {
+      tbb::task_group group;
+      group.run([&] { expandAll(ch); });
+      expandAll(ch + 1);
+      group.wait();
+    } else {
+      expandAll(ch);
+      expandAll(ch + 1);
+    }
+  }
+
+  // Without hierarchy: every primitive below `root`, in the hierarchy's order (breadth first,
+  // each level's proxies opened in parallel).
+  std::vector<BuildItem> flatten(const BuildItem& root) {
+    std::vector<BuildItem> prims, frontier;
+    if (root.proxy) frontier.push_back(root);
+    else prims.push_back(root);
+    uint64_t opened = 0;
+    while (!frontier.empty()) {
+      std::vector<const std::vector<BuildItem>*> children(frontier.size());
+      tbb::parallel_for(size_t(0), frontier.size(), [&](size_t i) { children[i] = &tree.hierarchy_->open(frontier[i]); });
+      opened += frontier.size();
+      std::vector<BuildItem> next;
+      for (const auto* list : children)
+        for (const BuildItem& c : *list) {
+          if (!usable(c.box)) continue;
+          (c.proxy ? next : prims).push_back(c);
+        }
+      frontier = std::move(next);
+    }
+    tree.counters_->proxiesOpened.fetch_add(opened, std::memory_order_relaxed);
+    return prims;
+  }
+};
+
+// ---------------------------------------------------------------------------------------------
+// The tree
+
+LazyKdTree::LazyKdTree()
+    : nodes_(std::make_unique<Chunked<std::atomic<uint64_t>>>()),
+      lazy_(std::make_unique<Chunked<LazyNode*>>()),
+      leaves_(std::make_unique<Chunked<const uint32_t*>>()),
+      builder_(std::make_unique<Builder>(*this)),
+      counters_(std::make_unique<Counters>()) {}
+
+LazyKdTree::~LazyKdTree() { clear(); }
+
+void LazyKdTree::clear() {
+  for (uint32_t i = 0; i < lazy_->size(); ++i) {
+    delete (*lazy_)[i];
+    (*lazy_)[i] = nullptr;
+  }
+  nodes_->reset();
+  lazy_->reset();
+  leaves_->reset();
+  for (PrimitiveArena& a : builder_->arenas) a.clear();
+  counters_->reset();
+  root_ = kNone;
+  hierarchy_ = nullptr;
+  bounds_ = Bounds3f();
+}
+
+void LazyKdTree::build(const BuildHierarchy& hierarchy, const KdBuildOptions& options) {
+  clear();
+  hierarchy_ = &hierarchy;
+  options_ = options;
+  const BuildItem root = hierarchy.root();
+  const uint64_t n = hierarchy.primitiveCount();
+  if (n == 0 || !usable(root.box)) return;
+  maxDepth_ = std::min(int(8 + 1.3f * std::log2(float(n))), kMaxTraversalDepth - 2);
+  auto* node = new LazyNode();
+  if (options.hierarchical) {
+    node->items.items.push_back(root);
+    node->box = root.box;
+  } else {
+    node->items.items = builder_->flatten(root);
+    for (const BuildItem& it : node->items.items) node->box.extend(it.box);
+  }
+  if (node->items.items.empty()) {
+    delete node;
+    return;
+  }
+  node->box = node->box.conservative();
+  bounds_ = node->box;
+  if (!options.scan) Builder::makeEvents(node->items.items, 0, &node->items.events, true);
+  root_ = nodes_->allocate(2);  // pairs only, so that pairs never straddle a chunk
+  const uint32_t record = lazy_->allocate(1);
+  (*lazy_)[record] = node;
+  counters_->records.fetch_add(1, std::memory_order_relaxed);
+  (*nodes_)[root_].store((uint64_t(record) << 32) | 7, std::memory_order_release);
+  if (!options.lazy) builder_->expandAll(root_);
+}
+
+void LazyKdTree::expandAll() {
+  if (root_ != kNone) builder_->expandAll(root_);
+}
+
+uint64_t LazyKdTree::expand(uint32_t index) const {
+  const uint64_t w = word(index);
+  if (!isLazy(w)) return w;
+  LazyNode* n = (*lazy_)[payloadOf(w)];
+  uint8_t state = 0;
+  if (n->state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) {
+    builder_->expand(index, n);
+    return word(index);
+  }
+  // Another thread is expanding it: wait (an expansion is one split over a short list).
+  while ((state = n->state.load(std::memory_order_acquire)) != 2) n->state.wait(state, std::memory_order_acquire);
+  return word(index);
+}
+
+LazyKdStats LazyKdTree::stats() const {
+  LazyKdStats s;
+  const Counters& c = *counters_;
+  s.nodes = root_ == kNone ? 0 : nodes_->size() - 1;  // the root's pair has one unused slot
+  s.leaves = c.leaves.load();
+  s.emptyLeaves = c.emptyLeaves.load();
+  s.expanded = c.expanded.load();
+  s.pending = lazy_->size() - s.expanded;
+  s.proxiesOpened = c.proxiesOpened.load();
+  s.candidates = c.candidates.load();
+  s.primitiveReferences = c.references.load();
+  s.maxDepth = c.maxDepth.load();
+  return s;
+}
+
+double LazyKdTree::sahCost() const {
+  if (root_ == kNone) return 0;
+  const double rootArea = bounds_.surfaceArea();
+  if (!(rootArea > 0)) return 0;
+  std::vector<std::pair<uint32_t, Bounds3f>> stack{{root_, bounds_}};
+  double cost = 0;
+  while (!stack.empty()) {
+    auto [index, box] = stack.back();
+    stack.pop_back();
+    const uint64_t w = word(index);
+    const double p = box.surfaceArea() / rootArea;
+    if (isLazy(w)) {
+      const LazyNode* n = (*lazy_)[payloadOf(w)];
+      if (n->state.load(std::memory_order_acquire) == 0) {
+        double prims = 0;
+        for (const BuildItem& it : n->items.items) prims += it.primitives;
+        cost += p * options_.intersectionCost * prims;
+      }
+      continue;
+    }
+    if (isLeaf(w)) {
+      cost += p * options_.intersectionCost * countOf(w);
+      continue;
+    }
+    cost += p * options_.traversalCost;
+    Bounds3f below = box, above = box;
+    below.upper[axisOf(w)] = splitOf(w);
+    above.lower[axisOf(w)] = splitOf(w);
+    stack.push_back({childrenOf(w), below});
+    stack.push_back({childrenOf(w) + 1, above});
+  }
+  return cost;
+}
+
+size_t LazyKdTree::memoryBytes() const {
+  size_t bytes = nodes_->bytes() + lazy_->bytes() + leaves_->bytes();
+  for (const PrimitiveArena& a : builder_->arenas) bytes += a.used;
+  bytes += size_t(counters_->records.load()) * sizeof(LazyNode);  // pending nodes' item lists not counted
+  return bytes;
+}
+
+}  // namespace razor

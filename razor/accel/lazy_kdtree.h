@@ -1,0 +1,268 @@
+// The per-frame kD-tree over the scene graph (paper 4.2.2): lazy, hierarchical, scan-built.
+//
+// LAZY. A frame starts from one root node holding the scene's box and one item, the scene
+// graph's root (or every primitive, without hierarchy). A lazy node holds a list of
+// unprocessed items (scene-graph proxies and base patches) and is expanded only when a ray's
+// traversal reaches it: one split (two lazy children) or a leaf. Everything is discarded by
+// clear() at the end of the frame. With `lazy` off the whole tree is expanded up front by the
+// same code, so a lazy and an eager tree are the same tree (the same splits, the same leaves in
+// the same order) and give bit-identical hits.
+//
+// Threads share ONE tree. A lazy node is expanded once, by the first thread that reaches it
+// (a compare-and-swap on the node's state); threads that reach it meanwhile wait for it (an
+// atomic wait), then descend into the children, which they may expand themselves. Why shared,
+// not per-thread trees as the paper's 2007 system did: an expansion is one split over a short
+// item list (hierarchy keeps every list short, the root's included), so waiting is brief and
+// rare, while per-thread trees repeat every expansion on every thread (the paper reports its
+// parallel speedup at fast quality suffering from exactly that) and multiply the memory.
+// Nodes live in chunked arrays whose addresses never move, so readers never see a
+// reallocation; a node's 8-byte word is published with a release store after its children.
+//
+// HIERARCHICAL. Items may be proxies: a scene-graph node or a cluster of a mesh's patches
+// standing in, with its box and its primitive count, for everything below it. Before a split
+// the builder opens proxies (largest first) until the node has enough candidates, opens
+// proxies that the chosen plane cuts through and chooses again (a few rounds), and opens every
+// proxy of a node that would become a leaf or reaches the depth limit: leaves hold primitives
+// only. Opening keeps only the children that overlap the node's box. With `hierarchical` off
+// the root holds every primitive (the build is "top-loaded", paper 4.2.4).
+//
+// SPLITS. Surface area heuristic with items weighted by their primitive count.
+//  * scan (Hunt, Mark and Stoll 2006): per axis a few uniform sample planes, counts below and
+//    above by one binning pass over the items, a few more samples where the counts change
+//    most, a second pass, and the cost minimised on the piecewise-quadratic model between
+//    samples (counts interpolated linearly). Nodes with few items: the exact sweep.
+//  * sort (Wald and Havran 2006): per axis the items' box events sorted once at the root and
+//    kept sorted through every split by linear partitioning (opened proxies' events are sorted
+//    and merged in), so a node costs a linear sweep: O(N log N) for the whole tree.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "razor/core/ray.h"
+#include "razor/geometry/grid.h"
+
+namespace razor {
+
+// A candidate of the build: a primitive (here: a base patch) or a proxy for a part of the
+// hierarchy.
+struct BuildItem {
+  Bounds3f box;
+  uint32_t id = 0;          // a primitive's index; a proxy's key, the hierarchy's own
+  uint32_t sub = 0;         // a proxy's second key
+  uint32_t primitives = 1;  // primitives below it: its weight in the SAH
+  bool proxy = false;
+};
+
+// What the builder asks of the scene: the root proxy and each proxy's children. open() is
+// thread safe, returns the same list every time (made once) and keeps it until the frame ends.
+// Every proxy's box holds its children's boxes.
+class BuildHierarchy {
+ public:
+  virtual ~BuildHierarchy() = default;
+  virtual BuildItem root() const = 0;
+  virtual const std::vector<BuildItem>& open(const BuildItem& proxy) const = 0;
+  virtual uint64_t primitiveCount() const = 0;
+};
+
+struct KdBuildOptions {
+  bool lazy = true;
+  bool hierarchical = true;
+  bool scan = true;
+  float traversalCost = 1;
+  float intersectionCost = 4;  // a patch costs a few box tests and triangles
+  float emptyBonus = 0.5f;
+  int minCandidates = 32;  // hierarchical: proxies opened until a node has this many items
+  float proxyShare = 1.f / 16;  // hierarchical: proxies holding more of the node's primitives open
+  int refineRounds = 3;    // hierarchical: rounds of "open the proxies the plane cuts, choose again"
+  int scanSamples = 8;     // scan: uniform samples per axis, and as many adaptive ones
+  int scanExactBelow = 32; // scan: nodes with fewer items use the exact sweep
+  bool singleLeaf = false; // tests: one leaf holding every primitive (brute force)
+  // "lazy+hier+scan", "eager+flat+sort", ...
+  std::string name() const;
+};
+
+struct LazyKdStats {
+  uint64_t nodes = 0;          // kD nodes made (interior, leaves and pending lazy nodes)
+  uint64_t leaves = 0, emptyLeaves = 0;
+  uint64_t expanded = 0;       // lazy nodes expanded (every node, when eager)
+  uint64_t pending = 0;        // lazy nodes never reached
+  uint64_t proxiesOpened = 0;  // proxy openings by the builder (a proxy may open in two nodes)
+  uint64_t candidates = 0;     // items the split searches looked at
+  uint64_t primitiveReferences = 0;
+  uint32_t maxDepth = 0;
+};
+
+class LazyKdTree {
+ public:
+  LazyKdTree();
+  ~LazyKdTree();
+  LazyKdTree(const LazyKdTree&) = delete;
+  LazyKdTree& operator=(const LazyKdTree&) = delete;
+
+  // Starts the frame's tree over `hierarchy` (kept by reference until clear()); eager options
+  // build all of it now (in parallel inside the caller's task arena).
+  void build(const BuildHierarchy& hierarchy, const KdBuildOptions& options);
+  // Expands every lazy node now (what an eager build does); not while rays traverse the tree.
+  void expandAll();
+  // Discards the tree (every node, lazy or built).
+  void clear();
+  bool empty() const { return root_ == kNone; }
+  const Bounds3f& bounds() const { return bounds_; }
+  const KdBuildOptions& options() const { return options_; }
+  LazyKdStats stats() const;
+  // Expected cost of a random ray through the root box over the nodes built so far (a pending
+  // lazy node counts as a leaf of its items); the quality measure of Figure 8's comparison.
+  double sahCost() const;
+  size_t memoryBytes() const;
+
+  // Closest hit: `test(primitive, tMax)` returns the distance of a hit closer than tMax, or
+  // +inf. Expands the lazy nodes it reaches (thread safe).
+  template <typename PrimitiveTest>
+  float intersect(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const;
+  // Any hit: `test(primitive)` returns true when the primitive blocks the ray.
+  template <typename PrimitiveTest>
+  bool occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const;
+
+ private:
+  static constexpr int kMaxTraversalDepth = 64;
+  static constexpr uint32_t kNone = ~0u;
+  // Node word: low 32 bits `bits`, high 32 bits the payload (split plane or record index).
+  // bits 0-1: split axis 0..2, or 3: leaf or lazy. Interior: bits 2-31 the index of the
+  // children pair (below, above). Kind 3: bit 2 set for lazy (payload: its record); else a
+  // leaf, bits 3-31 its primitive count, payload its primitive list's record.
+  static bool isLazy(uint64_t w) { return (w & 7) == 7; }
+  static bool isLeaf(uint64_t w) { return (w & 7) == 3; }
+  static int axisOf(uint64_t w) { return int(w & 3); }
+  static uint32_t childrenOf(uint64_t w) { return uint32_t(w) >> 2; }
+  static uint32_t countOf(uint64_t w) { return uint32_t(w) >> 3; }
+  static uint32_t payloadOf(uint64_t w) { return uint32_t(w >> 32); }
+  static float splitOf(uint64_t w) { return std::bit_cast<float>(payloadOf(w)); }
+
+  // An array that grows while others read it: fixed-size chunks whose addresses never move.
+  template <typename T>
+  class Chunked {
+   public:
+    static constexpr int kBits = 14;
+    static constexpr uint32_t kSize = 1u << kBits, kMaxChunks = 1u << 16;
+    Chunked() : chunks_(new std::atomic<T*>[kMaxChunks]()) {}
+    ~Chunked() {
+      for (uint32_t c = 0; c < kMaxChunks; ++c) delete[] chunks_[c].load();
+    }
+    T& operator[](uint32_t i) const { return chunks_[i >> kBits].load(std::memory_order_acquire)[i & (kSize - 1)]; }
+    // n consecutive entries (n a power of two up to 2, always the same n: runs never straddle
+    // a chunk).
+    uint32_t allocate(uint32_t n);
+    void reset() { size_.store(0); }
+    uint32_t size() const { return size_.load(std::memory_order_relaxed); }
+    size_t bytes() const;
+
+   private:
+    std::unique_ptr<std::atomic<T*>[]> chunks_;
+    std::atomic<uint32_t> size_{0};
+  };
+  struct Items;
+  struct LazyNode;
+  struct Counters;
+  struct Builder;
+
+  uint64_t word(uint32_t index) const { return (*nodes_)[index].load(std::memory_order_acquire); }
+  const uint32_t* leafPrimitives(uint32_t record) const { return (*leaves_)[record]; }
+  uint64_t expand(uint32_t index) const;  // returns the node's new word
+  template <typename LeafVisitor>
+  void walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const;
+
+  const BuildHierarchy* hierarchy_ = nullptr;
+  KdBuildOptions options_;
+  Bounds3f bounds_;
+  uint32_t root_ = kNone;
+  int maxDepth_ = 0;
+  std::unique_ptr<Chunked<std::atomic<uint64_t>>> nodes_;
+  std::unique_ptr<Chunked<LazyNode*>> lazy_;
+  std::unique_ptr<Chunked<const uint32_t*>> leaves_;
+  std::unique_ptr<Builder> builder_;
+  std::unique_ptr<Counters> counters_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Traversal
+
+namespace detail {
+struct LazyKdTodo {
+  uint32_t node;
+  float tMin, tMax;
+};
+// As KdTree: widen each side of a plane by a few ulps so that rounding of the plane distance
+// cannot drop a primitive that straddles it.
+constexpr float kLazyPlaneSlack = 2 * gamma(3);
+}  // namespace detail
+
+template <typename LeafVisitor>
+void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const {
+  float tMin, tMax;
+  if (root_ == kNone || !intersectBox(bounds_, ray, invDir, ray.tMax, &tMin, &tMax)) return;
+  detail::LazyKdTodo todo[kMaxTraversalDepth];
+  int top = 0;
+  uint32_t index = root_;
+  while (*limit >= tMin) {
+    uint64_t w = word(index);
+    if (isLazy(w)) w = expand(index);
+    if (!isLeaf(w)) {
+      const int axis = axisOf(w);
+      const float split = splitOf(w);
+      const float tPlane = (split - ray.origin[axis]) * invDir[axis];
+      const bool belowFirst = ray.origin[axis] < split || (ray.origin[axis] == split && ray.direction[axis] <= 0);
+      const uint32_t below = childrenOf(w);
+      const uint32_t first = belowFirst ? below : below + 1;
+      const uint32_t second = belowFirst ? below + 1 : below;
+      if (tPlane > tMax * (1 + detail::kLazyPlaneSlack) || tPlane <= 0 || std::isnan(tPlane)) {
+        index = first;
+      } else if (tPlane < tMin * (1 - detail::kLazyPlaneSlack)) {
+        index = second;
+      } else {
+        todo[top++] = {second, tPlane * (1 - detail::kLazyPlaneSlack), tMax};
+        index = first;
+        tMax = tPlane * (1 + detail::kLazyPlaneSlack);
+      }
+      continue;
+    }
+    if (const uint32_t n = countOf(w)) visitLeaf(leafPrimitives(payloadOf(w)), n, limit);
+    if (top == 0) return;
+    --top;
+    index = todo[top].node;
+    tMin = todo[top].tMin;
+    tMax = todo[top].tMax;
+  }
+}
+
+template <typename PrimitiveTest>
+float LazyKdTree::intersect(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const {
+  float closest = ray.tMax;
+  bool found = false;
+  walk(ray, invDir, &closest, [&](const uint32_t* prims, uint32_t n, float* limit) {
+    for (uint32_t i = 0; i < n; ++i) {
+      const float t = test(prims[i], *limit);
+      if (t < *limit) { *limit = t; found = true; }
+    }
+  });
+  return found ? closest : kInfinity;
+}
+
+template <typename PrimitiveTest>
+bool LazyKdTree::occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const {
+  float limit = ray.tMax;
+  bool blocked = false;
+  walk(ray, invDir, &limit, [&](const uint32_t* prims, uint32_t n, float* lim) {
+    for (uint32_t i = 0; i < n && !blocked; ++i) blocked = test(prims[i]);
+    if (blocked) *lim = -kInfinity;  // ends the walk
+  });
+  return blocked;
+}
+
+}  // namespace razor

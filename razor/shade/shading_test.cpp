@@ -1,0 +1,270 @@
+// Split-phase shading against hit-point shading, the effect set's promise (an effect the scene
+// lacks costs no rays and no lookups), texture errors, the thin-lens camera and the presets.
+#include <gtest/gtest.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <cmath>
+
+#include "razor/accel/frame_engine.h"
+#include "razor/core/error.h"
+#include "razor/render/camera.h"
+#include "razor/render/effects.h"
+#include "razor/render/quality.h"
+#include "razor/shade/integrator.h"
+#include "razor/testing/temp_dir.h"
+
+namespace razor {
+
+namespace {
+
+// A smooth colour texture (one slow sine per channel) and a bump map of gentle ridges, small.
+void writeTextures(const std::string& colour, const std::string& bump) {
+  const int n = 64;
+  std::vector<float> c(size_t(n) * n * 3), b(size_t(n) * n);
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      const float u = (x + 0.5f) / n, v = (y + 0.5f) / n;
+      float* p = &c[(size_t(y) * n + x) * 3];
+      p[0] = 0.5f + 0.4f * std::sin(2 * kPi * u);
+      p[1] = 0.5f + 0.4f * std::sin(2 * kPi * v);
+      p[2] = 0.3f;
+      b[size_t(y) * n + x] = 0.5f + 0.5f * std::sin(2 * kPi * (u + v));
+    }
+  for (auto [file, data, channels] : {std::tuple{colour, c.data(), 3}, std::tuple{bump, b.data(), 1}}) {
+    auto out = OIIO::ImageOutput::create(file);
+    ASSERT_TRUE(out);
+    ASSERT_TRUE(out->open(file, OIIO::ImageSpec(n, n, channels, OIIO::TypeDesc::FLOAT)));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, data));
+    out->close();
+  }
+}
+
+// A textured, bump-mapped floor (uv repeating twice over it) under a quad light and a sky,
+// seen at a slant.
+Scene texturedFloor(const std::string& colour, const std::string& bump) {
+  Scene scene;
+  Material m;
+  m.name = "floor";
+  m.texture = colour;
+  m.bumpTexture = bump;
+  m.bumpScale = 0.05f;
+  scene.addMaterial(m);
+  Mesh mesh;
+  mesh.name = "floor";
+  mesh.restPositions = {{-2, 0, -2}, {2, 0, -2}, {2, 0, 2}, {-2, 0, 2}};
+  mesh.uvs = {{0, 0}, {2, 0}, {2, 2}, {0, 2}};
+  mesh.faceVertexCounts = {4};
+  mesh.faceVertexIndices = {0, 3, 2, 1};
+  mesh.faceUvIndices = {0, 3, 2, 1};
+  scene.addNode(Scene::kRoot, "floor", {}, scene.addMesh(mesh));
+  scene.quadLights.push_back({{-0.5f, 3, -0.5f}, {1, 0, 0}, {0, 0, 1}, Vec3f(20.f)});
+  scene.settings.background = Vec3f(0.2f);
+  scene.camera.eye = {0, 2.5f, 3.5f};
+  scene.camera.target = {0, 0, 0};
+  scene.camera.fovYDegrees = 50;
+  scene.updateWorld();
+  return scene;
+}
+
+struct Render {
+  std::vector<Vec3f> pixels;
+  ThreadCounters counters;
+  size_t phaseOneGrids = 0;
+};
+
+Render render(Scene& scene, ShadingMode mode, int size, int spp, float micropolygonPixels, int shadowRays = 4) {
+  auto engine = makeMultiresFrameEngine(true);
+  const PinholeCamera camera(scene.camera, size, size);
+  FrameContext context;
+  context.width = context.height = size;
+  context.micropolygonPixels = micropolygonPixels;
+  context.edgeTarget = [&](const Bounds3f& r) { return micropolygonPixels * camera.pixelWidthNear(r); };
+  context.cameraRay = [&](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  engine->beginFrame(scene, context);
+  ShadingSettings shading;
+  shading.shadowRaysPerLight = shadowRays;
+  shading.aoRays = 2;
+  shading.mode = mode;
+  Render out;
+  {
+    const Integrator integrator(scene, *engine, EffectSet::fromScene(scene), shading);
+    for (int y = 0; y < size; ++y)
+      for (int x = 0; x < size; ++x) {
+        Vec3f sum(0.f);
+        for (int s = 0; s < spp; ++s) {
+          SampleStream stream(uint32_t(y * size + x), uint32_t(s), 3);
+          const float fx = stream.next(), fy = stream.next();
+          Ray ray;
+          RayDifferential diff;
+          camera.generate(x + fx, y + fy, &ray, &diff);
+          sum += integrator.radiance(ray, diff, stream, out.counters);
+        }
+        out.pixels.push_back(sum / float(spp));
+      }
+    out.phaseOneGrids = integrator.phaseOne().gridCount();
+  }
+  FrameStats stats;
+  engine->endFrame(&stats);
+  return out;
+}
+
+double mean(const std::vector<Vec3f>& p) {
+  double s = 0;
+  for (Vec3f v : p) s += (v.x + v.y + v.z) / 3;
+  return s / double(p.size());
+}
+
+double meanAbsDifference(const std::vector<Vec3f>& a, const std::vector<Vec3f>& b) {
+  double s = 0;
+  for (size_t i = 0; i < a.size(); ++i) s += (std::abs(a[i].x - b[i].x) + std::abs(a[i].y - b[i].y) + std::abs(a[i].z - b[i].z)) / 3;
+  return s / double(a.size());
+}
+
+class TexturedScene : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    colour_ = dir_.path("colour.exr");
+    bump_ = dir_.path("bump.exr");
+    writeTextures(colour_, bump_);
+  }
+  testing_support::TempDir dir_;
+  std::string colour_, bump_;
+};
+
+}  // namespace
+
+TEST_F(TexturedScene, SplitAndHitPointShadingAgreeOnTheImage) {
+  Scene scene = texturedFloor(colour_, bump_);
+  // Small micropolygons (2 px): the grid's band limit is close to the pixel's.
+  const Render split = render(scene, ShadingMode::Split, 48, 2, 2);
+  const Render hit = render(scene, ShadingMode::HitPoint, 48, 2, 2);
+  const double m = mean(hit.pixels);
+  ASSERT_GT(m, 0.05);
+  // The same samples and rays, different shading points: within 3% of the mean on average.
+  EXPECT_LT(meanAbsDifference(split.pixels, hit.pixels), 0.03 * m);
+  EXPECT_NEAR(mean(split.pixels), m, 0.01 * m);
+  // Split shading ran phase one (no shader at hits); hit-point shading the reverse.
+  EXPECT_GT(split.counters.phaseOneVertices, 0u);
+  EXPECT_EQ(split.counters.shaderEvaluations, 0u);
+  EXPECT_EQ(hit.counters.phaseOneVertices, 0u);
+  EXPECT_EQ(hit.counters.shaderEvaluations, 3 * hit.counters.shadedHits);  // bump: three per hit
+  // Each lattice is shaded once per frame, whatever the number of rays that strike it.
+  EXPECT_EQ(split.counters.phaseOneGrids, split.phaseOneGrids);
+}
+
+TEST_F(TexturedScene, SplitShadingEvaluatesTheShaderAtFarFewerPointsWhenMicropolygonsAreLarge) {
+  Scene scene = texturedFloor(colour_, bump_);
+  // 8-pixel micropolygons, 4 samples per pixel (the shadow and AO rays' hits are not shaded).
+  const Render split = render(scene, ShadingMode::Split, 32, 4, 8, 1);
+  const Render hit = render(scene, ShadingMode::HitPoint, 32, 4, 8, 1);
+  const double pixels = 32.0 * 32.0;
+  const double splitPerPixel = double(split.counters.phaseOneVertices) / pixels;
+  const double hitPerPixel = double(hit.counters.shaderEvaluations) / pixels;
+  EXPECT_GE(hitPerPixel, 3 * 4 * 0.5);  // most pixels see the floor
+  // Measured: 0.77 vs 7.7 (one lattice vertex per 64 pixels' area, plus coarse points and the
+  // borders a small image makes large).
+  EXPECT_LT(splitPerPixel, 0.2 * hitPerPixel) << splitPerPixel << " vs " << hitPerPixel;
+  EXPECT_LT(split.counters.textureLookups, hit.counters.textureLookups / 5);
+}
+
+TEST_F(TexturedScene, EffectsTheSceneLacksCostNothing) {
+  // Textures and bump switched off: no lookups, no phase one, in either mode.
+  Scene plain = texturedFloor(colour_, bump_);
+  plain.settings.effects = {{"textures", false}, {"bump", false}};
+  for (ShadingMode mode : {ShadingMode::Split, ShadingMode::HitPoint}) {
+    const Render r = render(plain, mode, 16, 1, 4);
+    EXPECT_EQ(r.counters.textureLookups, 0u);
+    EXPECT_EQ(r.counters.phaseOneVertices, 0u);
+    EXPECT_EQ(r.counters.shaderEvaluations, 0u);
+    // No mirrors, no Schlick coats, no point lights: none of their rays.
+    EXPECT_EQ(r.counters.rays[size_t(RayType::Reflection)], 0u);
+    EXPECT_EQ(r.counters.rays[size_t(RayType::PointShadow)], 0u);
+    EXPECT_GT(r.counters.rays[size_t(RayType::AreaShadow)], 0u);
+    EXPECT_GT(r.counters.rays[size_t(RayType::AmbientOcclusion)], 0u);
+    EXPECT_EQ(r.counters.effectCycles[size_t(EffectTimer::Reflection)], 0u);
+    EXPECT_EQ(r.counters.effectCycles[size_t(EffectTimer::HardShadows)], 0u);
+  }
+  // No area light and no sky: no area-light rays, no AO rays; a point light: hard shadows.
+  Scene dark = texturedFloor(colour_, bump_);
+  dark.quadLights.clear();
+  dark.settings.background = Vec3f(0.f);
+  dark.pointLights.push_back({{0, 3, 0}, Vec3f(10.f)});
+  const Render r = render(dark, ShadingMode::Split, 16, 1, 4);
+  EXPECT_EQ(r.counters.rays[size_t(RayType::AreaShadow)], 0u);
+  EXPECT_EQ(r.counters.rays[size_t(RayType::AmbientOcclusion)], 0u);
+  EXPECT_GT(r.counters.rays[size_t(RayType::PointShadow)], 0u);
+  EXPECT_EQ(r.counters.effectCycles[size_t(EffectTimer::SoftShadows)], 0u);
+  EXPECT_GT(r.counters.textureLookups, 0u);
+  // A mirror: reflection rays.
+  Scene mirror = texturedFloor(colour_, bump_);
+  mirror.materials[0].type = MaterialType::Mirror;
+  const Render rm = render(mirror, ShadingMode::Split, 16, 1, 4);
+  EXPECT_GT(rm.counters.rays[size_t(RayType::Reflection)], 0u);
+}
+
+TEST_F(TexturedScene, AnUnreadableTextureNamesTheFileAndTheMaterial) {
+  Scene scene = texturedFloor(colour_, dir_.write("broken.exr", "not an image"));
+  try {
+    TextureMaps maps(scene, EffectSet::fromScene(scene));
+    FAIL() << "expected razor::Error";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("broken.exr"), std::string::npos) << what;
+    EXPECT_NE(what.find("'floor'"), std::string::npos) << what;
+  }
+  // With bump mapping switched off the broken map is never opened.
+  scene.settings.effects = {{"bump", false}};
+  EXPECT_NO_THROW(TextureMaps(scene, EffectSet::fromScene(scene)));
+}
+
+TEST(BumpedNormal, AFlatHeightFieldKeepsTheNormalAndASlopeTiltsIt) {
+  const Vec3f n(0, 0, 1), tu(0.1f, 0, 0), tv(0, 0.1f, 0);
+  const Vec3f flat = bumpedNormal(n, tu, tv, 0, 0);
+  EXPECT_NEAR(flat.z, 1, 1e-6);
+  // Height rising 0.1 over the 0.1 span along u: the normal leans 45 degrees toward -u.
+  const Vec3f tilted = bumpedNormal(n, tu, tv, 0.1f, 0);
+  EXPECT_NEAR(tilted.x, -std::sqrt(0.5f), 1e-5);
+  EXPECT_NEAR(tilted.z, std::sqrt(0.5f), 1e-5);
+}
+
+TEST(ThinLens, RaysFromEveryLensPointMeetOnThePlaneOfFocus) {
+  Camera c;
+  c.eye = {0, 0, 5};
+  c.target = {0, 0, 0};
+  c.aperture = 0.2f;
+  c.focusDistance = 4;
+  const PinholeCamera camera(c, 64, 64);
+  Ray pin;
+  RayDifferential pinDiff;
+  camera.generate(10.5f, 20.5f, &pin, &pinDiff);
+  const Vec3f focus = pin.at(4);  // direction has unit z-component: the plane z = 1
+  for (float u : {0.1f, 0.5f, 0.9f})
+    for (float v : {0.2f, 0.7f}) {
+      Ray ray;
+      RayDifferential diff;
+      camera.generate(10.5f, 20.5f, u, v, &ray, &diff);
+      EXPECT_LE(distance(ray.origin, c.eye), 0.2f + 1e-5f);
+      const Vec3f p = ray.at(4);
+      EXPECT_NEAR(distance(p, focus), 0, 1e-4);
+      // The neighbour ray keeps the lens point and meets the pinhole neighbour at focus.
+      const Vec3f neighbour = ray.origin + diff.dOriginX + (ray.direction + diff.dDirectionX) * 4;
+      const Vec3f pinNeighbour = pin.origin + (pin.direction + pinDiff.dDirectionX) * 4;
+      EXPECT_NEAR(distance(neighbour, pinNeighbour), 0, 1e-4);
+    }
+  // Aperture 0 is the pinhole, and only an aperture calls for the effect.
+  Scene scene;
+  EXPECT_FALSE(EffectSet::fromScene(scene).depthOfField);
+  scene.camera.aperture = 0.1f;
+  EXPECT_TRUE(EffectSet::fromScene(scene).depthOfField);
+}
+
+TEST(Quality, TheBatchPresetIsTheFigure7Configuration) {
+  const QualityPreset& q = qualityPreset("batch");
+  EXPECT_EQ(q.samplesPerPixel, 16);
+  EXPECT_EQ(q.samplesPerPixel * q.shadowRaysPerLight, 96);  // shadow rays per pixel per light
+  EXPECT_NEAR(q.micropolygonPixels * q.micropolygonPixels, 2, 1e-5);
+  EXPECT_THROW(qualityPreset("ultra"), Error);
+}
+
+}  // namespace razor
