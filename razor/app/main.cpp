@@ -134,8 +134,10 @@ int main(int argc, char** argv) {
   render->add_option("--out", out, "image to write (.exr linear, .png sRGB); several frames get .NNNN before the extension");
   render->add_option("--png", png, "also write an sRGB PNG");
   render->add_option("--threads", options.threads, "render threads (default: every core)")->check(CLI::Range(1, 1024));
-  render->add_option("--quality", options.quality, "fast, balanced or high (default: the scene's)")
-      ->check(CLI::IsMember({"fast", "balanced", "high"}));
+  std::vector<std::string> presetNames;
+  for (const QualityPreset& q : kQualityPresets) presetNames.push_back(q.name);
+  render->add_option("--quality", options.quality, "quality preset: fast, balanced, high or batch (default: the scene's)")
+      ->check(CLI::IsMember(presetNames));
   auto* frameOpt = render->add_option("--frame", frame, "render one frame")->check(CLI::NonNegativeNumber);
   render->add_option("--frames", frames, "render frames A:B (inclusive) in one process")->excludes(frameOpt);
   render->add_option("--spp", options.samplesPerPixel, "samples per pixel")->check(CLI::Range(1, 65536));
