@@ -139,7 +139,29 @@ def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None =
             parts += [f"## {name}", "", f"No results: `{results_dir}/{name}.csv` is missing.", ""]
             continue
         parts.append(experiment_section(name, csvs[name], figures_dir, experiments))
+    parts.append(robustness_section(Path(results_dir) / "robustness.json"))
     return "\n".join(parts).rstrip() + "\n"
+
+
+ROBUSTNESS_TOTALS = [("rays", "rays tried"), ("misses", "misses"), ("double_hits", "double hits"),
+                     ("nan_pixels", "NaN pixels"), ("verify_crashes", "crashes in the hard cases"),
+                     ("cases", "hard cases"), ("cases_failed", "hard cases failed"),
+                     ("inputs_fuzzed", "inputs fuzzed"), ("fuzz_crashes", "fuzzer crashes"),
+                     ("sanitizer_tests", "tests under ASan + UBSan"), ("sanitizer_failures", "sanitizer failures")]
+
+
+def robustness_section(path: Path) -> str:
+    """The counts of `make robustness` (results/robustness.json), or how to get them."""
+    parts = ["## Robustness", ""]
+    if not path.exists():
+        return "\n".join(parts + [f"No `{path.name}` in the results: run `make robustness` (hard cases, "
+                                  "fuzzing, and the sanitizer run when `make test-sanitize` has run).", ""])
+    import json
+
+    totals = json.loads(path.read_text()).get("totals", {})
+    parts += [f"From `{path.name}` (details: ROBUSTNESS.md).", "", "| what | count |", "|---|---:|"]
+    parts += [f"| {label} | {totals[key]:,} |" for key, label in ROBUSTNESS_TOTALS if key in totals]
+    return "\n".join(parts + [""])
 
 
 def write_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,

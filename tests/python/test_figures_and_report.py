@@ -131,3 +131,15 @@ def test_lower_is_better_and_match_senses():
     assert faster.verdict() == "beat"
     count = paper.Comparison("patches", 100.0, 200.0, "", "match", "", "", "")
     assert count.verdict() == "differ" and "differ from" in count.sentence()
+
+
+def test_the_report_summarises_robustness_counts(tmp_path):
+    from razorlab import report
+
+    missing = report.robustness_section(tmp_path / "robustness.json")
+    assert "make robustness" in missing
+    (tmp_path / "robustness.json").write_text(
+        '{"totals": {"rays": 1234567, "misses": 0, "inputs_fuzzed": 480031, "fuzz_crashes": 0}}')
+    text = report.robustness_section(tmp_path / "robustness.json")
+    assert "| rays tried | 1,234,567 |" in text and "| misses | 0 |" in text
+    assert "| inputs fuzzed | 480,031 |" in text
