@@ -243,34 +243,14 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
       rates_[i] = surface ? catmullClarkRates(*surface, int(r.patch), scene.nodes[r.node].world, context.edgeTarget)
                           : planarRates(patchOf(r), context.edgeTarget);
     });
-    firstGrid_.assign(refs_.size() + 1, 0);
-    for (size_t i = 0; i < refs_.size(); ++i) firstGrid_[i + 1] = firstGrid_[i] + rates_[i].gridCount();
-    store_.clear();
-    store_.grids.resize(firstGrid_.back());
-    uint64_t vertices = 0, nodes = 0, cells = 0;
+    firstGrid_ = layoutGrids(rates_, &store_);
     firstQuad_.assign(store_.grids.size() + 1, 0);
-    for (size_t i = 0; i < refs_.size(); ++i) {
-      const int cu = std::min(rates_[i].nu, kMaxGridCells), cv = std::min(rates_[i].nv, kMaxGridCells);
-      const int bvhNodes = GridStore::bvhNodeCount(cu, cv);
-      for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) {
-        Grid& grid = store_.grids[g];
-        grid.firstVertex = uint32_t(vertices);
-        grid.firstNode = uint32_t(nodes);
-        grid.nu = uint16_t(cu);
-        grid.nv = uint16_t(cv);
-        grid.basePatch = uint32_t(i);
-        vertices += uint64_t(cu + 1) * (cv + 1);
-        nodes += bvhNodes;
-        cells += uint64_t(cu) * cv;
-        firstQuad_[g + 1] = uint32_t(cells);
-      }
-    }
+    for (size_t g = 0; g < store_.grids.size(); ++g)
+      firstQuad_[g + 1] = firstQuad_[g] + uint32_t(store_.grids[g].nu) * store_.grids[g].nv;
+    const uint64_t vertices = store_.positions.size(), cells = firstQuad_.back();
     if (vertices >= std::numeric_limits<uint32_t>::max())
       throw Error("Embree engine: {} tessellated vertices exceed 32-bit indices", vertices);
     store_.positions.resize(vertices + 1);  // one padding element: Embree reads 16 bytes per vertex
-    store_.normals.resize(vertices);
-    store_.uvs.resize(vertices);
-    store_.bvh.resize(nodes);
     quadIndices_.resize(4 * cells);
   }
 

@@ -59,30 +59,8 @@ void GridKdTree::build(const Scene& scene, const GridBuildSettings& settings) {
                          : planarRates(patchOf(r), settings.edgeTarget);
   });
 
-  // Offsets of each patch's grids, vertices and BVH nodes (a prefix sum), then fill in parallel.
-  std::vector<uint32_t> firstGrid(refs.size() + 1, 0);
-  for (size_t i = 0; i < refs.size(); ++i) firstGrid[i + 1] = firstGrid[i] + rates[i].gridCount();
-  store_.grids.resize(firstGrid.back());
-  uint64_t vertices = 0, nodes = 0, cells = 0;
-  for (size_t i = 0; i < refs.size(); ++i) {
-    const int cu = std::min(rates[i].nu, kMaxGridCells), cv = std::min(rates[i].nv, kMaxGridCells);
-    const int bvhNodes = GridStore::bvhNodeCount(cu, cv);
-    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
-      Grid& grid = store_.grids[g];
-      grid.firstVertex = uint32_t(vertices);
-      grid.firstNode = uint32_t(nodes);
-      grid.nu = uint16_t(cu);
-      grid.nv = uint16_t(cv);
-      grid.basePatch = uint32_t(i);
-      vertices += uint64_t(cu + 1) * (cv + 1);
-      nodes += bvhNodes;
-      cells += uint64_t(cu) * cv;
-    }
-  }
-  store_.positions.resize(vertices);
-  store_.normals.resize(vertices);
-  store_.uvs.resize(vertices);
-  store_.bvh.resize(nodes);
+  // Grids, vertices and BVH nodes laid out per patch, then filled in parallel.
+  const std::vector<uint32_t> firstGrid = layoutGrids(rates, &store_);
   tbb::parallel_for(size_t(0), refs.size(), [&](size_t i) {
     const PatchRef& r = refs[i];
     const SceneNode& node = scene.nodes[r.node];
@@ -105,8 +83,8 @@ void GridKdTree::build(const Scene& scene, const GridBuildSettings& settings) {
   stats_.basePatches = refs.size();
   for (const PatchRef& r : refs) stats_.catmullClarkPatches += r.surface != nullptr;
   stats_.grids = store_.grids.size();
-  stats_.micropolygons = cells;
-  stats_.vertices = vertices;
+  stats_.micropolygons = store_.micropolygonCount();
+  stats_.vertices = store_.positions.size();
   stats_.secondsTessellate = clock.seconds();
 
   Stopwatch treeClock;

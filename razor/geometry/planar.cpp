@@ -211,4 +211,31 @@ void tessellatePlanarGrid(const PlanarPatch& patch, const PatchRates& rates, con
   store->buildBvh(g);
 }
 
+std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStore* store) {
+  std::vector<uint32_t> firstGrid(rates.size() + 1, 0);
+  for (size_t i = 0; i < rates.size(); ++i) firstGrid[i + 1] = firstGrid[i] + rates[i].gridCount();
+  store->clear();
+  store->grids.resize(firstGrid.back());
+  uint64_t vertices = 0, nodes = 0;
+  for (size_t i = 0; i < rates.size(); ++i) {
+    const int cu = std::min(rates[i].nu, kMaxGridCells), cv = std::min(rates[i].nv, kMaxGridCells);
+    const int bvhNodes = GridStore::bvhNodeCount(cu, cv);
+    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
+      Grid& grid = store->grids[g];
+      grid.firstVertex = uint32_t(vertices);
+      grid.firstNode = uint32_t(nodes);
+      grid.nu = uint16_t(cu);
+      grid.nv = uint16_t(cv);
+      grid.basePatch = uint32_t(i);
+      vertices += uint64_t(cu + 1) * (cv + 1);
+      nodes += bvhNodes;
+    }
+  }
+  store->positions.resize(vertices);
+  store->normals.resize(vertices);
+  store->uvs.resize(vertices);
+  store->bvh.resize(nodes);
+  return firstGrid;
+}
+
 }  // namespace razor

@@ -56,6 +56,12 @@ using EdgeTarget = std::function<float(const Bounds3f& worldRegion)>;
 int edgeRate(Vec3f a, Vec3f b, float targetEdge);
 PatchRates planarRates(const PlanarPatch& patch, const EdgeTarget& target);
 
+// Lays out `store` for patches tessellated at `rates` (a prefix sum: each patch's grids in a row,
+// each grid's vertices and BVH nodes in a row), replacing what it held: fills the grids' offsets,
+// sizes and base patch, and sizes the vertex, normal, uv and BVH arrays for the tessellators to
+// fill in parallel. Returns each patch's first grid (rates.size() + 1 entries).
+std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStore* store);
+
 // A rectangle of the patch's vertex lattice: the sub-patch that one grid covers, found by
 // halving the patch along u or v until it fits a grid.
 struct SubPatch {
