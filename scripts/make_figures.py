@@ -2,7 +2,7 @@
 """Draw each experiment's figure (PNG and PDF) from its CSV in results/ alone.
 
   scripts/make_figures.py                      # every results/*.csv
-  scripts/make_figures.py thread_scaling --results results --out paper_figures
+  scripts/make_figures.py parallel_speedup --results results --out paper_figures
 """
 
 from __future__ import annotations

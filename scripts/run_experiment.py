@@ -7,7 +7,7 @@ machine's facts. Timing experiments run one job at a time: --jobs N (N > 1) is f
 experiments only and is refused for timing ones unless --force-parallel. A failed job is
 recorded with status=failed and the run goes on; the exit status is then 1.
 
-  scripts/run_experiment.py thread_scaling --preset quick
+  scripts/run_experiment.py parallel_speedup --preset quick
   scripts/run_experiment.py gallery --preset full --jobs 2
   scripts/run_experiment.py gallery --cluster tcp://scheduler:8786   # workers on a shared FS
 """

@@ -60,6 +60,7 @@ class MultiresFrameEngine final : public FrameEngine {
     settings.build.lazy = config::kLazyBuild;
     settings.build.hierarchical = config::kHierarchicalBuild;
     settings.build.scan = config::kScanBuild;
+    settings.packetWidth = config::kRayPackets ? config::kPacketWidth : 1;
     engine_.build(scene, settings);
     uniformLevel_ = -1;
     if (!adaptive_) {
@@ -85,6 +86,10 @@ class MultiresFrameEngine final : public FrameEngine {
     stats->kdProxiesOpened = ks.proxiesOpened;
     stats->kdCandidates = ks.candidates;
     stats->kdPrimitiveReferences = ks.primitiveReferences;
+    stats->packetWidth = ms.packetWidth;
+    stats->packets = ms.packets;
+    stats->packetOccupancy =
+        ms.packetNodes > 0 ? double(ms.packetActiveLanes) / (double(ms.packetNodes) * ms.packetWidth) : 0.0;
     stats->sceneNodes = ms.hierarchy.sceneNodes;
     stats->sceneNodesOpened = ms.hierarchy.sceneNodesOpened;
     stats->patchClusters = ms.hierarchy.clusters;
@@ -101,6 +106,9 @@ class MultiresFrameEngine final : public FrameEngine {
     return engine_.intersect(ray, diff, hit);
   }
   bool occluded(const Ray& ray, const RayDifferential& diff) const override { return engine_.occluded(ray, diff); }
+  void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override {
+    engine_.occludedPacket(rays, diffs, count, blocked);
+  }
 
  private:
   bool adaptive_;

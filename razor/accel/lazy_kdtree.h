@@ -41,6 +41,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <vector>
@@ -130,6 +131,27 @@ class LazyKdTree {
   template <typename PrimitiveTest>
   bool occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const;
 
+  // A packet of up to W rays walked together (SIMD width W: 4, 8 or 16, a template parameter
+  // as in Embree): each node word is fetched once for all lanes, where a scalar walk is bound
+  // by one dependent node load per ray and node. Every lane keeps its own interval and visits
+  // exactly the leaves its scalar walk would visit (in the packet's order, which follows the
+  // first active lane), so any-hit results equal the scalar ones, and closest-hit lanes, which
+  // keep their own limit, too. `visitLeaf(primitives, count, laneMask)` tests the leaf for
+  // the lanes in the mask and lowers their `limit` (-inf ends a lane).
+  template <int W>
+  struct Packet {
+    static_assert(W >= 1 && W <= 32);
+    int count = 0;
+    float origin[3][W], inverse[3][W], direction[3][W];
+    float tMin[W], tMax[W];
+    float limit[W];  // per lane: tMax, then the closest hit so far
+  };
+  struct PacketCounters {
+    uint64_t packets = 0, nodes = 0, activeLanes = 0;  // active lanes summed over visited nodes
+  };
+  template <int W, typename LeafVisitor>
+  void walkPacket(Packet<W>& packet, LeafVisitor&& visitLeaf, PacketCounters* counters) const;
+
  private:
   static constexpr int kMaxTraversalDepth = 64;
   static constexpr uint32_t kNone = ~0u;
@@ -155,7 +177,9 @@ class LazyKdTree {
     ~Chunked() {
       for (uint32_t c = 0; c < kMaxChunks; ++c) delete[] chunks_[c].load();
     }
-    T& operator[](uint32_t i) const { return chunks_[i >> kBits].load(std::memory_order_acquire)[i & (kSize - 1)]; }
+    // The chunk pointer is stored before any entry in it is published (by a release store the
+    // reader has acquired), so a relaxed load sees it.
+    T& operator[](uint32_t i) const { return chunks_[i >> kBits].load(std::memory_order_relaxed)[i & (kSize - 1)]; }
     // n consecutive entries (n a power of two up to 2, always the same n: runs never straddle
     // a chunk).
     uint32_t allocate(uint32_t n);
@@ -201,23 +225,36 @@ struct LazyKdTodo {
 // As KdTree: widen each side of a plane by a few ulps so that rounding of the plane distance
 // cannot drop a primitive that straddles it.
 constexpr float kLazyPlaneSlack = 2 * gamma(3);
+// W lanes of floats and of int32 comparison results (GCC/Clang vector extensions).
+template <int W>
+struct LaneVectors {
+  typedef float Float __attribute__((vector_size(4 * W)));
+  typedef int32_t Int __attribute__((vector_size(4 * W)));
+};
 }  // namespace detail
 
 template <typename LeafVisitor>
 void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const {
   float tMin, tMax;
   if (root_ == kNone || !intersectBox(bounds_, ray, invDir, ray.tMax, &tMin, &tMax)) return;
+  // Everything the loop reads is copied to locals first: a node's word is an acquire load,
+  // after which the compiler must reload any member or ray field from memory.
+  const float origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
+  const float inverse[3] = {invDir.x, invDir.y, invDir.z};
+  const float direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+  const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
+  const Chunked<const uint32_t*>& leaves = *leaves_;
   detail::LazyKdTodo todo[kMaxTraversalDepth];
   int top = 0;
   uint32_t index = root_;
   while (*limit >= tMin) {
-    uint64_t w = word(index);
+    uint64_t w = nodes[index].load(std::memory_order_acquire);
     if (isLazy(w)) w = expand(index);
     if (!isLeaf(w)) {
       const int axis = axisOf(w);
       const float split = splitOf(w);
-      const float tPlane = (split - ray.origin[axis]) * invDir[axis];
-      const bool belowFirst = ray.origin[axis] < split || (ray.origin[axis] == split && ray.direction[axis] <= 0);
+      const float tPlane = (split - origin[axis]) * inverse[axis];
+      const bool belowFirst = origin[axis] < split || (origin[axis] == split && direction[axis] <= 0);
       const uint32_t below = childrenOf(w);
       const uint32_t first = belowFirst ? below : below + 1;
       const uint32_t second = belowFirst ? below + 1 : below;
@@ -232,7 +269,7 @@ void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVis
       }
       continue;
     }
-    if (const uint32_t n = countOf(w)) visitLeaf(leafPrimitives(payloadOf(w)), n, limit);
+    if (const uint32_t n = countOf(w)) visitLeaf(leaves[payloadOf(w)], n, limit);
     if (top == 0) return;
     --top;
     index = todo[top].node;
@@ -263,6 +300,105 @@ bool LazyKdTree::occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& t
     if (blocked) *lim = -kInfinity;  // ends the walk
   });
   return blocked;
+}
+
+template <int W, typename LeafVisitor>
+void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounters* counters) const {
+  if (root_ == kNone || p.count <= 0) return;
+  using Mask = uint32_t;
+  // Per-lane steps are W-wide vector operations (GCC/Clang vector extensions: one instruction
+  // per step on SSE, AVX2 or AVX-512 for W = 4, 8, 16); lanes outside the mask compute values
+  // nobody reads.
+  using VF = typename detail::LaneVectors<W>::Float;
+  using VI = typename detail::LaneVectors<W>::Int;
+  auto load = [](const float* x) { VF v; std::memcpy(&v, x, sizeof v); return v; };
+  auto store = [](float* x, VF v) { std::memcpy(x, &v, sizeof v); };
+  auto laneMask = [](VI v) {
+    Mask m = 0;
+    for (int i = 0; i < W; ++i) m |= Mask(v[i] & 1) << i;
+    return m;
+  };
+  struct Todo {
+    uint32_t node;
+    Mask mask;
+    alignas(64) float tMin[W];
+    alignas(64) float tMax[W];
+  };
+  Mask mask = 0;
+  alignas(64) float tMin[W], tMax[W];
+  for (int i = 0; i < W; ++i) tMin[i] = tMax[i] = 0;
+  for (int i = 0; i < p.count; ++i) {
+    Ray r;
+    r.origin = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
+    r.tMin = p.tMin[i];
+    const Vec3f inv{p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
+    if (intersectBox(bounds_, r, inv, p.tMax[i], &tMin[i], &tMax[i])) mask |= Mask(1) << i;
+  }
+  if (!mask) return;
+  ++counters->packets;
+  const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
+  const Chunked<const uint32_t*>& leaves = *leaves_;
+  constexpr float kUp = 1 + detail::kLazyPlaneSlack, kDown = 1 - detail::kLazyPlaneSlack;
+  Todo todo[kMaxTraversalDepth];
+  int top = 0;
+  uint32_t index = root_;
+  for (;;) {
+    // As the scalar walk's loop condition: a lane whose closest hit lies before this node's
+    // interval is done with it.
+    mask &= laneMask(load(p.limit) >= load(tMin));
+    if (mask) {
+      ++counters->nodes;
+      counters->activeLanes += uint64_t(std::popcount(mask));
+      uint64_t w = nodes[index].load(std::memory_order_acquire);
+      if (isLazy(w)) w = expand(index);
+      if (!isLeaf(w)) {
+        const int axis = axisOf(w);
+        const float split = splitOf(w);
+        const uint32_t below = childrenOf(w);
+        // Per lane, the scalar walk's decision (first child only, second only, or both with
+        // the plane's slack), sorted into the two children by the side the lane starts on.
+        const VF o = load(p.origin[axis]), dir = load(p.direction[axis]);
+        const VF lo = load(tMin), hi = load(tMax);
+        const VF tPlane = (VF{} + split - o) * load(p.inverse[axis]);
+        const VI belowFirst = (o < split) | ((o == split) & (dir <= 0.f));
+        const VI firstOnly = (tPlane > hi * kUp) | (tPlane <= 0.f) | (tPlane != tPlane);
+        const VI secondOnly = ~firstOnly & (tPlane < lo * kDown);
+        const VI both = ~firstOnly & ~secondOnly;
+        const VF firstMax = both ? tPlane * kUp : hi;
+        const VF secondMin = both ? tPlane * kDown : lo;
+        const Mask toBelow = mask & laneMask(belowFirst ? ~secondOnly : ~firstOnly);
+        const Mask toAbove = mask & laneMask(belowFirst ? ~firstOnly : ~secondOnly);
+        alignas(64) float belowMin[W], belowMax[W], aboveMin[W], aboveMax[W];
+        store(belowMin, belowFirst ? lo : secondMin);
+        store(belowMax, belowFirst ? firstMax : hi);
+        store(aboveMin, belowFirst ? secondMin : lo);
+        store(aboveMax, belowFirst ? hi : firstMax);
+        const int votes = 2 * std::popcount(mask & laneMask(belowFirst)) - std::popcount(mask);
+        // The near child of most lanes first; the other waits on the stack.
+        const bool belowNow = toBelow && (votes >= 0 || !toAbove);
+        const Mask nowMask = belowNow ? toBelow : toAbove, laterMask = belowNow ? toAbove : toBelow;
+        if (laterMask) {
+          Todo& t = todo[top++];
+          t.node = belowNow ? below + 1 : below;
+          t.mask = laterMask;
+          std::memcpy(t.tMin, belowNow ? aboveMin : belowMin, sizeof t.tMin);
+          std::memcpy(t.tMax, belowNow ? aboveMax : belowMax, sizeof t.tMax);
+        }
+        std::memcpy(tMin, belowNow ? belowMin : aboveMin, sizeof tMin);
+        std::memcpy(tMax, belowNow ? belowMax : aboveMax, sizeof tMax);
+        index = belowNow ? below : below + 1;
+        mask = nowMask;
+        continue;
+      }
+      if (const uint32_t n = countOf(w)) visitLeaf(leaves[payloadOf(w)], n, mask);
+    }
+    if (top == 0) return;
+    const Todo& t = todo[--top];
+    index = t.node;
+    mask = t.mask;
+    std::memcpy(tMin, t.tMin, sizeof tMin);
+    std::memcpy(tMax, t.tMax, sizeof tMax);
+  }
 }
 
 }  // namespace razor

@@ -341,6 +341,69 @@ TEST(LazyKdTreeEngine, EveryBuildHitsWhatBruteForceHitsOnRandomScenes) {
   }
 }
 
+// Packets (issue 4 item 5): every width gives each lane the scalar answer, for every build, on
+// divergent rays (random origins and directions, some lanes dead or degenerate) and on coherent
+// bundles (one origin towards a small area, as one point's shadow rays); and packets visit
+// kD nodes with several lanes active.
+TEST(LazyKdTreeEngine, PacketsOfEveryWidthGiveTheScalarAnyHit) {
+  const Scene scene = randomScene(5);
+  RaySet rs = raysInto(scene, 1200, 17);
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<float> u(0, 1);
+  const Bounds3f b = scene.bounds();
+  for (int bundle = 0; bundle < 40; ++bundle) {
+    const Vec3f from = b.lower + (b.upper - b.lower) * Vec3f(u(rng), u(rng), u(rng));
+    const Vec3f to = b.lower + (b.upper - b.lower) * Vec3f(u(rng), u(rng), u(rng));
+    for (int k = 0; k < 24; ++k) {
+      const Vec3f jitter = Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f) * 0.6f;
+      Ray ray{from, to + jitter - from};
+      ray.tMax = 1 - 1e-4f;  // a shadow ray: up to the light sample
+      rs.rays.push_back(ray);
+      RayDifferential d;
+      d.dDirectionX = Vec3f(0.004f, 0, 0);
+      d.dDirectionY = Vec3f(0, 0.004f, 0);
+      rs.diffs.push_back(d);
+    }
+  }
+  rs.rays[3].direction = Vec3f(0.f);  // degenerate lanes are answered "not blocked"
+  rs.rays[7].tMax = rs.rays[7].tMin;
+  for (const KdBuildOptions& o : allBuilds()) {
+    std::vector<char> want(rs.rays.size());
+    int blockedCount = 0;
+    {
+      MultiresEngine scalar;
+      MultiresSettings st = engineSettings(o);
+      st.packetWidth = 1;
+      scalar.build(scene, st);
+      for (size_t r = 0; r < rs.rays.size(); ++r) blockedCount += want[r] = scalar.occluded(rs.rays[r], rs.diffs[r]);
+    }
+    EXPECT_GT(blockedCount, 100) << o.name();  // the scene is sparse: most rays pass
+    EXPECT_LT(blockedCount, int(rs.rays.size()) - 200) << o.name();
+    for (int width : {4, 8, 16}) {
+      MultiresEngine engine;
+      MultiresSettings st = engineSettings(o);
+      st.packetWidth = width;
+      engine.build(scene, st);
+      // Batches of uneven sizes, so that packets end part full.
+      std::vector<char> got(rs.rays.size());
+      for (size_t first = 0; first < rs.rays.size();) {
+        const int n = std::min<int>(int(1 + (first * 7) % 23), int(rs.rays.size() - first));
+        bool blocked[23];
+        engine.occludedPacket(&rs.rays[first], &rs.diffs[first], n, blocked);
+        for (int k = 0; k < n; ++k) got[first + k] = blocked[k];
+        first += size_t(n);
+      }
+      for (size_t r = 0; r < rs.rays.size(); ++r) ASSERT_EQ(got[r], want[r]) << o.name() << " width " << width << " ray " << r;
+      const MultiresStats ms = engine.stats();
+      EXPECT_EQ(ms.packetWidth, width);
+      EXPECT_GT(ms.packets, rs.rays.size() / size_t(width) / 2) << o.name();
+      const double occupancy = double(ms.packetActiveLanes) / (double(ms.packetNodes) * width);
+      EXPECT_GT(occupancy, 1.0 / width) << o.name() << " width " << width;  // more than one lane per node
+      EXPECT_LE(occupancy, 1.0);
+    }
+  }
+}
+
 TEST(LazyKdTreeEngine, LazyAndEagerBuildsGiveIdenticalImages) {
   // Courtyard frame 0 (looking along the rows): every pixel's hit, and a shadow ray from it.
   Scene scene = generateScene("courtyard", {1, 1});

@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "razor/core/stats.h"
@@ -112,6 +113,12 @@ MultiresStats MultiresEngine::stats() const {
   st.micropolygons = counters_->cells.load();
   st.vertices = counters_->vertices.load();
   st.latticeBytes = counters_->bytes.load() + st.patchesTouched * sizeof(PatchSlots);
+  st.packetWidth = settings_.packetWidth;
+  for (const ThreadData& t : threads_) {
+    st.packets += t.packets.packets;
+    st.packetNodes += t.packets.nodes;
+    st.packetActiveLanes += t.packets.activeLanes;
+  }
   return st;
 }
 
@@ -219,13 +226,16 @@ struct MultiresEngine::RayLod {
     if (std::isnan(l)) return maxLevel;  // no usable scale: full detail
     return std::clamp(l, 0.f, maxLevel);
   }
-  // The geomorph weight clamp(lambda(t) - c, 0, 1) of the pair (c, c + 1), whose coarse level's
-  // scale is sqrt(coarseScale2): the logarithm only where the weight is strictly inside (0, 1).
-  float weight(float t, float c, float coarseScale2) const {
-    const float s2 = scale2(t);
-    if (s2 >= coarseScale2) return 0;         // lambda <= c
-    if (s2 <= 0.25f * coarseScale2) return 1; // lambda >= c + 1
-    const float w = logE0m - 0.5f * std::log2(s2) - c;
+  // The geomorph weight clamp(lambda(t) - c, 0, 1) of the pair (c, c + 1), given the inverse
+  // square of the coarse level's scale; the logarithm only where it is strictly inside (0, 1).
+  // lambda - c = -log2(s / coarseScale) = -0.5 log2(s2 / coarseScale2): the ratio form makes
+  // the ends exact (w = 0 at the ratio 1, w = 1 at 1/4), so the fast logarithm keeps the weight
+  // continuous where the pair starts and ends.
+  float weight(float t, float invCoarseScale2) const {
+    const float r = scale2(t) * invCoarseScale2;
+    if (r >= 1) return 0;         // lambda <= c
+    if (r <= 0.25f) return 1;     // lambda >= c + 1
+    const float w = -0.5f * fastLog2(r);
     return std::isnan(w) ? 1.f : std::clamp(w, 0.f, 1.f);
   }
   // Where point p projects onto the ray (never behind the origin).
@@ -344,58 +354,116 @@ inline Vec3f blendVertex(Vec3f v, Vec3f p, float w) {
 
 }  // namespace
 
+// One ray's query: its level-of-detail segments, their widened windows and its mailbox, set up
+// once; then every patch the kD walk meets is tested through testPatch. A scalar walk and a
+// packet walk (one query per lane) run the same tests.
 template <bool kAnyHit>
-bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* best) const {
-  if (!isFinite(ray.origin) || !isFinite(ray.direction) || !(dot(ray.direction, ray.direction) > 0) ||
-      std::isnan(ray.tMin) || std::isnan(ray.tMax) || !(ray.tMax > ray.tMin) || tree_.empty())
-    return false;
-  const RayLod lod(ray, diff, levels_, settings_.micropolygonPixels);
+struct MultiresEngine::Query {
+  const MultiresEngine& engine;
+  Ray ray;
+  Vec3f invDir;
+  WatertightRay wray;
+  RayLod lod;
+  bool geomorph = false;
+  int n = 0;  // segments
   LodSegment segs[kMaxLodSegments];
-  const int n = segmentsFor(ray, lod, fixedLevel, segs);
-  const bool adaptive = fixedLevel < 0 && levels_.count > 1;
-  const bool geomorph = adaptive && settings_.mode == LodMode::Geomorph;
-  // Overlap: see MultiresSettings::segmentOverlap. Hits are accepted anywhere within the
-  // widened window and the closest one wins, so the overlap cannot add a wrong hit in front of
-  // a right one by more than the window's width; it only closes the seam between two pairs.
-  const float overlap = geomorph ? settings_.segmentOverlap : 0.f;
-  const Vec3f invDir = reciprocal(ray.direction);
-  const WatertightRay wray(ray);
-  best->t = ray.tMax;
-  bool found = false;
+  float lo[kMaxLodSegments], hi[kMaxLodSegments];  // the segments' windows, widened
+  // Mailbox: a patch referenced by several kD leaves is tested once per ray. Its first test
+  // covered the whole ray up to the closest hit of the time (not only the leaf's part), and
+  // the closest hit only shrinks, so a second test cannot find anything new. Direct mapped:
+  // a collision only costs a repeated test.
+  static constexpr uint32_t kMailboxSize = 32;
+  uint32_t mailbox[kMailboxSize];
+  Hit* best;
 
-  // The segments' windows, widened.
-  float lo[kMaxLodSegments], hi[kMaxLodSegments];
-  for (int k = 0; k < n; ++k) {
-    lo[k] = k > 0 ? segs[k].t0 - overlap * std::abs(segs[k].t0) : segs[k].t0;
-    hi[k] = k + 1 < n ? segs[k].t1 + overlap * std::abs(segs[k].t1) : segs[k].t1;
-    lo[k] = std::max(lo[k], ray.tMin);
-    hi[k] = std::min(hi[k], ray.tMax);
+  // False when the ray cannot hit anything (degenerate, empty interval, empty scene).
+  static bool usable(const Ray& r) {
+    return isFinite(r.origin) && isFinite(r.direction) && dot(r.direction, r.direction) > 0 && !std::isnan(r.tMin) &&
+           !std::isnan(r.tMax) && r.tMax > r.tMin;
+  }
+
+  Query(const MultiresEngine& e, const Ray& r, const RayDifferential& diff, int fixedLevel, Hit* hit)
+      : engine(e), ray(r), invDir(reciprocal(r.direction)), wray(r),
+        lod(r, diff, e.levels_, e.settings_.micropolygonPixels), best(hit) {
+    n = e.segmentsFor(ray, lod, fixedLevel, segs);
+    const bool adaptive = fixedLevel < 0 && e.levels_.count > 1;
+    geomorph = adaptive && e.settings_.mode == LodMode::Geomorph;
+    // Overlap: see MultiresSettings::segmentOverlap. Hits are accepted anywhere within the
+    // widened window and the closest one wins, so the overlap cannot add a wrong hit in front
+    // of a right one by more than the window's width; it only closes the seam between pairs.
+    const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
+    for (int k = 0; k < n; ++k) {
+      lo[k] = k > 0 ? segs[k].t0 - overlap * std::abs(segs[k].t0) : segs[k].t0;
+      hi[k] = k + 1 < n ? segs[k].t1 + overlap * std::abs(segs[k].t1) : segs[k].t1;
+      lo[k] = std::max(lo[k], ray.tMin);
+      hi[k] = std::min(hi[k], ray.tMax);
+    }
+    std::fill(mailbox, mailbox + kMailboxSize, ~0u);
+    best->t = ray.tMax;
+  }
+
+  // One patch met by the kD walk: intersected in every segment whose window overlaps the part
+  // of the ray inside the patch's box, each with that segment's level pair. (One walk for all
+  // segments: the same (patch, segment) pairs as a walk per segment, front to back.)
+  bool testPatch(uint32_t patch, float tMax) {
+    uint32_t& seen = mailbox[patch & (kMailboxSize - 1)];
+    if (seen == patch) return false;
+    seen = patch;
+    float e0, e1;
+    if (!intersectBox(engine.hierarchy_->patchBounds(patch), ray, invDir, tMax, &e0, &e1)) return false;
+    bool hitHere = false;
+    for (int k = 0; k < n; ++k) {
+      if (hi[k] < e0) continue;
+      if (lo[k] > e1) break;
+      Ray window = ray;
+      window.tMin = lo[k];
+      window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
+      if (!(window.tMax > window.tMin)) continue;
+      if (testLattice(engine.slot(patch, segs[k].fine), window, segs[k].fine - 1)) {
+        if (kAnyHit) return true;
+        hitHere = true;
+      }
+    }
+    return hitHere;
   }
 
   // One lattice within one window: its BVH front to back, each leaf's customised vertices
   // made once.
-  auto testLattice = [&](const Slot& s, const Ray& window, int coarseLevel) -> bool {
+  bool testLattice(const Slot& s, const Ray& window, int coarseLevel) {
     const LevelLattice& L = *s.lattice;
     const bool blend = geomorph && !s.identity;  // level 0 (coarseLevel -1) is always identity
-    const float coarseScale2 = blend ? levelScale2_[coarseLevel] : 0.f;
+    const float invCoarseScale2 = blend ? 1 / engine.levelScale2_[coarseLevel] : 0.f;
     const int row = L.row();
     float limit = window.tMax;
     bool hitHere = false;
-    int stack[64];
+    float e0, e1;
+    if (!intersectBox(L.nodes[0].box, window, invDir, limit, &e0, &e1)) return false;
+    // Both children are tested at their parent and pushed far first, so boxes are tested once
+    // and the nearer child is walked first; an entry behind the closest hit is skipped.
+    struct Entry {
+      int node;
+      float tEnter;
+    };
+    Entry stack[64];
     int top = 0;
-    stack[top++] = 0;
+    stack[top++] = {0, e0};
     while (top > 0) {
-      const LatticeNode& node = L.nodes[stack[--top]];
-      float e0, e1;
-      if (!intersectBox(node.box, window, invDir, limit, &e0, &e1)) continue;
+      const Entry entry = stack[--top];
+      if (entry.tEnter > limit) continue;
+      const LatticeNode& node = L.nodes[entry.node];
       if (node.right >= 0) {
-        const int left = int(&node - L.nodes) + 1;
-        const LatticeNode& l = L.nodes[left];
-        const LatticeNode& r = L.nodes[node.right];
-        const int axis = maxDimension(abs(r.box.center() - l.box.center()));
-        const bool leftFirst = (r.box.center()[axis] - l.box.center()[axis]) * ray.direction[axis] >= 0;
-        if (leftFirst) { stack[top++] = node.right; stack[top++] = left; }
-        else { stack[top++] = left; stack[top++] = node.right; }
+        const int left = entry.node + 1;
+        float l0, l1, r0, r1;
+        const bool hitLeft = intersectBox(L.nodes[left].box, window, invDir, limit, &l0, &l1);
+        const bool hitRight = intersectBox(L.nodes[node.right].box, window, invDir, limit, &r0, &r1);
+        if (hitLeft && hitRight) {
+          if (l0 <= r0) { stack[top++] = {node.right, r0}; stack[top++] = {left, l0}; }
+          else { stack[top++] = {left, l0}; stack[top++] = {node.right, r0}; }
+        } else if (hitLeft) {
+          stack[top++] = {left, l0};
+        } else if (hitRight) {
+          stack[top++] = {node.right, r0};
+        }
         continue;
       }
       // The leaf's vertices (at most 3 x 3), customised for this ray.
@@ -411,7 +479,7 @@ bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixe
             w[dst] = 1;
             continue;
           }
-          w[dst] = lod.weight(lod.project(fineV), float(coarseLevel), coarseScale2);
+          w[dst] = lod.weight(lod.project(fineV), invCoarseScale2);
           v[dst] = blendVertex(fineV, L.coarsePosition[src], w[dst]);
         }
       for (int cv = node.v0; cv < node.v1; ++cv)
@@ -439,33 +507,17 @@ bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixe
         }
     }
     return hitHere;
-  };
+  }
+};
 
-  // One patch met by the kD walk: intersected in every segment whose window overlaps the part
-  // of the ray inside the patch's box, each with that segment's level pair. (One walk for all
-  // segments: the same (patch, segment) pairs as a walk per segment, front to back.)
-  auto testPatch = [&](uint32_t patch, float tMax) -> bool {
-    float e0, e1;
-    if (!intersectBox(hierarchy_->patchBounds(patch), ray, invDir, tMax, &e0, &e1)) return false;
-    bool hitHere = false;
-    for (int k = 0; k < n; ++k) {
-      if (hi[k] < e0) continue;
-      if (lo[k] > e1) break;
-      Ray window = ray;
-      window.tMin = lo[k];
-      window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
-      if (!(window.tMax > window.tMin)) continue;
-      if (testLattice(slot(patch, segs[k].fine), window, segs[k].fine - 1)) {
-        if (kAnyHit) return true;
-        hitHere = true;
-      }
-    }
-    return hitHere;
-  };
-
-  if (kAnyHit) return tree_.occluded(ray, invDir, [&](uint32_t patch) { return testPatch(patch, ray.tMax); });
-  tree_.intersect(ray, invDir, [&](uint32_t patch, float tMax) {
-    if (!testPatch(patch, tMax)) return kInfinity;
+template <bool kAnyHit>
+bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* best) const {
+  if (!Query<kAnyHit>::usable(ray) || tree_.empty()) return false;
+  Query<kAnyHit> q(*this, ray, diff, fixedLevel, best);
+  if (kAnyHit) return tree_.occluded(ray, q.invDir, [&](uint32_t patch) { return q.testPatch(patch, ray.tMax); });
+  bool found = false;
+  tree_.intersect(ray, q.invDir, [&](uint32_t patch, float tMax) {
+    if (!q.testPatch(patch, tMax)) return kInfinity;
     found = true;
     return best->t;
   });
@@ -482,6 +534,56 @@ bool MultiresEngine::intersect(const Ray& ray, const RayDifferential& diff, Surf
 bool MultiresEngine::occluded(const Ray& ray, const RayDifferential& diff) const {
   Hit h;
   return trace<true>(ray, diff, settings_.fixedLevel, &h);
+}
+
+void MultiresEngine::occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const {
+  switch (settings_.packetWidth) {
+    case 4: return occludedPackets<4>(rays, diffs, count, blocked);
+    case 8: return occludedPackets<8>(rays, diffs, count, blocked);
+    case 16: return occludedPackets<16>(rays, diffs, count, blocked);
+    default: Accelerator::occludedPacket(rays, diffs, count, blocked);
+  }
+}
+
+template <int W>
+void MultiresEngine::occludedPackets(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const {
+  using Q = Query<true>;
+  LazyKdTree::PacketCounters& counters = threads_.local().packets;
+  for (int start = 0; start < count; start += W) {
+    const int n = std::min(W, count - start);
+    // One query per usable lane (placement: a query is large and trivially destructible).
+    alignas(Q) unsigned char storage[W][sizeof(Q)];
+    Q* query[W];
+    Hit hits[W];
+    int lane[W];  // packet lane -> ray
+    LazyKdTree::Packet<W> packet;
+    for (int k = 0; k < n; ++k) {
+      const Ray& r = rays[start + k];
+      blocked[start + k] = false;
+      if (!Q::usable(r) || tree_.empty()) continue;
+      const int i = packet.count++;
+      lane[i] = start + k;
+      query[i] = new (storage[i]) Q(*this, r, diffs[start + k], settings_.fixedLevel, &hits[i]);
+      for (int a = 0; a < 3; ++a) {
+        packet.origin[a][i] = r.origin[a];
+        packet.inverse[a][i] = query[i]->invDir[a];
+        packet.direction[a][i] = r.direction[a];
+      }
+      packet.tMin[i] = r.tMin;
+      packet.tMax[i] = packet.limit[i] = r.tMax;
+    }
+    tree_.walkPacket<W>(packet, [&](const uint32_t* prims, uint32_t primCount, uint32_t mask) {
+      for (uint32_t m = mask; m; m &= m - 1) {
+        const int i = std::countr_zero(m);
+        for (uint32_t k = 0; k < primCount; ++k)
+          if (query[i]->testPatch(prims[k], query[i]->ray.tMax)) {
+            blocked[lane[i]] = true;
+            packet.limit[i] = -kInfinity;  // the lane is done
+            break;
+          }
+      }
+    }, &counters);
+  }
 }
 
 bool MultiresEngine::intersectAtLevel(const Ray& ray, int level, SurfaceHit* out) const {

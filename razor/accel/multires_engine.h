@@ -71,6 +71,9 @@ struct MultiresSettings {
   // for 22 shapes at 1/16). On shadow_wall 1/16 makes 12% more micropolygons than 1/64.
   float segmentOverlap = 1.f / 16;
   LodMode mode = LodMode::Geomorph;
+  // Rays per packet in occludedPacket (4, 8 or 16: the kD walk fetches each node once for all
+  // lanes); 1: every ray alone (variants/single_ray).
+  int packetWidth = 8;
   // How the frame's kD-tree is built (lazy, hierarchical, scan; the variant's switches).
   KdBuildOptions build;
 };
@@ -89,6 +92,10 @@ struct MultiresStats {
   uint64_t micropolygons = 0;  // cells of the lattices made
   uint64_t vertices = 0;
   uint64_t latticeBytes = 0;   // lattice arrays, BVHs and records
+  // Packets (occludedPacket): packets walked, kD nodes they visited, and active lanes summed
+  // over those visits (occupancy = activeLanes / (packetNodes * packetWidth)).
+  int packetWidth = 1;
+  uint64_t packets = 0, packetNodes = 0, packetActiveLanes = 0;
 };
 
 // A ray's segment: [t0, t1] intersected with the level pair (fine - 1, fine); fine 0 is level 0
@@ -118,6 +125,7 @@ class MultiresEngine final : public Accelerator {
 
   bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
+  void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override;
   // The closest hit with one level alone (no blend), whatever the mode.
   bool intersectAtLevel(const Ray& ray, int level, SurfaceHit* hit) const;
 
@@ -157,9 +165,12 @@ class MultiresEngine final : public Accelerator {
   struct PatchSlots;
   struct ThreadData {
     LatticeArena arena;
+    LazyKdTree::PacketCounters packets;
   };
   struct Hit;
   struct RayLod;
+  template <bool kAnyHit>
+  struct Query;
 
   void start(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings, float sceneDiagonal,
              const Scene* scene, const std::vector<const CatmullClarkMesh*>& surfaces);
@@ -170,6 +181,8 @@ class MultiresEngine final : public Accelerator {
   template <bool kAnyHit>
   bool trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* hit) const;
   SurfaceHit surfaceHit(const Ray& ray, const Hit& h) const;
+  template <int W>
+  void occludedPackets(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const;
 
   MultiresSettings settings_;
   LevelSet levels_;

@@ -40,6 +40,13 @@
 #ifndef RAZOR_SPLIT_SHADING
 #define RAZOR_SPLIT_SHADING 1
 #endif
+// SIMD ray packets (issue 4, variants/ray_packets): one point's shadow and AO rays walk the
+// kD-tree together, as many lanes as the instruction set has (16 with AVX-512, 8 with AVX2,
+// else 4). Off by default: measured side by side, packets do not pay yet (README "Ray packets"),
+// so the full variant traces single rays and ray_packets is the ablation.
+#ifndef RAZOR_RAY_PACKETS
+#define RAZOR_RAY_PACKETS 0
+#endif
 
 // The Embree visibility engine in place of Razor's (variants/embree*: the comparison tracer of
 // issue 6; the same camera, sampling, lights, BRDFs and effect set, Embree for visibility).
@@ -68,6 +75,14 @@ inline constexpr bool kSplitShading = RAZOR_SPLIT_SHADING;
 inline constexpr bool kEmbreeEngine = RAZOR_EMBREE_ENGINE;
 inline constexpr bool kEmbreeSubdivision = RAZOR_EMBREE_SUBDIVISION;
 inline constexpr bool kEmbreeRefit = RAZOR_EMBREE_REFIT;
+inline constexpr bool kRayPackets = RAZOR_RAY_PACKETS;
+#if defined(__AVX512F__)
+inline constexpr int kPacketWidth = 16;
+#elif defined(__AVX2__)
+inline constexpr int kPacketWidth = 8;
+#else
+inline constexpr int kPacketWidth = 4;
+#endif
 
 struct Switch {
   const char* name;
@@ -78,6 +93,7 @@ inline constexpr Switch kSwitches[] = {
     {"scan_build", kScanBuild},       {"adaptive_lod", kAdaptiveLod},
     {"split_shading", kSplitShading}, {"embree_engine", kEmbreeEngine},
     {"embree_subdivision", kEmbreeSubdivision}, {"embree_refit", kEmbreeRefit},
+    {"ray_packets", kRayPackets},
 };
 
 // The instruction set this binary was compiled for.

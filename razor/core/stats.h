@@ -88,6 +88,11 @@ struct FrameStats {
   // proxy openings and the items split searches looked at; scene-graph nodes and per-mesh patch
   // clusters opened (of how many), base patches whose bounds the build computed (of basePatches).
   uint64_t kdExpanded = 0, kdPending = 0, kdProxiesOpened = 0, kdCandidates = 0, kdPrimitiveReferences = 0;
+  // Ray packets (shadow and AO rays of one point): lanes per packet, packets walked, and the
+  // mean share of a packet's lanes still active at the kD nodes it visited (0 without packets).
+  int packetWidth = 1;
+  uint64_t packets = 0;
+  double packetOccupancy = 0;
   uint64_t sceneNodes = 0, sceneNodesOpened = 0, patchClusters = 0, patchClustersOpened = 0;
   uint64_t patchesBounded = 0;
   // --repeat-trace: the frame rendered a second time over what the first pass built (trace and

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -16,6 +17,19 @@ constexpr float kInfinity = std::numeric_limits<float>::infinity();
 constexpr float gamma(int n) {
   constexpr float eps = std::numeric_limits<float>::epsilon() * 0.5f;
   return (n * eps) / (1 - n * eps);
+}
+
+// log2 of a positive, finite, normal x to within 5e-6 (a degree-6 polynomial on the mantissa),
+// exact at powers of two; for hot paths that need a smooth logarithm, not the correctly rounded
+// one (the geomorph weights: one per vertex per ray). Returns NaN for x <= 0 or NaN, like log2.
+inline float fastLog2(float x) {
+  if (!(x > 0) || !std::isfinite(x) || x < std::numeric_limits<float>::min()) return std::log2(x);
+  const uint32_t bits = std::bit_cast<uint32_t>(x);
+  const int exponent = int(bits >> 23) - 127;
+  const float t = std::bit_cast<float>((bits & 0x007fffffu) | 0x3f800000u) - 1;  // mantissa - 1
+  const float p = t * (1.44251704f + t * (-0.717898369f + t * (0.456894159f + t * (-0.277365059f +
+                  t * (0.121914141f + t * -0.0260663014f)))));
+  return float(exponent) + p;
 }
 
 inline float nextFloatUp(float v) {

@@ -76,4 +76,22 @@ TEST(SampleStream, IsUniformEnough) {
   EXPECT_LT(chi2, 37.7);  // p = 0.001 for 15 degrees of freedom
 }
 
+TEST(VecMath, FastLog2IsCloseMonotoneAndExactAtPowersOfTwo) {
+  for (int e = -126; e <= 127; ++e) EXPECT_EQ(fastLog2(std::ldexp(1.f, e)), float(e)) << e;
+  float previous = -kInfinity;
+  double worst = 0;
+  for (float x = 0.01f; x < 100; x *= 1.0001f) {
+    const float y = fastLog2(x);
+    worst = std::max(worst, std::abs(double(y) - std::log2(double(x))));
+    EXPECT_GE(y, previous) << x;  // monotone: a blend weight never runs backwards
+    previous = y;
+  }
+  EXPECT_LT(worst, 1e-5);
+  EXPECT_TRUE(std::isnan(fastLog2(-1.f)));
+  EXPECT_TRUE(std::isnan(fastLog2(std::numeric_limits<float>::quiet_NaN())));
+  EXPECT_EQ(fastLog2(0.f), -kInfinity);
+  EXPECT_EQ(fastLog2(kInfinity), kInfinity);
+  EXPECT_NEAR(fastLog2(1e-40f), std::log2(1e-40), 1e-4);  // denormal: the exact log2
+}
+
 }  // namespace razor

@@ -527,9 +527,7 @@ void CatmullClarkMesh::setPositions(const std::vector<Vec3f>& positions) {
       const FaceData& fd = faces_[f];
       if (fd.firstPatch < 0) continue;
       if (fd.far) {
-        Bounds3f b;
-        for (int i : fd.farPoints) b.extend(Vec3f(fallback_->points[i].p[0], fallback_->points[i].p[1], fallback_->points[i].p[2]));
-        faceBounds_[f] = b.conservative();
+        faceBounds_[f] = hullBounds(int(f), Transform());
         continue;
       }
       float* pts = &patchPoints_[size_t(fd.pointOffset) * 3];
@@ -568,10 +566,7 @@ void CatmullClarkMesh::setPositions(const std::vector<Vec3f>& positions) {
             for (int b = 0; b < 4; ++b) out[b * 4 + a][c] = float(y[b]);
           }
       }
-      Bounds3f b;
-      const int n = fd.surface.GetNumPatchPoints();
-      for (int i = 0; i < n; ++i) b.extend(Vec3f(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]));
-      faceBounds_[f] = b.conservative();
+      faceBounds_[f] = hullBounds(int(f), Transform());
     }
   });
 }
@@ -593,6 +588,37 @@ CatmullClarkOwner CatmullClarkMesh::curveOwner(int curve) const {
 }
 
 Bounds3f CatmullClarkMesh::patchBounds(int patch) const { return faceBounds_[patches_[patch].face]; }
+
+Bounds3f CatmullClarkMesh::patchBounds(int patch, const Transform& toWorld) const {
+  return hullBounds(patches_[patch].face, toWorld);
+}
+
+template <typename Visit>
+void CatmullClarkMesh::forEachHullPoint(int face, Visit&& visit) const {
+  const FaceData& fd = faces_[face];
+  if (fd.far) {
+    for (int i : fd.farPoints) visit(Vec3f(fallback_->points[i].p[0], fallback_->points[i].p[1], fallback_->points[i].p[2]));
+  } else if (fd.bezier >= 0) {
+    // A regular face's bicubic lies in the hull of its 16 Bezier points, which hug the face
+    // far closer than the 16 B-spline points spread over its neighbours.
+    for (int i = 0; i < 16; ++i) visit(bezier_[size_t(fd.bezier) + i]);
+  } else {
+    const float* pts = &patchPoints_[size_t(fd.pointOffset) * 3];
+    for (int i = 0, n = fd.surface.GetNumPatchPoints(); i < n; ++i) visit(Vec3f(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]));
+  }
+}
+
+Bounds3f CatmullClarkMesh::hullBounds(int face, const Transform& toSpace) const {
+  Bounds3f b;
+  forEachHullPoint(face, [&](Vec3f p) { b.extend(toSpace.point(p)); });
+  if (b.empty()) return b;
+  // Rounding: relative to the coordinates (conservative()) and to the box's size, because a
+  // boundary vertex is evaluated from its curve's owner face, in another basis, and may differ
+  // from this face's own evaluation by a few ulps of the surface's size.
+  const Bounds3f c = b.conservative();
+  const Vec3f pad(1e-5f * maxComponent(b.upper - b.lower));
+  return {c.lower - pad, c.upper + pad};
+}
 
 // ---------------------------------------------------------------------------------------------
 // Evaluation
@@ -931,7 +957,7 @@ PatchRates catmullClarkRates(const CatmullClarkMesh& mesh, int patch, const Tran
 
 Bounds3f catmullClarkWorldBounds(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld,
                                  const Displacement* displacement) {
-  Bounds3f b = toWorld.bounds(mesh.patchBounds(patch));
+  Bounds3f b = mesh.patchBounds(patch, toWorld);
   if (displacement && displacement->kind != Displacement::Kind::None) {
     float stretch = 0;
     for (int a = 0; a < 3; ++a) {

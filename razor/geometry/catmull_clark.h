@@ -125,6 +125,8 @@ class CatmullClarkMesh {
   // A conservative object-space bound of patch p's limit surface: the hull of its face's patch
   // points (Bfr's evaluation is a convex combination of them), padded for rounding.
   Bounds3f patchBounds(int patch) const;
+  // The same hull transformed point by point: tighter than transforming the object box.
+  Bounds3f patchBounds(int patch, const Transform& toWorld) const;
 
   const CatmullClarkEdge& patchEdge(int patch, int e) const { return patches_[patch].edge[e]; }
   CatmullClarkOwner curveOwner(int curve) const;
@@ -165,6 +167,10 @@ class CatmullClarkMesh {
   std::vector<float> uvPatchPoints_;  // per face, uv (static)
   std::vector<Bounds3f> faceBounds_;  // object space, from the current positions
   std::vector<Vec3f> bezier_;         // regular faces: 16 bicubic Bezier points, from the positions
+
+  template <typename Visit>
+  void forEachHullPoint(int face, Visit&& visit) const;  // points whose hull holds the face's surface
+  Bounds3f hullBounds(int face, const Transform& toSpace) const;
 };
 
 // The rate of curve c: a power of two in [1, kMaxEdgeRate] (even where the curve needs it), from

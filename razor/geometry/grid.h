@@ -75,21 +75,21 @@ class GridStore {
 // reject a box the ray touches (pbrt-v4, 6.1.2).
 inline bool intersectBox(const Bounds3f& b, const Ray& ray, const Vec3f& invDir, float tMax,
                          float* tEnter, float* tExit) {
+  // All three slabs, then one comparison: no branch per axis (this runs for every node and
+  // patch a ray meets). NaN (0 * inf, a ray in the slab's plane) must not shrink the interval:
+  // each max/min below keeps its left operand when the comparison fails.
   float t0 = ray.tMin, t1 = tMax;
   for (int a = 0; a < 3; ++a) {
-    float tNear = (b.lower[a] - ray.origin[a]) * invDir[a];
-    float tFar = (b.upper[a] - ray.origin[a]) * invDir[a];
-    if (tNear > tFar) std::swap(tNear, tFar);
-    tFar *= 1 + 2 * gamma(3);
-    // NaN (0 * inf, a ray in the slab's plane) must not shrink the interval: max/min below
-    // keep t0/t1 when the comparison fails.
+    const float tLower = (b.lower[a] - ray.origin[a]) * invDir[a];
+    const float tUpper = (b.upper[a] - ray.origin[a]) * invDir[a];
+    const float tNear = invDir[a] >= 0 ? tLower : tUpper;
+    const float tFar = (invDir[a] >= 0 ? tUpper : tLower) * (1 + 2 * gamma(3));
     t0 = tNear > t0 ? tNear : t0;
     t1 = tFar < t1 ? tFar : t1;
-    if (t0 > t1) return false;
   }
   *tEnter = t0;
   *tExit = t1;
-  return true;
+  return t0 <= t1;
 }
 
 }  // namespace razor

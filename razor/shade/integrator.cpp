@@ -73,6 +73,13 @@ bool Integrator::traceOccluded(const Ray& ray, const RayDifferential& diff, RayT
   return blocked;
 }
 
+void Integrator::traceOccluded(const ShadowBatch& batch, RayType type, bool* blocked, ThreadCounters& counters) const {
+  counters.rays[size_t(type)] += uint64_t(batch.count);
+  const uint64_t start = cycleCount();
+  accel_.occludedPacket(batch.rays, batch.diffs, batch.count, blocked);
+  counters.traceCycles += cycleCount() - start;
+}
+
 Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleStream& stream,
                            ThreadCounters& counters, int depth) const {
   SurfaceHit hit;
@@ -150,24 +157,34 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f 
       // The area-light pair: neighbouring samples one stratum apart on the light.
       const RayDifferential shadowDiff =
           areaLightDifferential(footprint, light.edge0 / float(shadowGridX_), light.edge1 / float(shadowGridY_));
+      // The light's shadow rays leave one point for one quad: traced together as packets,
+      // a batch at a time (the samples are drawn in the same order as one by one).
       Vec3f lightSum(0.f);
-      for (int s = 0; s < count; ++s) {
-        const float jitterU = stream.next(), jitterV = stream.next();
-        float u, v;
-        Stratified2D::sample(s, shadowGridX_, shadowGridY_, jitterU, jitterV, &u, &v);
-        const Vec3f y = light.corner + light.edge0 * u + light.edge1 * v;
-        Vec3f toLight = y - hit.position;
-        const float dist2 = dot(toLight, toLight);
-        if (!(dist2 > 0)) continue;
-        const Vec3f wi = toLight / std::sqrt(dist2);
-        const float cosSurface = dot(n, wi), cosLight = -dot(ln, wi);
-        if (cosSurface <= 0 || cosLight <= 0 || dot(hit.geometricNormal, wi) <= 0) continue;
-        Ray shadow;
-        shadow.origin = leaveSurface(hit, wi);
-        shadow.direction = y - shadow.origin;
-        shadow.tMax = 1 - 1e-4f;
-        if (traceOccluded(shadow, shadowDiff, RayType::AreaShadow, counters)) continue;
-        lightSum += light.radiance * (cosSurface * cosLight / dist2);
+      for (int first = 0; first < count; first += ShadowBatch::kSize) {
+        ShadowBatch batch;
+        float weight[ShadowBatch::kSize];
+        for (int s = first; s < std::min(count, first + ShadowBatch::kSize); ++s) {
+          const float jitterU = stream.next(), jitterV = stream.next();
+          float u, v;
+          Stratified2D::sample(s, shadowGridX_, shadowGridY_, jitterU, jitterV, &u, &v);
+          const Vec3f y = light.corner + light.edge0 * u + light.edge1 * v;
+          Vec3f toLight = y - hit.position;
+          const float dist2 = dot(toLight, toLight);
+          if (!(dist2 > 0)) continue;
+          const Vec3f wi = toLight / std::sqrt(dist2);
+          const float cosSurface = dot(n, wi), cosLight = -dot(ln, wi);
+          if (cosSurface <= 0 || cosLight <= 0 || dot(hit.geometricNormal, wi) <= 0) continue;
+          Ray& shadow = batch.rays[batch.count];
+          shadow.origin = leaveSurface(hit, wi);
+          shadow.direction = y - shadow.origin;
+          shadow.tMax = 1 - 1e-4f;
+          batch.diffs[batch.count] = shadowDiff;
+          weight[batch.count++] = cosSurface * cosLight / dist2;
+        }
+        bool blocked[ShadowBatch::kSize];
+        traceOccluded(batch, RayType::AreaShadow, blocked, counters);
+        for (int k = 0; k < batch.count; ++k)
+          if (!blocked[k]) lightSum += light.radiance * weight[k];
       }
       sum += lightSum * (area / count);
     }
@@ -202,14 +219,20 @@ Vec3f Integrator::ambient(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f
   // weighted), estimated with cosine-distributed rays.
   const int count = std::max(1, settings_.aoRays);
   int visible = 0;
-  for (int s = 0; s < count; ++s) {
-    const float u1 = stream.next(), u2 = stream.next();
-    Vec3f w = cosineHemisphere(n, u1, u2);
-    if (dot(w, hit.geometricNormal) <= 0) continue;
-    Ray r;
-    r.origin = leaveSurface(hit, w);
-    r.direction = w;
-    if (!traceOccluded(r, hemisphereDifferential(footprint, w, count), RayType::AmbientOcclusion, counters)) ++visible;
+  for (int first = 0; first < count; first += ShadowBatch::kSize) {
+    ShadowBatch batch;  // one point's rays, as packets
+    for (int s = first; s < std::min(count, first + ShadowBatch::kSize); ++s) {
+      const float u1 = stream.next(), u2 = stream.next();
+      Vec3f w = cosineHemisphere(n, u1, u2);
+      if (dot(w, hit.geometricNormal) <= 0) continue;
+      Ray& r = batch.rays[batch.count];
+      r.origin = leaveSurface(hit, w);
+      r.direction = w;
+      batch.diffs[batch.count++] = hemisphereDifferential(footprint, w, count);
+    }
+    bool blocked[ShadowBatch::kSize];
+    traceOccluded(batch, RayType::AmbientOcclusion, blocked, counters);
+    for (int k = 0; k < batch.count; ++k) visible += blocked[k] ? 0 : 1;
   }
   return albedo * scene_.settings.background * (float(visible) / count);
 }

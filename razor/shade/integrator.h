@@ -51,6 +51,14 @@ class Integrator {
                     ThreadCounters& counters) const;
   bool traceOccluded(const Ray& ray, const RayDifferential& diff, RayType type,
                      ThreadCounters& counters) const;
+  // Rays from one point traced together (Accelerator::occludedPacket).
+  struct ShadowBatch {
+    static constexpr int kSize = 16;
+    int count = 0;
+    Ray rays[kSize];
+    RayDifferential diffs[kSize];
+  };
+  void traceOccluded(const ShadowBatch& batch, RayType type, bool* blocked, ThreadCounters& counters) const;
   // `footprint`: the arriving beam's width at the hit, where the rays these spawn start.
   Vec3f direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo, SampleStream& stream,
                ThreadCounters& counters) const;

@@ -4,6 +4,9 @@ An accuracy experiment declares `"reference": {"setting": "<label>"[, "variant":
 the reference is the image of that setting (and that variant, else the row's own) for the same
 scene, scene size and seed, frame and resolution. Each row gains image_rmse,
 image_relative_rmse and image_mean_flip (razorlab/image_error.py); the reference rows get 0.
+Naming a variant makes one reference for every renderer, so that their errors compare: each
+variant's images are measured against that variant's reference image, and another variant's
+render of the reference setting gets its distance from it (how far apart the two converge).
 Repetitions render the same image, so a job's errors come from its first repetition's image and
 are copied to the others. Rows without a reference image get NaN and a reason in
 image_error_note, never a silent gap.
@@ -17,13 +20,10 @@ from pathlib import Path
 import pandas as pd
 
 from . import image_error
+from .analysis import row_key
 
 MATCH_KEYS = ["scene", "scene_size", "scene_seed", "frame", "width", "height"]
 ERROR_COLUMNS = ["image_rmse", "image_relative_rmse", "image_mean_flip"]
-
-
-def _key(row: pd.Series, keys: list[str]) -> tuple:
-    return tuple(None if pd.isna(row.get(k)) else row.get(k) for k in keys)
 
 
 def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, str]) -> pd.DataFrame:
@@ -44,7 +44,7 @@ def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, s
         refs = refs[refs["variant"] == variant]
     ref_images: dict[tuple, Path] = {}
     for _, row in refs.iterrows():
-        k = _key(row, keys) + (() if variant else (row["variant"],))
+        k = row_key(row, keys) + (() if variant else (row["variant"],))
         ref_images.setdefault(k, results_dir / row["image_exr"])
     cache: dict[Path, object] = {}
 
@@ -55,7 +55,7 @@ def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, s
 
     per_job: dict[str, dict] = {}
     for _, row in ok.iterrows():
-        k = _key(row, keys) + (() if variant else (row["variant"],))
+        k = row_key(row, keys) + (() if variant else (row["variant"],))
         job = row["job_id"]
         if k not in ref_images:
             per_job[job] = {"image_error_note": f"no reference image (setting {reference['setting']!r}) for this scene"}

@@ -18,7 +18,7 @@ from typing import Any, Callable, Iterable
 import pandas as pd
 from tqdm import tqdm
 
-from . import accuracy, spec
+from . import accuracy, analysis, spec
 from .machine import source_facts
 from .runner import failed_rows, run_job
 
@@ -219,6 +219,8 @@ def run_experiment(exp: spec.Experiment, preset: str = "quick", bin_dir: Path = 
     df = tidy(rows, facts)
     if exp.reference and not df.empty:
         df = accuracy.add_image_errors(df, out_dir, exp.reference)
+    if exp.speedup_model and not df.empty:
+        df = analysis.add_speedup_model(df)
     write_csv(df, csv)
     failed = [(r["job_id"], r["repetition"], error_line(r.get("error")))
               for r in rows if r.get("status") != "ok"]

@@ -50,6 +50,14 @@ def save(fig: "plt.Figure", ctx: FigureContext, stem: str | None = None) -> list
     return paths
 
 
+def busy_note(df) -> str:
+    """A title line saying the machine was busy during a timing run (empty when it was not)."""
+    load = analysis.other_load(df)
+    if load is None or load[0] < analysis.BUSY_CORES:
+        return ""
+    return f"\nMACHINE BUSY: other processes kept a median {load[0]:.2f} cores busy, timings disturbed"
+
+
 def results_csvs(results_dir: Path) -> dict[str, Path]:
     """Every experiment CSV in a results folder, by experiment name."""
     return {p.stem: p for p in sorted(Path(results_dir).glob("*.csv"))}

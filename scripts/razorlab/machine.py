@@ -39,6 +39,37 @@ def host_facts() -> dict[str, object]:
     }
 
 
+def cpu_busy_seconds(stat: str = "/proc/stat") -> float | None:
+    """Seconds all cores together have been busy since boot (user, nice, system, irq, softirq
+    and steal time), or None without /proc/stat. Why: the machine's busy time during a job,
+    less the job's own CPU time, is what other processes (or the hypervisor) took from it."""
+    try:
+        fields = Path(stat).read_text().splitlines()[0].split()
+    except (OSError, IndexError):
+        return None
+    if not fields or fields[0] != "cpu" or len(fields) < 9:
+        return None
+    user, nice, system, _idle, _iowait, irq, softirq, steal = (int(x) for x in fields[1:9])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu_seconds() -> float:
+    """CPU seconds of this process's finished children (a job's renderer, once waited for)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def other_busy_cores(busy_before: float | None, busy_after: float | None, own_cpu_s: float,
+                     wall_s: float) -> float | None:
+    """How many cores' worth of work other processes did during a job (0: a quiet machine).
+    Meaningful for jobs run one at a time, as timing experiments run."""
+    if busy_before is None or busy_after is None or wall_s <= 0:
+        return None
+    return max(busy_after - busy_before - own_cpu_s, 0.0) / wall_s
+
+
 def _git(args: list[str], cwd: Path) -> str | None:
     """Run a git query, None when git or the repository is missing (e.g. an exported tarball)."""
     try:

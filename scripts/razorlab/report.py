@@ -52,6 +52,17 @@ def comparisons_table(comparisons: list[paper.Comparison]) -> str:
     return markdown_table(pd.DataFrame(rows))
 
 
+def busy_machine(df: pd.DataFrame) -> list[str]:
+    """A warning when other processes loaded the machine during the jobs: why: a speedup
+    measured beside a compile is not the renderer's."""
+    load = analysis.other_load(df)
+    if load is None or load[0] < analysis.BUSY_CORES:
+        return []
+    return [f"**The machine was busy**: other processes used a median {load[0]:.2f} cores (at most "
+            f"{load[1]:.2f}) while the jobs ran; every timing here, and a speedup most of all, is "
+            "disturbed. Rerun on a quiet machine before quoting them."]
+
+
 def run_facts(df: pd.DataFrame) -> list[str]:
     """Preset, job counts, time spent and the machine, as bullet lines."""
     m = analysis.machine_summary(df)
@@ -72,7 +83,7 @@ def run_facts(df: pd.DataFrame) -> list[str]:
                      f"{paper.PAPER_CORES} ({paper.PAPER_MACHINE}); multi-core numbers are "
                      "compared per core or at equal thread counts, and marked indicative "
                      "otherwise.")
-    return lines
+    return lines + busy_machine(df)
 
 
 def failures(df: pd.DataFrame) -> list[str]:

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .machine import host_facts
+from .machine import children_cpu_seconds, cpu_busy_seconds, host_facts, other_busy_cores
 
 STDERR_TAIL_CHARS = 2000
 VERSION_TIMEOUT_S = 30
@@ -260,6 +260,7 @@ def run_job(job: dict[str, Any], bin_dir: str | Path, out_dir: str | Path) -> li
         cmd = profiled_command(render_command(job, binary, exr, png, stats_file), profile, scratch)
         started = _dt.datetime.now().astimezone().isoformat(timespec="seconds")
         base = {**version, **host_facts(), "started_at": started, "command": shlex.join(cmd)}
+        busy0, own0 = cpu_busy_seconds(), children_cpu_seconds()
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True,
@@ -271,6 +272,9 @@ def run_job(job: dict[str, Any], bin_dir: str | Path, out_dir: str | Path) -> li
         except OSError as err:
             return failed_rows(job, f"could not start the renderer: {err}", **base)
         base["wall_s"] = time.perf_counter() - t0
+        # Other processes' load during the job: a timing taken beside a compile is disturbed.
+        base["host_other_busy_cores"] = other_busy_cores(busy0, cpu_busy_seconds(),
+                                                         children_cpu_seconds() - own0, base["wall_s"])
         base["returncode"] = proc.returncode
         if proc.returncode != 0:
             return failed_rows(job, proc.stderr or f"exit {proc.returncode}", **base)

@@ -58,6 +58,10 @@ class Setting:
     cache_profile: str | None = None  # None, "cachegrind", "perf" or "auto" (perf where counters work)
     overrides: tuple[tuple[str, Any], ...] = ()
     repetitions: int | None = None  # at most this many repetitions (a profiled run needs one)
+    # Only these of the preset's variants run it (None: all). Why: a setting may not fit every
+    # renderer, e.g. a converged reference at 0.5-pixel micropolygons, which the pre-tessellating
+    # Embree tracer would need tens of GB for and Razor's lazy engine builds only where rays go.
+    variants: tuple[str, ...] | None = None
 
 
 SETTING_OVERRIDABLE = ("width", "height", "spp", "quality", "frames")
@@ -70,7 +74,7 @@ def parse_setting(data: Any) -> Setting:
         return data
     if not isinstance(data, dict) or "label" not in data:
         raise ValueError(f"a setting is a dict with a 'label' (and 'args', 'cache_profile', overrides), got {data!r}")
-    known = {"label", "args", "cache_profile", "repetitions", *SETTING_OVERRIDABLE}
+    known = {"label", "args", "cache_profile", "repetitions", "variants", *SETTING_OVERRIDABLE}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f"setting {data['label']!r}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
@@ -84,8 +88,13 @@ def parse_setting(data: Any) -> Setting:
     repetitions = data.get("repetitions")
     if repetitions is not None and int(repetitions) < 1:
         raise ValueError(f"setting {label!r}: repetitions must be at least 1")
+    variants = data.get("variants")
+    if variants is not None:
+        variants = tuple(str(v) for v in _as_tuple(variants))
+        if not variants:
+            raise ValueError(f"setting {label!r}: variants, when given, must name at least one")
     return Setting(label=label, args=str(data.get("args", "")), cache_profile=profile, overrides=overrides,
-                   repetitions=None if repetitions is None else int(repetitions))
+                   repetitions=None if repetitions is None else int(repetitions), variants=variants)
 
 
 @dataclass(frozen=True)
@@ -120,6 +129,10 @@ class Experiment:
     # {"variant": name}: each image is compared with the image of the reference setting (and
     # variant) of the same scene, frame and resolution; see razorlab/accuracy.py.
     reference: dict[str, str] | None = None
+    # Parallel speedup model (razorlab/analysis.py, speedup_model): when True, every row of the
+    # CSV gains its configuration's model_* columns (serial fraction, fitted overhead, projected
+    # speedups), so that the CSV itself carries the model, labelled as one.
+    speedup_model: bool = False
 
     def preset(self, name: str) -> Preset:
         """The named preset, with a message naming the ones that exist when it is absent."""
@@ -202,6 +215,18 @@ def parse_preset(data: dict[str, Any]) -> Preset:
     )
 
 
+def _check_setting_variants(preset: Preset, where: str) -> None:
+    """A setting's variants must be among the preset's: why: a typo would silently drop it."""
+    for setting in preset.settings:
+        stray = set(setting.variants or ()) - set(preset.variants) if setting else set()
+        if stray:
+            raise ValueError(f"{where}: setting {setting.label!r} names variants {sorted(stray)} "
+                             "the preset does not run")
+
+
+EXPERIMENT_KEYS = {"name", "description", "feeds", "timing", "presets", "reference", "speedup_model"}
+
+
 def parse_experiment(data: dict[str, Any], path: Path | None = None) -> Experiment:
     """Validate an EXPERIMENT dict into an Experiment (errors name the file)."""
     where = f" in {path}" if path else ""
@@ -217,9 +242,15 @@ def parse_experiment(data: dict[str, Any], path: Path | None = None) -> Experime
                                   or set(reference) - {"setting", "variant"}):
         raise ValueError(f"experiment {data['name']!r}{where}: reference must be "
                          f"{{'setting': label[, 'variant': name]}}, got {reference!r}")
+    unknown = set(data) - EXPERIMENT_KEYS
+    if unknown:
+        raise ValueError(f"experiment {data['name']!r}{where}: unknown keys {sorted(unknown)} "
+                         f"(known: {sorted(EXPERIMENT_KEYS)})")
+    for name, preset in presets.items():
+        _check_setting_variants(preset, f"experiment {data['name']!r}{where}, preset {name!r}")
     return Experiment(name=data["name"], description=data["description"], feeds=data["feeds"],
                       timing=bool(data.get("timing", False)), presets=presets, path=path,
-                      reference=reference)
+                      reference=reference, speedup_model=bool(data.get("speedup_model", False)))
 
 
 def load_experiment_file(path: Path) -> Experiment:
@@ -296,6 +327,8 @@ def expand(exp: Experiment, preset_name: str, nproc: int | None = None) -> list[
             fields = {"width": res[0], "height": res[1], "spp": spp, "quality": quality, "frames": str(frames)}
             if setting and setting.repetitions is not None and rep >= setting.repetitions:
                 continue  # e.g. a profiled setting: one repetition is enough
+            if setting and setting.variants is not None and variant not in setting.variants:
+                continue  # a setting this renderer cannot run
             fields.update(dict(setting.overrides) if setting else {})
             args = " ".join(a for a in (" ".join(preset.extra_args), setting.args if setting else "") if a)
             jobs.append({

@@ -8,6 +8,14 @@ fraction per quality, so speedup figures are predictable without sleeping.
 
 Environment: RAZOR_FAKE_VARIANT (default "full") names the variant it pretends to be.
 Scene "broken" makes `render` fail with a message on stderr and exit status 3.
+
+The quality knobs (--spp, --shadow-rays, --ao-rays, --micropolygon-pixels), once any of the
+last three is given, set the rays and the time as in the renderer (more rays, finer
+micropolygons: more time; an embree* variant traces faster but tessellates everything first).
+A render with --sample-seed (what the accuracy experiments pass) writes a real EXR whose error
+against a finer, better sampled render falls as the knobs rise (noise ~ 1/sqrt(rays), a
+geometric error ~ the micropolygon size, a small offset for an embree* variant); the others
+write a placeholder, so that the fake stays quick where no one reads the image.
 """
 
 from __future__ import annotations
@@ -23,6 +31,7 @@ VERSION = "0.1.0"
 SWITCHES = ["lazy_build", "hierarchical_build", "scan_build", "adaptive_lod", "split_shading"]
 SERIAL_FRACTION = {"fast": 0.25, "balanced": 0.08, "high": 0.05}
 RAYS_PER_PIXEL = {"fast": 4, "balanced": 18, "high": 72}
+KNOBS = {"fast": (1, 2, 8.0), "balanced": (4, 4, 4.0), "high": (8, 8, 1.41)}  # shadow, ao, mp per quality
 GENERATORS = {"courtyard": 9000, "forest": 20000, "shadow_wall": 200, "displacement": 64}
 
 
@@ -70,24 +79,61 @@ def frame_list(args: argparse.Namespace) -> list[int]:
     return [args.frame]
 
 
+def knobs(args: argparse.Namespace) -> tuple[int, int, int, float]:
+    """spp, shadow rays, AO rays and micropolygon size: the options, else the quality's."""
+    shadow, ao, mp = KNOBS[args.quality]
+    return (args.spp or {"fast": 1, "balanced": 4, "high": 8}[args.quality], args.shadow_rays or shadow,
+            args.ao_rays or ao, args.micropolygon_pixels or mp)
+
+
+def knob_rays(args: argparse.Namespace, pixels: int) -> tuple[int, int, float, float]:
+    """Shadow rays, AO rays, the work factor of the geometry and an eager build's seconds."""
+    spp, shadow, ao, mp = knobs(args)
+    if args.shadow_rays is None and args.ao_rays is None and args.micropolygon_pixels is None:
+        return pixels * RAYS_PER_PIXEL[args.quality], 0, 1.0, 0.0
+    eager = variant().startswith("embree")
+    build = 2e-7 * pixels / mp ** 2 if eager else 0.0
+    return pixels * spp * shadow, pixels * spp * ao, (0.25 if eager else 1.0) * (1 + 2 / mp), build
+
+
 def frame_record(args: argparse.Namespace, frame: int, size: int) -> dict:
     pixels = args.width * args.height
     rays_camera = pixels * (args.spp or 1)
-    rays_shadow = pixels * RAYS_PER_PIXEL[args.quality]
-    total = rays_camera + rays_shadow
-    work = total * 1e-6 * (1 + 0.1 * size) * (1 + 0.01 * frame)
+    rays_shadow, rays_ao, geometry, build = knob_rays(args, pixels)
+    total = rays_camera + rays_shadow + rays_ao
+    work = total * 1e-6 * (1 + 0.1 * size) * (1 + 0.01 * frame) * geometry
     serial = SERIAL_FRACTION[args.quality]
-    t = work * (serial + (1 - serial) / args.threads)
+    t = work * (serial + (1 - serial) / args.threads) + build
     return {
-        "frame": frame, "time_total_s": t, "time_build_s": t * serial, "time_trace_s": t * 0.7,
-        "time_shade_s": t * (0.3 - serial),
+        "frame": frame, "time_total_s": t, "time_build_s": (t - build) * serial + build,
+        "time_trace_s": (t - build) * 0.7, "time_shade_s": (t - build) * (0.3 - serial),
         "rays": {"camera": rays_camera, "area_shadow": rays_shadow, "point_shadow": 0,
-                 "reflection": 0, "ambient_occlusion": 0},
-        "rays_total": total, "rays_per_second": total / t,
+                 "reflection": 0, "ambient_occlusion": rays_ao},
+        "rays_total": total, "rays_per_second": total / t, "phase_one_vertices": 0,
         "base_patches": base_patches(args.scene, size), "grids": 50 * size,
         "micropolygons": 3000 * size * args.threads, "kd_nodes": 90 * size,
         "peak_memory_bytes": 10_000_000 + size, "built_memory_bytes": 1_000_000 + size,
     }
+
+
+def write_exr(path: str, args: argparse.Namespace) -> None:
+    """A small (at most 64x64) linear image: a smooth picture, noise of amplitude ~ 1/sqrt(rays)
+    from the sample seed, a geometric error ~ the micropolygon size, an embree* offset."""
+    import numpy as np
+    import OpenEXR
+
+    spp, shadow, ao, mp = knobs(args)
+    w, h = min(args.width, 64), min(args.height, 64)
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32) / 64
+    picture = 0.5 + 0.3 * np.sin(6 * x + len(args.scene)) * np.cos(4 * y)
+    sigma = 0.1 * np.sqrt((1 + 4 / shadow + 4 / ao) / spp)
+    noise = np.random.default_rng([args.sample_seed, spp, shadow, ao]).normal(0, sigma, (h, w))
+    geometry = 0.01 * mp * np.sin(40 * x) * np.sin(40 * y)
+    offset = 0.002 if variant().startswith("embree") else 0.0
+    rgb = np.repeat((picture + noise + geometry + offset)[..., None], 3, axis=2).astype(np.float32)
+    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                      {"RGB": np.maximum(rgb, 0)}) as f:
+        f.write(path)
 
 
 def render(args: argparse.Namespace) -> int:
@@ -102,10 +148,14 @@ def render(args: argparse.Namespace) -> int:
         "scene": args.scene, "scene_size": size, "seed": args.seed or 1, "threads": args.threads,
         "quality": args.quality, "width": args.width, "height": args.height,
         "spp": args.spp or 4, "machine": {"cpu": "Fake CPU", "logical_cores": os.cpu_count()},
+        "shadow_rays": knobs(args)[1], "ao_rays": knobs(args)[2], "micropolygon_pixels": knobs(args)[3],
         "frames": frames,
     }
-    with open(args.out, "wb") as f:
-        f.write(b"fake exr\n")
+    if args.sample_seed is not None:
+        write_exr(args.out, args)
+    else:
+        with open(args.out, "wb") as f:
+            f.write(b"fake exr\n")
     if args.png:
         write_png(args.png, args.width, args.height, len(args.scene))
     if args.stats:

@@ -17,10 +17,12 @@ BASE = {"experiment": "", "preset": "quick", "status": "ok", "scene_seed": None,
         "run_date": "2026-12-14T00:00:00+00:00", "wall_s": 1.0}
 
 
-def thread_scaling_csv(path: Path, speedups: dict[str, dict[int, float]], size: int = 64,
-                       res: int = 1024, rays_per_pixel: float = 72.0, t1: float = 10.0,
-                       reps: int = 3) -> Path:
-    """A thread_scaling CSV whose median speedups are exactly `speedups[quality][threads]`."""
+def parallel_speedup_csv(path: Path, speedups: dict[str, dict[int, float]], size: int = 64,
+                         res: int = 1024, rays_per_pixel: float = 72.0, t1: float = 10.0,
+                         reps: int = 3, serial: float = 0.02, busy: float | None = None) -> Path:
+    """A parallel_speedup CSV whose median speedups are exactly `speedups[quality][threads]`
+    and whose frames spend `serial` x t1 outside the tile render (time_trace_s + time_shade_s
+    is the rest), the model's serial fraction."""
     rows, index = [], 0
     cores = max(t for s in speedups.values() for t in s)
     for rep in range(reps):
@@ -29,12 +31,15 @@ def thread_scaling_csv(path: Path, speedups: dict[str, dict[int, float]], size: 
                 noise = 1.0 + 0.02 * (rep - 1)  # symmetric: the median is the noiseless value
                 t = t1 / s * noise
                 rays = rays_per_pixel * res * res
-                rows.append({**BASE, "experiment": "thread_scaling", "job_index": index,
+                render = t - serial * t1 * noise
+                rows.append({**BASE, "experiment": "parallel_speedup", "job_index": index,
                              "job_id": f"c_{quality}_t{threads}", "repetition": rep,
                              "scene": "courtyard", "scene_size": size, "quality": quality,
                              "threads": threads, "width": res, "height": res,
-                             "time_total_s": t, "rays_total": rays * noise,
-                             "host_usable_cores": cores, "host_logical_cores": cores})
+                             "time_total_s": t, "time_trace_s": 0.9 * render, "time_shade_s": 0.1 * render,
+                             "time_build_s": serial * t1 * noise, "rays_total": rays * noise,
+                             "host_usable_cores": cores, "host_logical_cores": cores,
+                             "host_other_busy_cores": busy})
                 index += 1
     pd.DataFrame(rows).to_csv(path, index=False)
     return path

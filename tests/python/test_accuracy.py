@@ -37,3 +37,28 @@ def test_errors_join_by_scene_and_copy_to_repetitions(tmp_path):
     assert (out[out["job_id"] == "ref"]["image_rmse"] == 0).all()
     other = out[out["job_id"] == "other"].iloc[0]
     assert np.isnan(other["image_rmse"]) and "no reference image" in other["image_error_note"]
+
+
+def test_a_named_reference_variant_judges_every_renderer_by_the_same_image(tmp_path):
+    """With {"variant": "full"} the Embree rows are measured against Razor's reference, not
+    their own: Embree's render of the reference setting then has an error, Razor's has none."""
+    from razorlab import image_error
+
+    (tmp_path / "images").mkdir()
+    images = {"full_ref": 0.5, "embree_ref": 0.52, "full_base": 0.6, "embree_base": 0.6}
+    for name, value in images.items():
+        _write(tmp_path / f"images/{name}.exr", np.full((8, 8, 3), value, np.float32))
+    rows = [{"job_id": name, "repetition": 0, "status": "ok", "variant": name.split("_")[0],
+             "setting": "reference" if name.endswith("ref") else "base", "scene": "forest", "scene_size": 1,
+             "scene_seed": None, "frame": 0, "width": 8, "height": 8, "image_exr": f"images/{name}.exr"}
+            for name in images]
+    out = accuracy.add_image_errors(pd.DataFrame(rows), tmp_path, {"setting": "reference", "variant": "full"})
+    err = out.set_index("job_id")["image_relative_rmse"]
+    assert err["full_ref"] == 0
+    assert err["embree_ref"] == pytest.approx(0.04)  # its distance from Razor's reference
+    assert err["full_base"] == pytest.approx(0.2) and err["embree_base"] == pytest.approx(0.2)
+    within = accuracy.add_image_errors(pd.DataFrame(rows), tmp_path, {"setting": "reference"})
+    own = within.set_index("job_id")["image_relative_rmse"]
+    assert own["embree_ref"] == 0  # without the variant each renderer has its own reference
+    assert own["embree_base"] == pytest.approx(image_error.relative_rmse(
+        np.full((8, 8, 3), 0.52, np.float32), np.full((8, 8, 3), 0.6, np.float32)))

@@ -13,7 +13,7 @@ from razorlab import execute, spec
 from conftest import REPO_ROOT
 
 # Columns that differ between two runs of the same jobs (time, place of the run).
-VOLATILE = ["wall_s", "started_at", "run_date", "command", "host_name"]
+VOLATILE = ["wall_s", "started_at", "run_date", "command", "host_name", "host_other_busy_cores"]
 
 
 def test_csv_has_one_row_per_job_repetition_and_frame(tiny_experiment, fake_bin, tmp_path):
@@ -52,7 +52,7 @@ def test_a_failed_job_is_recorded_and_the_run_goes_on(tiny_experiment, fake_bin,
 
 
 def test_timing_experiments_refuse_parallel_jobs(fake_bin, tmp_path):
-    exp = spec.load("thread_scaling")
+    exp = spec.load("parallel_speedup")
     with pytest.raises(ValueError, match="timing experiment"):
         execute.run_experiment(exp, "quick", fake_bin, tmp_path, parallel=2)
 
@@ -92,17 +92,19 @@ def _script(name: str, *args: str) -> subprocess.CompletedProcess:
 def test_the_command_lines_reproduce_everything(fake_bin, tmp_path, monkeypatch):
     monkeypatch.setenv("RAZORLAB_CACHE_PROFILE", "none")  # no valgrind over the fake binary
     results, figs = tmp_path / "results", tmp_path / "figs"
-    dry = _script("run_experiment.py", "thread_scaling", "--dry-run", "--nproc", "4")
-    assert dry.returncode == 0 and "t4_256x256" in dry.stdout
+    dry = _script("run_experiment.py", "parallel_speedup", "--dry-run", "--nproc", "4")
+    assert dry.returncode == 0 and "t4_128x128" in dry.stdout
     out = _script("reproduce.py", "--bin-dir", str(fake_bin), "--results", str(results),
                   "--out", str(figs), "--no-progress")
     assert out.returncode == 0, out.stderr
     assert "total:" in out.stdout
-    for name in ("gallery", "thread_scaling"):
+    for name in ("gallery", "parallel_speedup", "accuracy_vs_time"):
         assert (results / f"{name}.csv").exists()
         assert (figs / f"{name}.png").stat().st_size > 0
         assert (figs / f"{name}.pdf").stat().st_size > 0
-    assert "## thread_scaling" in (figs / "REPORT.md").read_text()
+    text = (figs / "REPORT.md").read_text()
+    assert "## parallel_speedup" in text and "## accuracy_vs_time" in text and "thread_scaling" not in text
+    assert pd.read_csv(results / "parallel_speedup.csv")["model_speedup_at_8"].notna().all()
 
 
 def test_the_command_line_exits_nonzero_on_a_missing_binary(tmp_path):

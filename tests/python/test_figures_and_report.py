@@ -9,7 +9,7 @@ import pytest
 
 from razorlab import analysis, figures, paper, report
 
-from synthetic import gallery_csv, thread_scaling_csv
+from synthetic import gallery_csv, parallel_speedup_csv
 
 EIGHT_CORES = {"fast": {1: 1.0, 2: 1.8, 4: 3.0, 8: 4.5},
                "balanced": {1: 1.0, 2: 1.95, 4: 3.8, 8: 6.6},
@@ -18,7 +18,7 @@ TWO_CORES = {"fast": {1: 1.0, 2: 1.5}, "balanced": {1: 1.0, 2: 1.9}}
 
 
 def test_speedup_is_the_median_against_one_thread(tmp_path):
-    df = analysis.load(thread_scaling_csv(tmp_path / "thread_scaling.csv", EIGHT_CORES))
+    df = analysis.load(parallel_speedup_csv(tmp_path / "parallel_speedup.csv", EIGHT_CORES))
     sp = analysis.speedup(df).set_index(["quality", "threads"])
     for quality, curve in EIGHT_CORES.items():
         for threads, s in curve.items():
@@ -30,10 +30,10 @@ def test_speedup_is_the_median_against_one_thread(tmp_path):
 def test_figures_are_drawn_from_the_csv_alone(tmp_path):
     results, out = tmp_path / "results", tmp_path / "figs"
     results.mkdir()
-    thread_scaling_csv(results / "thread_scaling.csv", EIGHT_CORES)
+    parallel_speedup_csv(results / "parallel_speedup.csv", EIGHT_CORES)
     gallery_csv(results, {"courtyard": (2, 900), "forest": (1, 2000), "shadow_wall": (1, 10)},
                 failed=("displacement",))
-    for name in ("thread_scaling", "gallery"):
+    for name in ("parallel_speedup", "gallery"):
         paths = figures.make_figure(name, results, out)
         assert {p.suffix for p in paths} == {".png", ".pdf"}
         assert all(p.exists() and p.stat().st_size > 1000 for p in paths)
@@ -67,16 +67,17 @@ def _ratio_line(text: str, quantity: str) -> str:
 def test_report_sets_eight_core_speedups_beside_the_papers(tmp_path):
     results, out = tmp_path / "results", tmp_path / "figs"
     results.mkdir()
-    thread_scaling_csv(results / "thread_scaling.csv", EIGHT_CORES)
-    figures.make_figure("thread_scaling", results, out)
+    parallel_speedup_csv(results / "parallel_speedup.csv", EIGHT_CORES)
+    figures.make_figure("parallel_speedup", results, out)
     text = report.write_report(results, out).read_text()
-    assert "![thread_scaling](thread_scaling.png)" in text
+    assert "![parallel_speedup](parallel_speedup.png)" in text
     balanced = _ratio_line(text, "Speedup on 8 threads, courtyard size 64, 1024x1024, balanced")
     # 6.6 / 7.17 = 0.92, 6.6 / 6.21 = 1.06: inside the paper's range
     assert "0.92x-1.06x" in balanced and "| reproduce |" in balanced
     high = _ratio_line(text, "Speedup on 8 threads, courtyard size 64, 1024x1024, high")
     assert "1.05x-1.21x" in high and "| beat |" in high
     assert "Fewer cores than the paper" not in text
+    assert "Model-projected" not in text  # 8 threads measured: the measurement speaks, not the model
     assert "fast speedup 4.50x" in text and "as the paper reports" in text
     # Courtyard64 at 1024x1024 and 72 rays/pixel: rays/s at 1 thread is like for like.
     rays = _ratio_line(text, "Courtyard rays/s on 1 thread, balanced")
@@ -88,7 +89,7 @@ def test_report_sets_eight_core_speedups_beside_the_papers(tmp_path):
 def test_report_marks_fewer_cores_and_compares_efficiency(tmp_path):
     results, out = tmp_path / "results", tmp_path / "figs"
     results.mkdir()
-    thread_scaling_csv(results / "thread_scaling.csv", TWO_CORES, size=2, res=256,
+    parallel_speedup_csv(results / "parallel_speedup.csv", TWO_CORES, size=2, res=256,
                        rays_per_pixel=20)
     text = report.write_report(results, out).read_text()
     assert "Fewer cores than the paper" in text
@@ -101,6 +102,24 @@ def test_report_marks_fewer_cores_and_compares_efficiency(tmp_path):
     per_core = _ratio_line(text, "Courtyard rays/s per core on 2 threads, balanced")
     assert "(indicative)" in per_core
     assert "not Courtyard64 at 1024x1024" in text
+    # The model: s = 0.02 (the CSV's share outside the tile render), c from the 2-thread point.
+    s, c = 0.02, 1 / 1.9 - 0.02 - 0.98 / 2
+    at8 = 1 / (s + (1 - s) / 8 + 7 * c)
+    model = _ratio_line(text, "Model-projected speedup on 8 threads, courtyard size 2, 256x256, balanced")
+    assert f"| {at8:.3g}x |" in model and "(indicative)" in model and model.endswith("| no |")
+    assert "A model's projection, not a measurement" in text
+    assert "model_speedup_at_16" in text and f"{1 / (s + (1 - s) / 16 + 15 * c):.2f}x at 16" in text
+
+
+@pytest.mark.parametrize("busy, warned", [(None, False), (0.05, False), (1.2, True)])
+def test_report_warns_when_other_processes_loaded_the_machine(tmp_path, busy, warned):
+    results = tmp_path / "results"
+    results.mkdir()
+    parallel_speedup_csv(results / "parallel_speedup.csv", TWO_CORES, busy=busy)
+    text = report.write_report(results, tmp_path / "figs").read_text()
+    assert ("The machine was busy" in text) == warned
+    if warned:
+        assert "median 1.20 cores" in text
 
 
 def test_report_on_gallery_compares_courtyard64_and_lists_failures(tmp_path):
@@ -108,13 +127,13 @@ def test_report_on_gallery_compares_courtyard64_and_lists_failures(tmp_path):
     results.mkdir()
     gallery_csv(results, {"courtyard": (64, 600_000), "forest": (1, 2000)}, res=1024,
                 threads=1, failed=("displacement",))
-    text = report.write_report(results, out, ["gallery", "thread_scaling"]).read_text()
+    text = report.write_report(results, out, ["gallery", "parallel_speedup"]).read_text()
     patches = _ratio_line(text, "Courtyard64 base patches")
     assert f"{600_000 / 605_000:.2f}x" in patches and "reproduce" in patches
     micro = _ratio_line(text, "Courtyard64 micropolygons")
     assert f"{600_000_000 / 24e6:.1f}" in micro and "differ" in micro
     assert "### Failed jobs (1)" in text and "it broke" in text
-    assert "No results" in text and "thread_scaling.csv" in text
+    assert "No results" in text and "parallel_speedup.csv" in text
 
 
 @pytest.mark.parametrize("ours, expected", [

@@ -51,7 +51,7 @@ def test_a_job_gives_one_row_per_frame(tiny_experiment, fake_bin, tmp_path):
     for col in ("time_total_s", "rays_camera", "rays_area_shadow", "rays_total",
                 "base_patches", "micropolygons", "peak_memory_bytes", "machine_cpu",
                 "switch_lazy_build", "binary_variant", "host_cpu", "host_logical_cores",
-                "wall_s", "command", "image_png", "image_exr", "stats_json"):
+                "wall_s", "command", "image_png", "image_exr", "stats_json", "host_other_busy_cores"):
         assert col in row, col
     # The job's value keeps its name; the renderer's own report of it is kept beside it.
     assert row["threads"] == job["threads"] and row["reported_threads"] == job["threads"]
@@ -142,3 +142,17 @@ def test_profiled_command_wraps_only_when_asked(tmp_path):
     cg = profiled_command(cmd, "cachegrind", tmp_path)
     assert cg[0] == "valgrind" and cg[-3:] == cmd and "--LL=4194304,16,64" in cg
     assert profiled_command(cmd, "perf", tmp_path)[:2] == ["perf", "stat"]
+
+
+def test_other_processes_load_is_the_machines_busy_time_less_the_jobs(tmp_path):
+    from razorlab import machine
+
+    stat = tmp_path / "stat"
+    stat.write_text("cpu  100 20 30 4000 5 1 2 7 0 0\ncpu0 1 2 3 4 5 6 7 8 0 0\n")
+    tick = machine.os.sysconf("SC_CLK_TCK")
+    assert machine.cpu_busy_seconds(str(stat)) == pytest.approx((100 + 20 + 30 + 1 + 2 + 7) / tick)
+    assert machine.cpu_busy_seconds(str(tmp_path / "missing")) is None
+    # 10 s of wall time, 25 core-seconds busy of which 14 were the job's own: 1.1 cores of others.
+    assert machine.other_busy_cores(100.0, 125.0, 14.0, 10.0) == pytest.approx(1.1)
+    assert machine.other_busy_cores(100.0, 105.0, 6.0, 10.0) == 0.0  # never below zero
+    assert machine.other_busy_cores(None, 105.0, 6.0, 10.0) is None

@@ -64,7 +64,8 @@ def test_unknown_preset_and_keys_are_errors(tiny_experiment):
 
 def test_every_shipped_experiment_has_quick_and_full():
     found = spec.discover()
-    assert {"gallery", "thread_scaling"} <= set(found)
+    assert {"gallery", "parallel_speedup", "accuracy_vs_time"} <= set(found)
+    assert "thread_scaling" not in found  # parallel_speedup replaced it
     for exp in found.values():
         assert {"quick", "full"} <= set(exp.presets), exp.name
         for preset in ("quick", "full"):
@@ -72,19 +73,44 @@ def test_every_shipped_experiment_has_quick_and_full():
             assert exp.preset(preset).budget_s is not None, (exp.name, preset)
 
 
-def test_thread_scaling_measures_every_power_of_two_and_nproc():
-    exp = spec.load("thread_scaling")
-    assert exp.timing
+def test_parallel_speedup_measures_every_power_of_two_and_nproc():
+    exp = spec.load("parallel_speedup")
+    assert exp.timing and exp.speedup_model
     for nproc in (2, 8, 16):
         threads = sorted({j["threads"] for j in spec.expand(exp, "quick", nproc)})
         assert threads == spec.scaling_threads(nproc)
     quick = spec.expand(exp, "quick", nproc=2)
     assert {(j["scene"], j["scene_size"]) for j in quick} == {("courtyard", 2), ("forest", 1)}
-    assert {j["quality"] for j in quick} == {"fast", "balanced"}
-    assert {(j["width"], j["height"]) for j in quick} == {(256, 256)}
+    assert {j["quality"] for j in quick} == {"fast", "balanced", "high"}
+    assert {(j["width"], j["height"]) for j in quick} == {(128, 128)}
     full = spec.expand(exp, "full", nproc=2)
     assert {j["quality"] for j in full} == {"fast", "balanced", "high"}
     assert ("courtyard", 64) in {(j["scene"], j["scene_size"]) for j in full}
+
+
+def test_accuracy_vs_time_sweeps_each_knob_alone_for_both_renderers():
+    exp = spec.load("accuracy_vs_time")
+    assert exp.timing and exp.reference == {"setting": "reference", "variant": "full"}
+    for preset in ("quick", "full"):
+        jobs = [j for j in spec.expand(exp, preset, nproc=2) if j["repetition"] == 0]
+        assert {j["variant"] for j in jobs} == {"full", "embree"}
+        base = {j["extra_args"] for j in jobs if j["setting"] == "base"}
+        assert base == {"--sample-seed 1 --shadow-rays 4 --ao-rays 4 --micropolygon-pixels 4"}
+        knobs = {j["setting"].rstrip("0123456789.") for j in jobs} - {"base", "reference"}
+        assert knobs == {"spp", "shadow", "ao", "mp"}
+        for j in jobs:  # one knob off the base at a time
+            flags = j["extra_args"].split()
+            off = [f for f, base_value in (("--shadow-rays", "4"), ("--ao-rays", "4"))
+                   if flags[flags.index(f) + 1] != base_value]
+            off += ["spp"] * (j["spp"] != 4) + ["mp"] * (flags[flags.index("--micropolygon-pixels") + 1] != "4")
+            assert len(off) <= 1 or j["setting"] == "reference", j["job_id"]
+        refs = [j for j in jobs if j["setting"] == "reference"]
+        assert {j["variant"] for j in refs} >= {"full"} and all("--sample-seed 7" in j["extra_args"] for j in refs)
+        assert all(j["spp"] >= 64 and "--micropolygon-pixels 0.5" in j["extra_args"] for j in refs)
+    full = spec.expand(exp, "full", nproc=2)
+    # The Embree tracer cannot hold 0.5- or 1-pixel micropolygons of a 1024x1024 frame in memory.
+    assert not [j for j in full if j["variant"] == "embree" and j["setting"] in ("reference", "mp1")]
+    assert {(j["width"], j["height"]) for j in full} == {(1024, 1024)}
 
 
 def test_gallery_covers_every_generated_scene():
@@ -133,8 +159,29 @@ def test_settings_axis_labels_args_overrides_and_repetitions():
     assert len({(j["job_id"], j["repetition"]) for j in jobs}) == len(jobs)
 
 
+def test_a_setting_may_run_on_some_variants_only():
+    exp = spec.parse_experiment({
+        "name": "v", "description": "d", "feeds": "f",
+        "presets": {"quick": {"scenes": ["forest"], "variants": ["full", "embree"], "threads": [1], "repetitions": 2,
+                              "settings": [{"label": "both"},
+                                           {"label": "razor", "variants": ["full"], "repetitions": 1}]}}})
+    jobs = spec.expand(exp, "quick", nproc=2)
+    assert sorted((j["setting"], j["variant"], j["repetition"]) for j in jobs) == sorted(
+        [("both", v, r) for v in ("full", "embree") for r in (0, 1)] + [("razor", "full", 0)])
+    with pytest.raises(ValueError, match="does not run"):
+        spec.parse_experiment({"name": "v", "description": "", "feeds": "", "presets": {"quick": {
+            "scenes": ["forest"], "settings": [{"label": "a", "variants": ["embree"]}]}}})
+
+
+def test_unknown_experiment_keys_are_errors():
+    with pytest.raises(ValueError, match="unknown keys"):
+        spec.parse_experiment({"name": "x", "description": "", "feeds": "", "speedup_modle": True,
+                               "presets": {"quick": {"scenes": ["a"]}}})
+
+
 @pytest.mark.parametrize("bad, message", [
     ({"args": "x"}, "label"),
+    ({"label": "a", "variants": []}, "at least one"),
     ({"label": "a b"}, "without"),
     ({"label": "a", "cache_profile": "vtune"}, "cache_profile"),
     ({"label": "a", "colour": 1}, "unknown keys"),

@@ -33,17 +33,6 @@ def table(df: pd.DataFrame) -> pd.DataFrame:
     return med.sort_values(["scene", "variant", "time_total_s"]).reset_index(drop=True)
 
 
-def pareto(points: pd.DataFrame, x: str, y: str) -> pd.DataFrame:
-    """The rows no other row beats on both x and y (lower is better for both)."""
-    pts = points.dropna(subset=[x, y]).sort_values([x, y])
-    front, best = [], float("inf")
-    for _, row in pts.iterrows():
-        if row[y] < best:
-            front.append(row)
-            best = row[y]
-    return pd.DataFrame(front)
-
-
 def plot(df: pd.DataFrame, ctx: FigureContext) -> list[Path]:
     tab = table(df)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
@@ -59,7 +48,7 @@ def plot(df: pd.DataFrame, ctx: FigureContext) -> list[Path]:
         for (scene, variant), part in swept.groupby(["scene", "variant"]):
             name = scene if tab["variant"].nunique() == 1 else f"{scene} ({variant})"
             points = ax.scatter(part["time_total_s"], part[col], label=name)
-            front = pareto(part, "time_total_s", col)
+            front = analysis.pareto_front(part, "time_total_s", col)
             if not front.empty:
                 ax.plot(front["time_total_s"], front[col], color=points.get_facecolor()[0], linewidth=1)
             for _, row in part.iterrows():
