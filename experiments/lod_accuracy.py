@@ -8,7 +8,7 @@ moves) are set against frame time. Scenes: displacement (a procedurally displace
 where coarse levels miss detail) and forest (Catmull-Clark trunks and leaves).
 
 Expected wall time on 2 cores: quick 2 scenes x 4 settings x 3 repetitions at 160x160
-balanced, about a second each: about 1-2 minutes. Full: 1024x1024, five targets, 5
+balanced, the 0.5-pixel reference several seconds a job: about 3 minutes (measured 180 s). Full: 1024x1024, five targets, 5
 repetitions: about 20 minutes.
 """
 
@@ -40,7 +40,7 @@ EXPERIMENT = {
             "settings": _settings(_QUICK_SWEEP) + [_REFERENCE],
             "extra_args": ["--sample-seed", "1"],
             "timeout_s": 600,
-            "budget_s": 150,
+            "budget_s": 240,
         },
         "full": {
             "scenes": [{"name": "displacement", "size": 1}, {"name": "forest", "size": 1}],
