@@ -18,7 +18,7 @@ nodes opened, base patches bounded, kD nodes made, per frame).
 
 A timing experiment (jobs one at a time). Expected wall time on a 2-core machine:
   quick: courtyard size 4, 256x256, 2 frames x 8 variants x 3 repetitions = 48 jobs of about
-         1-3 s                                                   -> about 1.5-2 minutes
+         1-3 s                                      -> about 1.5-2 minutes (measured 51 s)
   full:  Courtyard64 (606K base patches), 1024x1024, 2 frames x 8 variants x 3 repetitions =
          48 jobs of 5-60 s (the eager sorting build over all geometry is the slowest)
                                                                  -> about 15-30 minutes
@@ -47,7 +47,7 @@ EXPERIMENT = {
             "repetitions": 3,
             "extra_args": ["--repeat-trace", "--micropolygon-pixels", "1000"],
             "timeout_s": 300,
-            "budget_s": 180,
+            "budget_s": 120,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": 64}],

@@ -33,7 +33,7 @@ EXPERIMENT = {
             "spp": [None],
             "repetitions": 1,
             "timeout_s": 300,
-            "budget_s": 60,
+            "budget_s": 30,
         },
         "full": {
             "scenes": [

@@ -45,7 +45,7 @@ EXPERIMENT = {
             "spp": [None],
             "repetitions": 1,
             "timeout_s": 600,
-            "budget_s": 60,
+            "budget_s": 40,
         },
         "full": {
             "scenes": _FULL_SCENES,

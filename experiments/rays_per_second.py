@@ -32,7 +32,7 @@ EXPERIMENT = {
             "spp": [None],
             "repetitions": 3,
             "timeout_s": 300,
-            "budget_s": 90,
+            "budget_s": 60,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": 64}],
