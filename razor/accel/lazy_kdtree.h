@@ -141,10 +141,11 @@ class LazyKdTree {
   template <int W>
   struct Packet {
     static_assert(W >= 1 && W <= 32);
+    // Zeroed: the walk's vector steps read all W lanes, lanes past `count` included.
     int count = 0;
-    float origin[3][W], inverse[3][W], direction[3][W];
-    float tMin[W], tMax[W];
-    float limit[W];  // per lane: tMax, then the closest hit so far
+    float origin[3][W]{}, inverse[3][W]{}, direction[3][W]{};
+    float tMin[W]{}, tMax[W]{};
+    float limit[W]{};  // per lane: tMax, then the closest hit so far
   };
   struct PacketCounters {
     uint64_t packets = 0, nodes = 0, activeLanes = 0;  // active lanes summed over visited nodes
