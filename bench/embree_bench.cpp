@@ -3,20 +3,24 @@
 //    scene graph: rebuild (LOW and MEDIUM quality) against refit, tessellation included, and the
 //    trace speed of the tree each leaves (a refit tree is the first frame's tree stretched).
 //  - BM_EmbreeRays: rtcIntersect1 / rtcIntersect8 / rtcIntersect16 (and rtcOccluded1 / 16) on the
-//    very same rays and triangles, beside the engines' Accelerator::intersect (Embree's, with the
-//    SurfaceHit it makes, and Razor's multiresolution engine) on those rays.
-// Run: build/razor_bench --benchmark_filter=Embree --benchmark_min_time=1
+//    very same rays and triangles, beside the engines' Accelerator::intersect and intersectPacket
+//    (Embree's, with the SurfaceHit it makes, and Razor's multiresolution engine) on those rays,
+//    and Razor's occluded / occludedPacket on the same shadow rays (BM_RazorRaysShadow).
+// Run: build/razor_bench --benchmark_filter='Embree|Engine|Razor' --benchmark_min_time=1
 #include <benchmark/benchmark.h>
 
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <memory>
 #include <random>
 #include <vector>
 
 #include "razor/accel/embree_engine.h"
+#include "razor/core/config.h"
 #include "razor/render/camera.h"
 #include "razor/scene/generators.h"
+#include "razor/shade/secondary_rays.h"
 
 namespace razor {
 namespace {
@@ -41,10 +45,12 @@ struct BenchScene {
 };
 
 // Camera rays in 4x4 pixel blocks (a 16-wide packet is one block, an 8-wide one half of it),
-// and one shadow ray from each camera hit to a random point of the first quad light.
+// and one shadow ray from each camera hit to a random point of the first quad light, with the
+// differential the integrator gives such a ray (for Razor's level of detail).
+constexpr int kBlockRays = 16;
 struct RaySet {
   std::vector<Ray> camera, shadow;
-  std::vector<RayDifferential> diffs;
+  std::vector<RayDifferential> diffs, shadowDiffs;
 };
 
 RaySet makeRays(const BenchScene& b, const EmbreeEngine& engine) {
@@ -71,6 +77,7 @@ RaySet makeRays(const BenchScene& b, const EmbreeEngine& engine) {
             s.tMin = 0;
             s.tMax = 1 - 1e-4f;
             set.shadow.push_back(s);
+            set.shadowDiffs.push_back(areaLightDifferential(RayScale(ray, diff).at(hit.t), light.edge0, light.edge1));
           }
         }
   return set;
@@ -135,7 +142,7 @@ void BM_EmbreeRaysCamera(benchmark::State& state) {
       }
     } else {
       context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-      int valid[16];
+      alignas(64) int valid[16];  // Embree loads the 16-wide mask as one aligned vector
       if (width == 8) {
         for (size_t i = 0; i + 8 <= rays.size(); i += 8) {
           RTCRayHit8 p;
@@ -177,7 +184,7 @@ void BM_EmbreeRaysShadow(benchmark::State& state) {
         blocked += ray.tfar < 0;
       }
     } else {
-      int valid[16];
+      alignas(64) int valid[16];  // Embree loads the 16-wide mask as one aligned vector
       for (size_t i = 0; i + 16 <= rays.size(); i += 16) {
         RTCRayHit16 p;
         fillPacket<16>(&rays[i], &p, valid);
@@ -191,34 +198,110 @@ void BM_EmbreeRaysShadow(benchmark::State& state) {
 }
 BENCHMARK(BM_EmbreeRaysShadow)->Arg(0)->Arg(16)->Unit(benchmark::kMillisecond);
 
-// The same camera rays through the renderer's interface: Embree's engine (rtcIntersect1 plus the
-// SurfaceHit) and Razor's multiresolution engine (0: Embree, 1: Razor). Razor's lazy engine
-// builds what the rays need inside the first pass; later passes reuse it (trace only).
+// Razor's multiresolution engine (adaptive LOD) on the fixture's frame, its packets `packetWidth`
+// lanes wide (FrameContext::packetWidth; 1: every ray alone). The
+// lazy engine builds what the rays need in a first pass here, so the timed passes trace only.
+std::unique_ptr<FrameEngine> warmRazorEngine(const Fixture& f, int packetWidth) {
+  FrameContext context = f.scene->context();
+  context.packetWidth = packetWidth;
+  std::unique_ptr<FrameEngine> razor = makeMultiresFrameEngine(true);
+  razor->beginFrame(f.scene->scene, context);
+  SurfaceHit hit;
+  for (size_t i = 0; i < f.rays.camera.size(); ++i) razor->intersect(f.rays.camera[i], f.rays.diffs[i], &hit);
+  for (size_t i = 0; i < f.rays.shadow.size(); ++i) razor->occluded(f.rays.shadow[i], f.rays.shadowDiffs[i]);
+  return razor;
+}
+
+// Embree's engine on the fixture's frame, tracing intersectPacket as `packets` says.
+std::unique_ptr<FrameEngine> embreeEngine(const Fixture& f, EmbreePackets packets) {
+  EmbreeSettings settings;
+  settings.packets = packets;
+  auto embree = std::make_unique<EmbreeEngine>(settings);
+  embree->beginFrame(f.scene->scene, f.scene->context());
+  return embree;
+}
+
+// BM_EngineRaysCamera's argument: the engine and the call that traces the camera rays.
+enum CameraCall : int {
+  kEmbreeSingle = 0,    // Embree's engine, intersect(): rtcIntersect1 plus the SurfaceHit
+  kRazorSingle = 1,     // Razor's engine, intersect()
+  kRazorPacket = 2,     // Razor's engine, intersectPacket() per 4x4 block, packets of config::kPacketWidth
+  kEmbreeHybrid = 3,    // Embree's engine, intersectPacket() per block: rtcIntersect16, hybrid walk
+  kEmbreeCoherent = 4,  // the same, coherent (a few ulps off rtcIntersect1, see EmbreePackets)
+};
+
+// The same camera rays through the renderer's interface, one ray at a time or one 4x4 block of
+// pixels (16 rays) at a time, as the renderer's camera packets trace them.
 void BM_EngineRaysCamera(benchmark::State& state) {
   tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
   Fixture& f = Fixture::get();
-  std::unique_ptr<FrameEngine> razor;
-  const Accelerator* engine = f.engine.get();
-  if (state.range(0) == 1) {
-    razor = makeMultiresFrameEngine(true);
-    razor->beginFrame(f.scene->scene, f.scene->context());
-    engine = razor.get();
-    SurfaceHit hit;
-    for (size_t i = 0; i < f.rays.camera.size(); ++i) engine->intersect(f.rays.camera[i], f.rays.diffs[i], &hit);
-  }
+  const auto call = CameraCall(state.range(0));
+  std::unique_ptr<FrameEngine> own;
+  if (call == kRazorSingle) own = warmRazorEngine(f, 1);
+  if (call == kRazorPacket) own = warmRazorEngine(f, config::kPacketWidth);
+  if (call == kEmbreeHybrid) own = embreeEngine(f, EmbreePackets::Hybrid);
+  if (call == kEmbreeCoherent) own = embreeEngine(f, EmbreePackets::Coherent);
+  const Accelerator* engine = own ? own.get() : f.engine.get();
+  const bool packets = call == kRazorPacket || call == kEmbreeHybrid || call == kEmbreeCoherent;
+  const std::vector<Ray>& rays = f.rays.camera;
   uint64_t hits = 0;
   for (auto _ : state) {
-    SurfaceHit hit;
-    for (size_t i = 0; i < f.rays.camera.size(); ++i) hits += engine->intersect(f.rays.camera[i], f.rays.diffs[i], &hit);
+    if (packets) {
+      for (size_t i = 0; i < rays.size(); i += kBlockRays) {  // whole blocks: the film is 4-aligned
+        SurfaceHit blockHits[kBlockRays];
+        bool found[kBlockRays];
+        engine->intersectPacket(&rays[i], &f.rays.diffs[i], kBlockRays, blockHits, found);
+        for (bool h : found) hits += h;
+      }
+    } else {
+      SurfaceHit hit;
+      for (size_t i = 0; i < rays.size(); ++i) hits += engine->intersect(rays[i], f.rays.diffs[i], &hit);
+    }
   }
   benchmark::DoNotOptimize(hits);
-  state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * f.rays.camera.size()), benchmark::Counter::kIsRate);
-  if (razor) {
+  state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * rays.size()), benchmark::Counter::kIsRate);
+  if (call == kRazorSingle || call == kRazorPacket) {
     FrameStats stats;
-    razor->endFrame(&stats);
+    own->endFrame(&stats);
   }
 }
-BENCHMARK(BM_EngineRaysCamera)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_EngineRaysCamera)
+    ->Arg(kEmbreeSingle)
+    ->Arg(kRazorSingle)
+    ->Arg(kRazorPacket)
+    ->Arg(kEmbreeHybrid)
+    ->Arg(kEmbreeCoherent)
+    ->Unit(benchmark::kMillisecond);
+
+// Razor's engine on BM_EmbreeRaysShadow's shadow rays, any hit. Argument: 0, occluded() one ray
+// at a time; 4, 8 or 16, occludedPacket() on groups of 16 rays with the engine's packets that
+// many lanes wide. `blocked`: the share of the rays found blocked (the same for every argument).
+void BM_RazorRaysShadow(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  Fixture& f = Fixture::get();
+  const int packetWidth = int(state.range(0));
+  const std::unique_ptr<FrameEngine> razor = warmRazorEngine(f, packetWidth == 0 ? 1 : packetWidth);
+  const std::vector<Ray>& rays = f.rays.shadow;
+  const std::vector<RayDifferential>& diffs = f.rays.shadowDiffs;
+  uint64_t blocked = 0;
+  for (auto _ : state) {
+    if (packetWidth == 0) {
+      for (size_t i = 0; i < rays.size(); ++i) blocked += razor->occluded(rays[i], diffs[i]);
+    } else {
+      for (size_t i = 0; i < rays.size(); i += kBlockRays) {
+        const int count = int(std::min(rays.size() - i, size_t(kBlockRays)));
+        bool groupBlocked[kBlockRays];
+        razor->occludedPacket(&rays[i], &diffs[i], count, groupBlocked);
+        for (int k = 0; k < count; ++k) blocked += groupBlocked[k];
+      }
+    }
+  }
+  state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * rays.size()), benchmark::Counter::kIsRate);
+  state.counters["blocked"] = double(blocked) / double(std::max<uint64_t>(1, state.iterations() * rays.size()));
+  FrameStats stats;
+  razor->endFrame(&stats);
+}
+BENCHMARK(BM_RazorRaysShadow)->Arg(0)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
 
 // One frame's update of the animated Courtyard: 0 rebuild at LOW, 1 rebuild at MEDIUM, 2 refit
 // (the first frame built outside the loop). Each iteration moves to the next frame (animate

@@ -6,7 +6,10 @@ balanced and high on Courtyard and Forest. The thread list is "scaling": 1, 2, 4
 and including the number of usable cores of the machine running the jobs, computed at run time,
 so the same command measures more cores on a larger machine. The paper reports speedups of
 6.21-7.17 on 8 cores at balanced and high, and lower at fast (each core rebuilds the upper
-kD-tree levels). The full preset's Courtyard64 at 1 thread also gives the rays/s-per-core
+kD-tree levels). Both ways of sharing the lazy kD-tree run (issue 4 item 2): `full`, one
+tree all threads expand together, and `per_thread_trees`, a tree per thread as the paper's
+system had; their speedups side by side show what the per-thread trees' repeated expansions
+cost. The full preset's Courtyard64 at 1 thread also gives the rays/s-per-core
 figure (paper: 1.3M rays/s, 72 rays/pixel).
 
 Modelled (razorlab/analysis.py, speedup_model; every model column of the CSV, line of the
@@ -40,11 +43,12 @@ records host_other_busy_cores (the cores other processes kept busy during the jo
 /proc/stat less the renderer's own CPU time); the report and the figure say when it was high.
 
 Expected wall time on a 2-core machine (threads 1 and 2):
-  quick: 2 scenes x 3 qualities x 2 thread counts x 3 repetitions = 36 jobs at 128x128;
-         fast and balanced under 2 s a job, high 2-5 s        -> about 70 s (measured: 68 s)
-  full:  2 scenes x 3 qualities x 2 thread counts x 3 repetitions = 36 jobs at 1024x1024,
-         Courtyard64 at high on one core several minutes a job          -> about 1.5-3 hours
-         (on 8 cores: 4 thread counts, 72 jobs; on 16 cores: 5 thread counts, 90 jobs)
+  quick: 2 scenes x 2 variants x 3 qualities x 2 thread counts x 2 repetitions = 48 jobs at
+         128x128; fast and balanced under 2 s a job, high 2-5 s   -> about 90 s (one variant
+         and 3 repetitions measured 68 s)
+  full:  2 scenes x 2 variants x 3 qualities x 2 thread counts x 3 repetitions = 72 jobs at 1024x1024,
+         Courtyard64 at high on one core several minutes a job          -> about 3-6 hours
+         (on 8 cores: 4 thread counts, 144 jobs; on 16 cores: 5 thread counts, 180 jobs)
 """
 
 EXPERIMENT = {
@@ -58,26 +62,26 @@ EXPERIMENT = {
         "quick": {
             "scenes": [{"name": "courtyard", "size": 2}, {"name": "forest", "size": 1}],
             "frames": [0],
-            "variants": ["full"],
+            "variants": ["full", "per_thread_trees"],
             "qualities": ["fast", "balanced", "high"],
             "threads": "scaling",
             "resolutions": [[128, 128]],
             "spp": [None],
-            "repetitions": 3,
+            "repetitions": 2,
             "timeout_s": 300,
-            "budget_s": 90,
+            "budget_s": 120,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": 64}, {"name": "forest", "size": 1}],
             "frames": [0],
-            "variants": ["full"],
+            "variants": ["full", "per_thread_trees"],
             "qualities": ["fast", "balanced", "high"],
             "threads": "scaling",
             "resolutions": [[1024, 1024]],
             "spp": [None],
             "repetitions": 3,
             "timeout_s": 3600,
-            "budget_s": 10800,
+            "budget_s": 21600,
         },
     },
 }

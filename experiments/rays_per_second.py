@@ -5,15 +5,17 @@ Embree tracer's only change is visibility), so rays/s compares the engines. Two 
   trace only      rays_total / time_trace_s (time inside visibility queries; Razor's lazy
                   builds happen inside them and count)
   with build      rays_total / time_total_s (the frame's tessellation and BVH build included)
-per core = divided by the thread count. Variants: full (Razor), embree (Embree, a LOW-quality
+per core = divided by the thread count. Variants: full (Razor, SIMD packets), single_ray (Razor,
+every ray alone: what the packets gain), embree (Embree, a LOW-quality
 rebuild every frame) and embree_refit (refit from frame to frame; a one-frame job is a full build
-at refit quality). The paper's
+at refit quality); where Razor traces packets the Embree tracer hands camera rays to
+rtcIntersect16 (coherent) too. The paper's
 Courtyard64 figure is 1.3M rays/s on one core at 1024 x 1024, 72 rays/pixel (2007 hardware).
 
 A timing experiment: jobs run one at a time, repetitions are the outer loop, medians of 3.
 Expected wall time on a 2-core machine:
-  quick: courtyard size 2 at 256 x 256, balanced, 1 thread, 3 variants x 3 reps -> about 1 minute
-  full:  Courtyard64 at 1024 x 1024, balanced, 1 thread, 3 variants x 3 reps   -> about 30-60 minutes
+  quick: courtyard size 2 at 256 x 256, balanced, 1 thread, 4 variants x 3 reps -> about 80 s
+  full:  Courtyard64 at 1024 x 1024, balanced, 1 thread, 4 variants x 3 reps   -> about 40-80 minutes
 """
 
 EXPERIMENT = {
@@ -25,26 +27,26 @@ EXPERIMENT = {
         "quick": {
             "scenes": [{"name": "courtyard", "size": 2}],
             "frames": [0],
-            "variants": ["full", "embree", "embree_refit"],
+            "variants": ["full", "single_ray", "embree", "embree_refit"],
             "qualities": ["balanced"],
             "threads": [1],
             "resolutions": [[256, 256]],
             "spp": [None],
             "repetitions": 3,
             "timeout_s": 300,
-            "budget_s": 60,
+            "budget_s": 80,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": 64}],
             "frames": [0],
-            "variants": ["full", "embree", "embree_refit"],
+            "variants": ["full", "single_ray", "embree", "embree_refit"],
             "qualities": ["balanced"],
             "threads": [1],
             "resolutions": [[1024, 1024]],
             "spp": [None],
             "repetitions": 3,
             "timeout_s": 3600,
-            "budget_s": 3600,
+            "budget_s": 4800,
         },
     },
 }

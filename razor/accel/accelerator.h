@@ -45,6 +45,14 @@ class Accelerator {
   virtual void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const {
     for (int i = 0; i < count; ++i) blocked[i] = occluded(rays[i], diffs[i]);
   }
+  // The closest hit of each of `count` rays (found[i], hits[i] where found), e.g. the camera
+  // rays of a block of pixels. Engines that trace packets override it; the answers equal
+  // intersect() ray by ray (Razor's bit for bit; Embree's coherent packets hit the same
+  // primitive but may round t and the barycentrics a few ulps differently, EmbreePackets).
+  virtual void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                               bool* found) const {
+    for (int i = 0; i < count; ++i) found[i] = intersect(rays[i], diffs[i], &hits[i]);
+  }
 };
 
 // Componentwise 1 / direction; a zero component gives +-infinity, as slab tests need.

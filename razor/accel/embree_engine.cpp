@@ -463,6 +463,22 @@ void toRtcRay(const Ray& ray, RTCRay* r) {
   r->flags = 0;
 }
 
+// Lane i of an N-wide ray packet (rtcore_ray.h only reads lanes: rtcGetRayFromRayN).
+void copyRayToRayN(const RTCRay& r, RTCRayN* rays, unsigned n, unsigned i) {
+  RTCRayN_org_x(rays, n, i) = r.org_x;
+  RTCRayN_org_y(rays, n, i) = r.org_y;
+  RTCRayN_org_z(rays, n, i) = r.org_z;
+  RTCRayN_tnear(rays, n, i) = r.tnear;
+  RTCRayN_dir_x(rays, n, i) = r.dir_x;
+  RTCRayN_dir_y(rays, n, i) = r.dir_y;
+  RTCRayN_dir_z(rays, n, i) = r.dir_z;
+  RTCRayN_time(rays, n, i) = r.time;
+  RTCRayN_tfar(rays, n, i) = r.tfar;
+  RTCRayN_mask(rays, n, i) = r.mask;
+  RTCRayN_id(rays, n, i) = r.id;
+  RTCRayN_flags(rays, n, i) = r.flags;
+}
+
 }  // namespace
 
 bool EmbreeEngine::intersect(const Ray& ray, const RayDifferential&, SurfaceHit* hit) const {
@@ -477,6 +493,36 @@ bool EmbreeEngine::intersect(const Ray& ray, const RayDifferential&, SurfaceHit*
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
   *hit = surfaceHit(rh);
   return true;
+}
+
+void EmbreeEngine::intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                                   bool* found) const {
+  if (settings_.packets == EmbreePackets::Off) return Accelerator::intersectPacket(rays, diffs, count, hits, found);
+  constexpr int kLanes = 16;  // one 4x4 block of camera rays
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  if (settings_.packets == EmbreePackets::Coherent) context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  for (int first = 0; first < count; first += kLanes) {
+    const int n = std::min(kLanes, count - first);
+    RTCRayHit16 packet;
+    RTCRayHitN* lanes = reinterpret_cast<RTCRayHitN*>(&packet);
+    alignas(64) int valid[kLanes];  // Embree loads the mask as one aligned vector
+    for (int k = 0; k < kLanes; ++k) {
+      // Lanes past the rays, and rays Embree does not take, stay off (and miss, as in intersect()).
+      RTCRay ray{};
+      valid[k] = k < n && validRay(rays[first + k]) ? -1 : 0;
+      if (valid[k]) toRtcRay(rays[first + k], &ray);
+      copyRayToRayN(ray, RTCRayHitN_RayN(lanes, kLanes), kLanes, k);
+      RTCHitN_geomID(RTCRayHitN_HitN(lanes, kLanes), kLanes, k) = RTC_INVALID_GEOMETRY_ID;
+      RTCHitN_instID(RTCRayHitN_HitN(lanes, kLanes), kLanes, k, 0) = RTC_INVALID_GEOMETRY_ID;
+    }
+    rtcIntersect16(valid, scene_, &context, &packet);
+    for (int k = 0; k < n; ++k) {
+      const RTCRayHit rh = rtcGetRayHitFromRayHitN(lanes, kLanes, k);
+      found[first + k] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+      if (found[first + k]) hits[first + k] = surfaceHit(rh);
+    }
+  }
 }
 
 bool EmbreeEngine::occluded(const Ray& ray, const RayDifferential&) const {

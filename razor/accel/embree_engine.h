@@ -40,12 +40,25 @@ class CatmullClarkMesh;
 enum class EmbreeGeometry { Tessellated, Subdivision };
 enum class EmbreeUpdate { Rebuild, Refit };
 
+// How intersectPacket traces a packet (up to 16 rays, e.g. a 4x4 block of camera rays).
+enum class EmbreePackets {
+  Off,       // one rtcIntersect1 per ray (Accelerator's loop)
+  // rtcIntersect16, incoherent: Embree's hybrid walk, packets that thin out go on ray by ray.
+  // The hits equal rtcIntersect1's bit for bit (tested), as Accelerator::intersectPacket asks.
+  Hybrid,
+  // rtcIntersect16, coherent: the whole packet walks one frustum (faster on camera rays). Embree's
+  // packet kernels round differently: t, u and v may differ from rtcIntersect1's by a few ulps
+  // (the same primitive is hit), so images differ in the last bits from single rays.
+  Coherent,
+};
+
 struct EmbreeSettings {
   EmbreeGeometry geometry = EmbreeGeometry::Tessellated;
   EmbreeUpdate update = EmbreeUpdate::Rebuild;
   RTCBuildQuality quality = RTC_BUILD_QUALITY_LOW;  // what Embree advises for per-frame rebuilds
   bool robust = true;
   bool compact = false;  // RTC_SCENE_FLAG_COMPACT (less memory, slower rays)
+  EmbreePackets packets = EmbreePackets::Off;  // Hybrid where the variant traces ray packets
 };
 
 class EmbreeEngine final : public FrameEngine {
@@ -61,6 +74,8 @@ class EmbreeEngine final : public FrameEngine {
   const char* name() const override;
   bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
+  void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                       bool* found) const override;
 
   // For benchmarks and tests: the committed Embree scene of the frame, the tessellation behind
   // its quad geometry, and what the last beginFrame did.

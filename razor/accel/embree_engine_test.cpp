@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <random>
 
 #include "razor/accel/grid_kdtree.h"
@@ -219,6 +220,114 @@ TEST(EmbreeEngine, BadRaysMissQuietly) {
   ray.direction = Vec3f(0, 0, 0);
   EXPECT_FALSE(embree.intersect(ray, {}, &hit));
   EXPECT_FALSE(embree.occluded(ray, {}));
+}
+
+namespace {
+
+template <typename T>
+bool sameBits(const T& a, const T& b) {
+  return std::memcmp(&a, &b, sizeof(T)) == 0;
+}
+
+// Field by field (SurfaceHit has padding), bit for bit.
+void expectSameHit(const SurfaceHit& a, const SurfaceHit& b) {
+  EXPECT_TRUE(sameBits(a.t, b.t)) << a.t << " " << b.t;
+  EXPECT_TRUE(sameBits(a.position, b.position));
+  EXPECT_TRUE(sameBits(a.positionError, b.positionError));
+  EXPECT_TRUE(sameBits(a.lodSlack, b.lodSlack));
+  EXPECT_TRUE(sameBits(a.geometricNormal, b.geometricNormal));
+  EXPECT_TRUE(sameBits(a.shadingNormal, b.shadingNormal));
+  EXPECT_TRUE(sameBits(a.uv, b.uv));
+  EXPECT_EQ(a.material, b.material);
+  EXPECT_EQ(a.lattice, b.lattice);
+  EXPECT_TRUE(sameBits(a.vertex, b.vertex));
+  EXPECT_TRUE(sameBits(a.barycentric, b.barycentric));
+  EXPECT_TRUE(sameBits(a.blend, b.blend));
+}
+
+// Camera rays in 4x4 pixel blocks (coherent), rays in random directions from random points of
+// the scene (incoherent) and rays Embree does not take (at 21 and 22).
+void packetTestRays(const Rig& rig, int width, std::vector<Ray>* rays, std::vector<RayDifferential>* diffs) {
+  for (int by = 0; by < width; by += 4)
+    for (int bx = 0; bx < width; bx += 4)
+      for (int y = by; y < by + 4; ++y)
+        for (int x = bx; x < bx + 4; ++x) {
+          rays->emplace_back();
+          diffs->emplace_back();
+          rig.camera.generate(x + 0.5f, y + 0.5f, &rays->back(), &diffs->back());
+        }
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> U(0.f, 1.f);
+  const Bounds3f bounds = rig.scene.bounds();
+  for (int k = 0; k < 2000; ++k) {
+    Ray ray;
+    ray.origin = bounds.lower + (bounds.upper - bounds.lower) * Vec3f(U(rng), U(rng), U(rng));
+    ray.direction = Vec3f(U(rng) - 0.5f, U(rng) - 0.5f, U(rng) - 0.5f);
+    rays->push_back(ray);
+    diffs->emplace_back();
+  }
+  Ray bad;
+  bad.origin = Vec3f(std::numeric_limits<float>::quiet_NaN(), 0, 0);
+  rays->insert(rays->begin() + 21, bad);
+  bad.origin = rig.scene.camera.eye;
+  bad.direction = Vec3f(0.f);
+  rays->insert(rays->begin() + 22, bad);
+  diffs->insert(diffs->begin() + 21, 2, RayDifferential{});
+}
+
+// intersectPacket against intersect() (rtcIntersect1) ray by ray, in packets of 1 to 40 rays (a
+// partial packet, several rtcIntersect16 calls). Hybrid packets must give the very same hits;
+// coherent ones the same hits up to the rounding of Embree's packet kernels.
+void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geometry, EmbreePackets packets) {
+  SCOPED_TRACE(testing::Message() << name << (packets == EmbreePackets::Coherent ? " coherent" : " hybrid"));
+  const int width = 64;
+  Rig rig(name, 1, width);
+  EmbreeSettings settings;
+  settings.geometry = geometry;
+  settings.packets = packets;
+  EmbreeEngine embree(settings);
+  embree.beginFrame(rig.scene, rig.context(width));
+  std::vector<Ray> rays;
+  std::vector<RayDifferential> diffs;
+  packetTestRays(rig, width, &rays, &diffs);
+  const int counts[] = {16, 23, 5, 1, 40, 16, 9};
+  int hits = 0;
+  for (size_t first = 0, c = 0; first < rays.size(); first += counts[c], c = (c + 1) % std::size(counts)) {
+    const int count = int(std::min(rays.size() - first, size_t(counts[c])));
+    SurfaceHit packetHits[40];
+    bool found[40];
+    embree.intersectPacket(&rays[first], &diffs[first], count, packetHits, found);
+    for (int k = 0; k < count; ++k) {
+      SurfaceHit hit;
+      const bool single = embree.intersect(rays[first + k], diffs[first + k], &hit);
+      ASSERT_EQ(found[k], single) << "ray " << first + k;
+      if (!single) continue;
+      ++hits;
+      SCOPED_TRACE(testing::Message() << "ray " << first + k);
+      const SurfaceHit& p = packetHits[k];
+      if (packets == EmbreePackets::Hybrid) {
+        expectSameHit(p, hit);
+      } else {
+        EXPECT_NEAR(p.t, hit.t, 1e-6f * hit.t);
+        EXPECT_LE(maxComponent(abs(p.position - hit.position)), 1e-6f * maxComponent(abs(hit.position)));
+        EXPECT_EQ(p.material, hit.material);
+      }
+    }
+  }
+  EXPECT_GT(hits, width * width / 4);
+}
+
+}  // namespace
+
+TEST(EmbreeEngine, PacketsAnswerAsSingleRaysOnQuads) {
+  for (EmbreePackets packets : {EmbreePackets::Hybrid, EmbreePackets::Coherent}) {
+    expectPacketsAnswerAsSingleRays("courtyard", EmbreeGeometry::Tessellated, packets);
+    expectPacketsAnswerAsSingleRays("displacement", EmbreeGeometry::Tessellated, packets);
+  }
+}
+TEST(EmbreeEngine, PacketsAnswerAsSingleRaysOnSubdivisionSurfaces) {
+  for (EmbreePackets packets : {EmbreePackets::Hybrid, EmbreePackets::Coherent})
+    expectPacketsAnswerAsSingleRays("forest", EmbreeGeometry::Subdivision, packets);
 }
 
 }  // namespace razor

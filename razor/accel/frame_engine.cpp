@@ -60,7 +60,9 @@ class MultiresFrameEngine final : public FrameEngine {
     settings.build.lazy = config::kLazyBuild;
     settings.build.hierarchical = config::kHierarchicalBuild;
     settings.build.scan = config::kScanBuild;
-    settings.packetWidth = config::kRayPackets ? config::kPacketWidth : 1;
+    settings.perThreadTrees = config::kPerThreadTrees;
+    const int variantPacketWidth = config::kRayPackets ? config::kPacketWidth : 1;
+    settings.packetWidth = context.packetWidth > 0 ? context.packetWidth : variantPacketWidth;
     engine_.build(scene, settings);
     uniformLevel_ = -1;
     if (!adaptive_) {
@@ -80,7 +82,8 @@ class MultiresFrameEngine final : public FrameEngine {
     stats->kdNodes = ks.nodes;
     stats->kdLeaves = ks.leaves;
     stats->kdMaxDepth = ks.maxDepth;
-    stats->kdSahCost = engine_.tree().sahCost();
+    stats->kdSahCost = ms.sahCost;
+    stats->kdTrees = ms.trees;
     stats->kdExpanded = ks.expanded;
     stats->kdPending = ks.pending;
     stats->kdProxiesOpened = ks.proxiesOpened;
@@ -109,6 +112,10 @@ class MultiresFrameEngine final : public FrameEngine {
   void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override {
     engine_.occludedPacket(rays, diffs, count, blocked);
   }
+  void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                       bool* found) const override {
+    engine_.intersectPacket(rays, diffs, count, hits, found);
+  }
 
  private:
   bool adaptive_;
@@ -120,6 +127,8 @@ class MultiresFrameEngine final : public FrameEngine {
 
 std::unique_ptr<FrameEngine> makeEagerGridEngine() { return std::make_unique<EagerGridEngine>(); }
 
+bool variantRayPackets() { return config::kRayPackets; }
+
 std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive) {
   return std::make_unique<MultiresFrameEngine>(adaptive);
 }
@@ -127,7 +136,8 @@ std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive) {
 std::unique_ptr<FrameEngine> makeFrameEngine() {
 #if RAZOR_EMBREE_ENGINE
   return makeEmbreeFrameEngine({.geometry = config::kEmbreeSubdivision ? EmbreeGeometry::Subdivision : EmbreeGeometry::Tessellated,
-                                .update = config::kEmbreeRefit ? EmbreeUpdate::Refit : EmbreeUpdate::Rebuild});
+                                .update = config::kEmbreeRefit ? EmbreeUpdate::Refit : EmbreeUpdate::Rebuild,
+                                .packets = config::kRayPackets ? EmbreePackets::Coherent : EmbreePackets::Off});
 #endif
   return makeMultiresFrameEngine(config::kAdaptiveLod);
 }

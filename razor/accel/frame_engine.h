@@ -24,6 +24,10 @@ struct FrameContext {
   EdgeTarget edgeTarget;
   // The camera ray through film position (px, py), in pixels (LOD probes).
   std::function<void(float px, float py, Ray* ray, RayDifferential* diff)> cameraRay;
+  // Lanes of the multiresolution engine's ray packets (4, 8 or 16; 1: every ray alone), for
+  // tests and benchmarks of packets in any build; 0: the variant's (config::kPacketWidth;
+  // single_ray: 1).
+  int packetWidth = 0;
 };
 
 class FrameEngine : public Accelerator {
@@ -41,6 +45,10 @@ class FrameEngine : public Accelerator {
 // The engine of this binary's variant (razor/core/config.h): the multiresolution engine with
 // per-ray adaptive level of detail, or at one uniform level (adaptive_lod=0).
 std::unique_ptr<FrameEngine> makeFrameEngine();
+
+// Whether this binary's variant traces ray packets (all but variants/single_ray): the renderer then
+// also hands the engine its camera rays in blocks of pixels.
+bool variantRayPackets();
 
 // The multiresolution engine, adaptive (per-ray LOD) or at one uniform level per frame,
 // whatever the variant (for tests and tools that compare the two in one binary).

@@ -73,8 +73,9 @@ constexpr size_t kParallelExpandThreshold = 4096;
 // Hierarchical: a proxy whose box (clipped to the node) has this share of the node's surface
 // area or more is opened before any split is chosen.
 constexpr float kBigProxy = 0.5f;
-// The empty bonus needs the empty child to span this share of the node's extent on the axis.
-constexpr float kMinEmptyShare = 0.02f;
+// The empty bonus needs the empty child to take this share of the node's surface area away
+// from the full child (see cost()).
+constexpr float kMinEmptyAreaShare = 0.02f;
 
 }  // namespace
 
@@ -166,11 +167,15 @@ struct LazyKdTree::Builder {
     const float invArea = 1 / box.surfaceArea();
     const float areaBelow = 2 * (d[a1] * d[a2] + (p - box.lower[axis]) * (d[a1] + d[a2]));
     const float areaAbove = 2 * (d[a1] * d[a2] + (box.upper[axis] - p) * (d[a1] + d[a2]));
-    // The empty bonus only for a real piece of empty space: a sliver (as between a proxy's
-    // padded box and its children's) would otherwise look like a 50% gain at every level.
-    const float extent = box.upper[axis] - box.lower[axis];
-    const float empty = below == 0 ? p - box.lower[axis] : above == 0 ? box.upper[axis] - p : 0.f;
-    const float bonus = empty >= kMinEmptyShare * extent && empty > 0 ? opt().emptyBonus : 0.f;
+    // The empty bonus only for a real piece of empty space, judged by the surface area the
+    // full child loses: rays that miss the full child are the ones the cut saves. A sliver (as
+    // between a proxy's padded box and its children's) or any cut across the thin axis of a
+    // flat node (the ground plane's node, where the cut-off slab keeps almost all of the area)
+    // would otherwise look like a 50% gain at every level and spend the depth limit on a
+    // cascade of ever thinner empty slabs.
+    const float fullArea = below == 0 ? areaAbove : above == 0 ? areaBelow : 0.f;
+    const bool emptyCut = (below == 0) != (above == 0);
+    const float bonus = emptyCut && fullArea * invArea <= 1 - kMinEmptyAreaShare ? opt().emptyBonus : 0.f;
     return opt().traversalCost +
            opt().intersectionCost * (1 - bonus) * (areaBelow * invArea * below + areaAbove * invArea * above);
   }

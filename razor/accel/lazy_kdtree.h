@@ -46,6 +46,7 @@
 #include <string>
 #include <vector>
 
+#include "razor/core/lanes.h"
 #include "razor/core/ray.h"
 #include "razor/geometry/grid.h"
 
@@ -226,12 +227,6 @@ struct LazyKdTodo {
 // As KdTree: widen each side of a plane by a few ulps so that rounding of the plane distance
 // cannot drop a primitive that straddles it.
 constexpr float kLazyPlaneSlack = 2 * gamma(3);
-// W lanes of floats and of int32 comparison results (GCC/Clang vector extensions).
-template <int W>
-struct LaneVectors {
-  typedef float Float __attribute__((vector_size(4 * W)));
-  typedef int32_t Int __attribute__((vector_size(4 * W)));
-};
 }  // namespace detail
 
 template <typename LeafVisitor>
@@ -306,19 +301,15 @@ bool LazyKdTree::occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& t
 template <int W, typename LeafVisitor>
 void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounters* counters) const {
   if (root_ == kNone || p.count <= 0) return;
-  using Mask = uint32_t;
-  // Per-lane steps are W-wide vector operations (GCC/Clang vector extensions: one instruction
-  // per step on SSE, AVX2 or AVX-512 for W = 4, 8, 16); lanes outside the mask compute values
-  // nobody reads.
-  using VF = typename detail::LaneVectors<W>::Float;
-  using VI = typename detail::LaneVectors<W>::Int;
-  auto load = [](const float* x) { VF v; std::memcpy(&v, x, sizeof v); return v; };
-  auto store = [](float* x, VF v) { std::memcpy(x, &v, sizeof v); };
-  auto laneMask = [](VI v) {
-    Mask m = 0;
-    for (int i = 0; i < W; ++i) m |= Mask(v[i] & 1) << i;
-    return m;
-  };
+  // Per-lane steps are W-wide vector operations (core/lanes.h); lanes outside the mask compute
+  // values nobody reads.
+  using L = Lanes<W>;
+  using Mask = typename L::Mask;
+  using VF = typename L::F;
+  using VI = typename L::I;
+  auto load = L::load;
+  auto store = L::store;
+  auto laneMask = L::mask;
   struct Todo {
     uint32_t node;
     Mask mask;
@@ -365,15 +356,15 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
         const VI firstOnly = (tPlane > hi * kUp) | (tPlane <= 0.f) | (tPlane != tPlane);
         const VI secondOnly = ~firstOnly & (tPlane < lo * kDown);
         const VI both = ~firstOnly & ~secondOnly;
-        const VF firstMax = both ? tPlane * kUp : hi;
-        const VF secondMin = both ? tPlane * kDown : lo;
-        const Mask toBelow = mask & laneMask(belowFirst ? ~secondOnly : ~firstOnly);
-        const Mask toAbove = mask & laneMask(belowFirst ? ~firstOnly : ~secondOnly);
+        const VF firstMax = L::select(both, tPlane * kUp, hi);
+        const VF secondMin = L::select(both, tPlane * kDown, lo);
+        const Mask toBelow = mask & laneMask(L::select(belowFirst, ~secondOnly, ~firstOnly));
+        const Mask toAbove = mask & laneMask(L::select(belowFirst, ~firstOnly, ~secondOnly));
         alignas(64) float belowMin[W], belowMax[W], aboveMin[W], aboveMax[W];
-        store(belowMin, belowFirst ? lo : secondMin);
-        store(belowMax, belowFirst ? firstMax : hi);
-        store(aboveMin, belowFirst ? secondMin : lo);
-        store(aboveMax, belowFirst ? hi : firstMax);
+        store(belowMin, L::select(belowFirst, lo, secondMin));
+        store(belowMax, L::select(belowFirst, firstMax, hi));
+        store(aboveMin, L::select(belowFirst, secondMin, lo));
+        store(aboveMax, L::select(belowFirst, hi, firstMax));
         const int votes = 2 * std::popcount(mask & laneMask(belowFirst)) - std::popcount(mask);
         // The near child of most lanes first; the other waits on the stack.
         const bool belowNow = toBelow && (votes >= 0 || !toAbove);

@@ -71,18 +71,24 @@ struct MultiresSettings {
   // for 22 shapes at 1/16). On shadow_wall 1/16 makes 12% more micropolygons than 1/64.
   float segmentOverlap = 1.f / 16;
   LodMode mode = LodMode::Geomorph;
-  // Rays per packet in occludedPacket (4, 8 or 16: the kD walk fetches each node once for all
-  // lanes); 1: every ray alone (variants/single_ray).
+  // Rays per packet in occludedPacket and intersectPacket (4, 8 or 16: the kD walk fetches
+  // each node once for all lanes, the patch tests run W lanes at a time); 1: every ray alone.
   int packetWidth = 8;
   // How the frame's kD-tree is built (lazy, hierarchical, scan; the variant's switches).
   KdBuildOptions build;
+  // Lazy builds: every thread walks (and expands) a kD-tree of its own, as the paper's 2007
+  // system did, instead of the one tree all threads share (lazy_kdtree.h says why shared is the
+  // default). Lattices stay shared either way. Eager builds always share their one tree.
+  bool perThreadTrees = false;
 };
 
 struct MultiresStats {
   uint64_t basePatches = 0;
   double secondsBuild = 0;  // what build() did before the first ray (all of the tree, if eager)
   // The kD-tree and its hierarchy, so far (lazy: what rays reached):
-  LazyKdStats tree;
+  LazyKdStats tree;  // per-thread trees: summed over the threads' trees (maxDepth: the deepest)
+  int trees = 1;     // kD-trees walked this frame (per-thread trees: one per thread that traced)
+  double sahCost = 0;  // LazyKdTree::sahCost (per-thread trees: their mean)
   PatchHierarchy::Stats hierarchy;
   // Made lazily during the frame, so far:
   uint64_t patchesTouched = 0;  // patches with any lattice
@@ -125,7 +131,10 @@ class MultiresEngine final : public Accelerator {
 
   bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
+  // Packets of settings().packetWidth rays (multires_packets.cpp); width 1: ray by ray.
   void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override;
+  void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                       bool* found) const override;
   // The closest hit with one level alone (no blend), whatever the mode.
   bool intersectAtLevel(const Ray& ray, int level, SurfaceHit* hit) const;
 
@@ -150,6 +159,7 @@ class MultiresEngine final : public Accelerator {
 
   const LevelSet& levels() const { return levels_; }
   const MultiresSettings& settings() const { return settings_; }
+  // The shared tree (per-thread trees: the root the threads' trees start from, never walked).
   const LazyKdTree& tree() const { return tree_; }
   size_t patchCount() const { return patchCount_; }
   MultiresStats stats() const;
@@ -166,28 +176,36 @@ class MultiresEngine final : public Accelerator {
   struct ThreadData {
     LatticeArena arena;
     LazyKdTree::PacketCounters packets;
+    std::unique_ptr<LazyKdTree> tree;  // per-thread trees: this thread's, started by its first ray
   };
   struct Hit;
   struct RayLod;
   template <bool kAnyHit>
   struct Query;
+  template <int W, bool kAnyHit>
+  struct PacketQuery;
 
   void start(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings, float sceneDiagonal,
              const Scene* scene, const std::vector<const CatmullClarkMesh*>& surfaces);
+  // The kD-tree the calling thread walks: the shared one, or (per-thread trees) its own.
+  const LazyKdTree& treeForThisThread() const;
   const PatchSlots& slotsOf(uint32_t patch) const;
+  bool perThreadTrees() const { return settings_.perThreadTrees && settings_.build.lazy; }
   const Slot& slot(uint32_t patch, int level) const;
   void makeSlot(uint32_t patch, int level, Slot* slot) const;
   int segmentsFor(const Ray& ray, const RayLod& lod, int fixedLevel, LodSegment* out) const;
   template <bool kAnyHit>
   bool trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* hit) const;
   SurfaceHit surfaceHit(const Ray& ray, const Hit& h) const;
-  template <int W>
-  void occludedPackets(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const;
+  // Any hit (result: blocked) or closest hit (result: found, and `hits`), W rays at a time.
+  template <int W, bool kAnyHit>
+  void tracePackets(const Ray* rays, const RayDifferential* diffs, int count, bool* result, SurfaceHit* hits) const;
 
   MultiresSettings settings_;
   LevelSet levels_;
   std::array<double, kMaxLevels> levelScale_{};  // the scale of each level, E_0 / (m 2^l)
   std::array<float, kMaxLevels> levelScale2_{};  // and its square
+  float logE0m_ = 0;                              // log2(E_0 / m)
   std::shared_ptr<const PatchSource> source_;
   std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;  // per mesh, across frames
   size_t patchCount_ = 0;

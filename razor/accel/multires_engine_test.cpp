@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <random>
 #include <thread>
@@ -656,6 +657,127 @@ TEST(MultiresEngine, FourThreadsRacingOnTheSamePatchesGetTheSingleThreadHits) {
   EXPECT_EQ(s1.micropolygons, s4.micropolygons);
   EXPECT_EQ(s1.sharedLattices, s4.sharedLattices);
   EXPECT_EQ(s1.patchesTouched, s4.patchesTouched);
+  EXPECT_EQ(s4.trees, 1);
+
+  // Per-thread trees (the paper's choice): the same hits; four trees, each expanded by its own
+  // thread as far as the rays took it (here every thread traced every ray: four times the
+  // shared tree's nodes), while the lattices stay shared and are made once.
+  MultiresSettings perThread = settings;
+  perThread.perThreadTrees = true;
+  MultiresEngine own;
+  own.build(scene, perThread);
+  const auto c = run(own, 4);
+  for (int k = 0; k < 4; ++k)
+    for (int r = 0; r < rays; ++r) {
+      ASSERT_EQ(a[0][r].t, c[k][r].t) << r;
+      EXPECT_EQ(a[0][r].position, c[k][r].position);
+    }
+  const MultiresStats sp = own.stats();
+  EXPECT_EQ(sp.trees, 4);
+  EXPECT_EQ(sp.tree.nodes, 4 * s1.tree.nodes);
+  EXPECT_EQ(sp.tree.expanded, 4 * s1.tree.expanded);
+  EXPECT_EQ(sp.lattices, s1.lattices);
+  EXPECT_DOUBLE_EQ(sp.sahCost, s1.sahCost);
+  EXPECT_GT(own.memoryBytes(), one.memoryBytes());
+}
+
+// Packets (issue 4 item 5): every width gives every lane exactly the scalar hit (distance,
+// position, normals, uv, the vertices and geomorph weights shading reads) and the scalar any-hit
+// answer, for divergent rays and for coherent bundles like a pixel block's camera rays, on a
+// displaced curved cage where the rays blend level pairs; dead lanes and partial packets
+// included.
+TEST(MultiresEngine, PacketsGiveEveryLaneTheScalarHit) {
+  Scene scene = sceneOf(cubeCage(3, false, 0.15f, 5), Transform::translate(kFarAway), waves(0.04f, 0.9f));
+  MultiresSettings settings;
+  settings.micropolygonPixels = 1;
+  settings.e0 = meanWorldEdge(scene) * 128;
+  std::vector<Ray> rays;
+  std::vector<RayDifferential> diffs;
+  {
+    MultiresEngine probe;
+    probe.build(scene, settings);
+    std::mt19937_64 rng(23);
+    for (int r = 0; r < 3000; ++r) {  // divergent: from inside, every level blend
+      rays.push_back({kFarAway + randomDirection(rng) * 0.1f, randomDirection(rng)});
+      diffs.push_back(testDifferential(rays.back(), 1, probe.levels(), 1, r % 4, rng));
+    }
+    for (int bundle = 0; bundle < 60; ++bundle) {  // coherent: a camera's 4 x 4 pixel block
+      const Vec3f eye = kFarAway + randomDirection(rng) * 6.f, at = kFarAway + randomDirection(rng) * 0.5f;
+      Vec3f e1, e2;
+      coordinateSystem(normalize(at - eye), &e1, &e2);
+      const float pixel = 0.0005f * float(1 + bundle % 6);
+      for (int y = 0; y < 4; ++y)
+        for (int x = 0; x < 4; ++x) {
+          Ray ray{eye, normalize(at - eye) + (e1 * float(x) + e2 * float(y)) * pixel};
+          RayDifferential d;
+          d.dDirectionX = e1 * pixel;
+          d.dDirectionY = e2 * pixel;
+          rays.push_back(ray);
+          diffs.push_back(d);
+        }
+    }
+  }
+  rays[5].direction = Vec3f(0.f);  // dead lanes: no hit, not blocked
+  rays[9].tMax = rays[9].tMin;
+  rays[3001].origin.x = std::numeric_limits<float>::quiet_NaN();
+  // Shadow-ray limits for the any-hit half: about half the rays blocked.
+  std::vector<Ray> shadow = rays;
+  for (size_t r = 0; r < shadow.size(); ++r) shadow[r].tMax = r % 2 ? 0.08f : 12.f;
+
+  MultiresEngine scalar;
+  MultiresSettings single = settings;
+  single.packetWidth = 1;
+  scalar.build(scene, single);
+  std::vector<SurfaceHit> want(rays.size());
+  std::vector<char> wantFound(rays.size()), wantBlocked(rays.size());
+  int found = 0, blocked = 0, blended = 0;
+  for (size_t r = 0; r < rays.size(); ++r) {
+    found += wantFound[r] = scalar.intersect(rays[r], diffs[r], &want[r]);
+    blocked += wantBlocked[r] = scalar.occluded(shadow[r], diffs[r]);
+    if (wantFound[r] && want[r].blend[0] > 0 && want[r].blend[0] < 1) ++blended;
+  }
+  EXPECT_GT(found, 3500);
+  EXPECT_GT(blocked, 1000);
+  EXPECT_LT(blocked, int(rays.size()) - 1000);
+  EXPECT_GT(blended, 300);  // the geomorph path is exercised, not only whole levels
+
+  for (int width : {4, 8, 16}) {
+    MultiresSettings st = settings;
+    st.packetWidth = width;
+    MultiresEngine engine;
+    engine.build(scene, st);
+    for (size_t first = 0; first < rays.size();) {
+      const int n = std::min<int>(int(1 + (first * 5) % 19), int(rays.size() - first));  // uneven batches
+      SurfaceHit hits[19];
+      bool got[19], gotBlocked[19];
+      engine.intersectPacket(&rays[first], &diffs[first], n, hits, got);
+      engine.occludedPacket(&shadow[first], &diffs[first], n, gotBlocked);
+      for (int k = 0; k < n; ++k) {
+        const size_t r = first + size_t(k);
+        ASSERT_EQ(got[k], bool(wantFound[r])) << "width " << width << " ray " << r;
+        ASSERT_EQ(gotBlocked[k], bool(wantBlocked[r])) << "width " << width << " ray " << r;
+        if (!got[k]) continue;
+        const SurfaceHit &a = hits[k], &b = want[r];
+        ASSERT_EQ(a.t, b.t) << "width " << width << " ray " << r;
+        EXPECT_EQ(a.position, b.position);
+        EXPECT_EQ(a.geometricNormal, b.geometricNormal);
+        EXPECT_EQ(a.shadingNormal, b.shadingNormal);
+        EXPECT_EQ(a.uv, b.uv);
+        EXPECT_EQ(a.material, b.material);
+        ASSERT_TRUE(a.lattice && b.lattice);
+        EXPECT_EQ(a.lattice->level, b.lattice->level);  // the same level's lattice (another engine's copy)
+        for (int v = 0; v < 3; ++v) {
+          EXPECT_EQ(a.vertex[v], b.vertex[v]);
+          EXPECT_EQ(a.blend[v], b.blend[v]);
+          EXPECT_EQ(a.barycentric[v], b.barycentric[v]);
+        }
+      }
+      first += size_t(n);
+    }
+    const MultiresStats ms = engine.stats();
+    EXPECT_EQ(ms.packetWidth, width);
+    EXPECT_GT(double(ms.packetActiveLanes) / (double(ms.packetNodes) * width), 1.0 / width);
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -40,12 +40,20 @@
 #ifndef RAZOR_SPLIT_SHADING
 #define RAZOR_SPLIT_SHADING 1
 #endif
-// SIMD ray packets (issue 4, variants/ray_packets): one point's shadow and AO rays walk the
-// kD-tree together, as many lanes as the instruction set has (16 with AVX-512, 8 with AVX2,
-// else 4). Off by default: measured side by side, packets do not pay yet (README "Ray packets"),
-// so the full variant traces single rays and ray_packets is the ablation.
+// SIMD ray packets (issue 4 item 5): a 4x4 pixel block's camera rays and one point's shadow and
+// AO rays are traced together, as many lanes as the instruction set has (16 with AVX-512, 8 with
+// AVX2, else 4): the kD walk fetches each node once for all lanes and the patch, lattice and
+// triangle tests run on all lanes at once (accel/multires_packets.cpp). Off (variants/
+// single_ray): every ray alone. The images are the same either way (tested).
 #ifndef RAZOR_RAY_PACKETS
-#define RAZOR_RAY_PACKETS 0
+#define RAZOR_RAY_PACKETS 1
+#endif
+
+// Per-thread kD-trees (issue 4 item 2, variants/per_thread_trees): each thread walks and expands a
+// lazy tree of its own, as the paper's 2007 system did, instead of the one tree all threads
+// share (lazy_kdtree.h says why shared is the default); lattices stay shared.
+#ifndef RAZOR_PER_THREAD_TREES
+#define RAZOR_PER_THREAD_TREES 0
 #endif
 
 // The Embree visibility engine in place of Razor's (variants/embree*: the comparison tracer of
@@ -76,6 +84,10 @@ inline constexpr bool kEmbreeEngine = RAZOR_EMBREE_ENGINE;
 inline constexpr bool kEmbreeSubdivision = RAZOR_EMBREE_SUBDIVISION;
 inline constexpr bool kEmbreeRefit = RAZOR_EMBREE_REFIT;
 inline constexpr bool kRayPackets = RAZOR_RAY_PACKETS;
+inline constexpr bool kPerThreadTrees = RAZOR_PER_THREAD_TREES;
+// Packet lanes: the instruction set's register width in floats. A wider packet is slower, not
+// faster: GCC lowers vector operations wider than the registers piecewise through memory
+// (measured on AVX2: 16 lanes 0.4M camera rays/s against 8 lanes' 2.2M, bench/embree_bench.cpp).
 #if defined(__AVX512F__)
 inline constexpr int kPacketWidth = 16;
 #elif defined(__AVX2__)
@@ -93,7 +105,7 @@ inline constexpr Switch kSwitches[] = {
     {"scan_build", kScanBuild},       {"adaptive_lod", kAdaptiveLod},
     {"split_shading", kSplitShading}, {"embree_engine", kEmbreeEngine},
     {"embree_subdivision", kEmbreeSubdivision}, {"embree_refit", kEmbreeRefit},
-    {"ray_packets", kRayPackets},
+    {"ray_packets", kRayPackets}, {"per_thread_trees", kPerThreadTrees},
 };
 
 // The instruction set this binary was compiled for.

@@ -83,13 +83,15 @@ struct FrameStats {
   int uniformLevel = -1;      // the one level of a uniform-LOD frame; -1 when adaptive
   std::vector<uint64_t> latticesPerLevel;  // grids made per discrete level (multires engines)
   uint64_t kdNodes = 0, kdLeaves = 0, kdMaxDepth = 0;
+  int kdTrees = 1;       // kD-trees walked (per_thread_trees: one per thread that traced)
   double kdSahCost = 0;  // over the nodes built (a lazy node never reached counts as a leaf)
   // Laziness of the frame's kD-tree build (paper 4.2.2): lazy nodes expanded and never reached,
   // proxy openings and the items split searches looked at; scene-graph nodes and per-mesh patch
   // clusters opened (of how many), base patches whose bounds the build computed (of basePatches).
   uint64_t kdExpanded = 0, kdPending = 0, kdProxiesOpened = 0, kdCandidates = 0, kdPrimitiveReferences = 0;
-  // Ray packets (shadow and AO rays of one point): lanes per packet, packets walked, and the
-  // mean share of a packet's lanes still active at the kD nodes it visited (0 without packets).
+  // Ray packets (camera rays of a pixel block, shadow and AO rays of one point): lanes per
+  // packet, packets walked, and the mean share of a packet's lanes still active at the kD nodes
+  // it visited (0 without packets).
   int packetWidth = 1;
   uint64_t packets = 0;
   double packetOccupancy = 0;

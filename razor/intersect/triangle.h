@@ -20,6 +20,7 @@ struct WatertightRay {
   int kx, ky, kz;
   float sx, sy, sz;
 
+  WatertightRay() : origin(0.f), kx(0), ky(1), kz(2), sx(0), sy(0), sz(1) {}  // the ray along +z
   explicit WatertightRay(const Ray& ray) : origin(ray.origin) {
     Vec3f ad = abs(ray.direction);
     kz = maxDimension(ad);

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <optional>
 #include <thread>
 
 #include "razor/core/error.h"
@@ -69,6 +70,100 @@ class ProgressBar {
   std::thread thread_;
 };
 
+// What every pixel sample of a frame shares. Its random numbers are keyed by (pixel of the
+// whole frame, sample, frame), and its camera ray takes the stream's first draws.
+struct PixelSampler {
+  const PinholeCamera& camera;
+  int frameWidth;
+  int strataX, strataY;  // the pixel's samples stratified on this grid
+  bool depthOfField;     // a lens sample per (pixel, sample)
+  uint64_t frameSeed;
+
+  SampleStream stream(int x, int y, int s) const {
+    return SampleStream(uint32_t(y) * uint32_t(frameWidth) + uint32_t(x), uint32_t(s), frameSeed);
+  }
+  // Pixel (x, y)'s camera ray of sample s: its position in the sample's stratum, then the lens.
+  void cameraRay(int x, int y, int s, SampleStream& stream, Ray* ray, RayDifferential* diff) const {
+    const float jx = stream.next(), jy = stream.next();
+    float fx, fy;
+    Stratified2D::sample(s, strataX, strataY, jx, jy, &fx, &fy);
+    if (depthOfField) {
+      const float lu = stream.next(), lv = stream.next();
+      camera.generate(x + fx, y + fy, lu, lv, ray, diff);
+    } else {
+      camera.generate(x + fx, y + fy, ray, diff);
+    }
+  }
+};
+
+// Pixels [x0, x1) x [y0, y1) of the whole frame.
+struct PixelRect {
+  int x0, y0, x1, y1;
+};
+
+// Camera packets: the pixels of a block, row by row, are the lanes of one packet.
+constexpr int kBlockSize = 4;
+static_assert(kTileSize % kBlockSize == 0, "blocks tile a tile");
+
+// Renders pixels of the crop window (its top left corner: left, top) into its image, pixel by
+// pixel or block by block; both give the same image, sample for sample.
+struct WindowRenderer {
+  const Integrator& integrator;
+  const PixelSampler& sampler;
+  int samplesPerPixel;
+  Image* image;
+  int left, top;
+
+  void store(int x, int y, Vec3f sum) const { image->at(x - left, y - top) = sum / float(samplesPerPixel); }
+
+  // Each sample's camera ray traced and shaded alone.
+  void renderPixels(PixelRect rect, ThreadCounters& counters) const {
+    for (int y = rect.y0; y < rect.y1; ++y)
+      for (int x = rect.x0; x < rect.x1; ++x) {
+        Vec3f sum(0.f);
+        for (int s = 0; s < samplesPerPixel; ++s) {
+          SampleStream stream = sampler.stream(x, y, s);
+          Ray ray;
+          RayDifferential diff;
+          sampler.cameraRay(x, y, s, stream, &ray, &diff);
+          sum += integrator.radiance(ray, diff, stream, counters);
+        }
+        store(x, y, sum);
+      }
+  }
+
+  // The tile's blocks of kBlockSize x kBlockSize pixels (partial at the window's edges).
+  void renderBlocks(PixelRect tile, ThreadCounters& counters) const {
+    for (int y = tile.y0; y < tile.y1; y += kBlockSize)
+      for (int x = tile.x0; x < tile.x1; x += kBlockSize)
+        renderBlock({x, y, std::min(x + kBlockSize, tile.x1), std::min(y + kBlockSize, tile.y1)}, counters);
+  }
+
+  // Per sample, the block's camera rays traced as one packet, then each pixel's hit shaded with
+  // the pixel's stream continuing after the camera ray's draws.
+  void renderBlock(PixelRect block, ThreadCounters& counters) const {
+    constexpr int kLanes = kBlockSize * kBlockSize;
+    const int width = block.x1 - block.x0, count = width * (block.y1 - block.y0);
+    Vec3f sums[kLanes];
+    for (int s = 0; s < samplesPerPixel; ++s) {
+      std::optional<SampleStream> streams[kLanes];  // a stream has no empty state
+      Ray rays[kLanes];
+      RayDifferential diffs[kLanes];
+      for (int k = 0; k < count; ++k) {
+        const int x = block.x0 + k % width, y = block.y0 + k / width;
+        streams[k].emplace(sampler.stream(x, y, s));
+        sampler.cameraRay(x, y, s, *streams[k], &rays[k], &diffs[k]);
+      }
+      SurfaceHit hits[kLanes];
+      bool found[kLanes];
+      integrator.traceCameraRays(rays, diffs, count, hits, found, counters);
+      for (int k = 0; k < count; ++k)
+        sums[k] += integrator.shade(rays[k], diffs[k], found[k] ? &hits[k] : nullptr, *streams[k], counters);
+    }
+    for (int k = 0; k < count; ++k) store(block.x0 + k % width, block.y0 + k / width, sums[k]);
+  }
+};
+
 }  // namespace
 
 Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), options_(options) {
@@ -106,9 +201,13 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
     throw Error("micropolygon size {} pixels is out of range (0.01..10000)", settings_.micropolygonPixels);
   if (options.geometricErrorProbes < 0 || options.geometricErrorProbes > 4096)
     throw Error("--geometric-error-probes {} is out of range (0..4096)", options.geometricErrorProbes);
+  if (options.packetWidth != 0 && options.packetWidth != 1 && options.packetWidth != 4 && options.packetWidth != 8 &&
+      options.packetWidth != 16)
+    throw Error("packet width {} is not 1, 4, 8 or 16", options.packetWidth);
   settings_.threads = options.threads > 0 ? options.threads : logicalCores();
   if (options.threads < 0 || options.threads > 1024) throw Error("--threads {} is out of range (1..1024)", options.threads);
   settings_.effects = EffectSet::fromScene(scene);
+  settings_.cameraPackets = options.cameraPackets.value_or(variantRayPackets());
   engine_ = makeFrameEngine();
   settings_.engine = engine_->name();
 }
@@ -136,6 +235,7 @@ FrameResult Renderer::render(int frame) {
   context.micropolygonPixels = settings_.micropolygonPixels;
   context.displacement = settings_.effects.displacement;
   context.threads = settings_.threads;
+  context.packetWidth = options_.packetWidth;
   const float mp = settings_.micropolygonPixels;
   context.edgeTarget = [&camera, mp](const Bounds3f& region) { return mp * camera.pixelWidthNear(region); };
   context.cameraRay = [&camera](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
@@ -197,7 +297,7 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
                            Image* image, ThreadCounters* counters) {
   // Pixels are numbered in the whole frame (so a crop renders exactly the samples of the whole
   // frame there); the tiles cover the crop window.
-  const int width = settings_.width, spp = settings_.samplesPerPixel;
+  const int spp = settings_.samplesPerPixel;
   const int left = settings_.cropX, top = settings_.cropY;
   const int right = left + settings_.cropWidth, bottom = top + settings_.cropHeight;
   const int tilesX = (settings_.cropWidth + kTileSize - 1) / kTileSize;
@@ -205,9 +305,11 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
   // Stratify the pixel samples on the squarest grid the count allows.
   int strataX = int(std::sqrt(float(spp)));
   while (spp % strataX) --strataX;
-  const int strataY = spp / strataX;
-  const bool depthOfField = settings_.effects.depthOfField && camera.aperture() > 0;
-  const uint64_t frameSeed = mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame));
+  const PixelSampler sampler{camera, settings_.width, strataX, spp / strataX,
+                             settings_.effects.depthOfField && camera.aperture() > 0,
+                             mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
+  const WindowRenderer window{integrator, sampler, spp, image, left, top};
+  const bool cameraPackets = settings_.cameraPackets;
   tbb::enumerable_thread_specific<ThreadCounters> perThread;
   ProgressBar progress(options_.progress, tilesX * tilesY);
 
@@ -217,27 +319,9 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
     const uint64_t start = cycleCount();
     for (int tile = range.begin(); tile < range.end(); ++tile) {
       const int x0 = left + (tile % tilesX) * kTileSize, y0 = top + (tile / tilesX) * kTileSize;
-      for (int y = y0; y < std::min(y0 + kTileSize, bottom); ++y)
-        for (int x = x0; x < std::min(x0 + kTileSize, right); ++x) {
-          Vec3f sum(0.f);
-          const uint32_t pixelIndex = uint32_t(y) * uint32_t(width) + uint32_t(x);
-          for (int s = 0; s < spp; ++s) {
-            SampleStream stream(pixelIndex, uint32_t(s), frameSeed);
-            const float jx = stream.next(), jy = stream.next();
-            float fx, fy;
-            Stratified2D::sample(s, strataX, strataY, jx, jy, &fx, &fy);
-            Ray ray;
-            RayDifferential diff;
-            if (depthOfField) {  // a lens sample per (pixel, sample)
-              const float lu = stream.next(), lv = stream.next();
-              camera.generate(x + fx, y + fy, lu, lv, &ray, &diff);
-            } else {
-              camera.generate(x + fx, y + fy, &ray, &diff);
-            }
-            sum += integrator.radiance(ray, diff, stream, local);
-          }
-          image->at(x - left, y - top) = sum / float(spp);
-        }
+      const PixelRect rect{x0, y0, std::min(x0 + kTileSize, right), std::min(y0 + kTileSize, bottom)};
+      if (cameraPackets) window.renderBlocks(rect, local);
+      else window.renderPixels(rect, local);
       progress.step();
     }
     local.busyCycles += cycleCount() - start;

@@ -9,6 +9,7 @@
 #include <string>
 
 #include <memory>
+#include <optional>
 
 #include "razor/accel/frame_engine.h"
 #include "razor/core/stats.h"
@@ -35,6 +36,13 @@ struct RenderOptions {
   // A window of the frame, in pixels (x, y, width, height); width 0: the whole frame. The camera
   // and the level of detail stay those of the whole frame; the image holds the window only.
   std::array<int, 4> crop{0, 0, 0, 0};
+  // Trace each sample's camera rays of a 4x4-pixel block as one packet (Accelerator::
+  // intersectPacket) instead of pixel by pixel; the image is the same. Unset: the variant's
+  // choice (on where it traces ray packets: all but variants/single_ray).
+  std::optional<bool> cameraPackets;
+  // > 0: the lanes of the engine's ray packets (FrameContext::packetWidth: 4, 8 or 16; 1: every
+  // ray alone), over the variant's; for tests of packets in any build.
+  int packetWidth = 0;
 };
 
 // What a frame's settings came to, after the scene, the preset and the options.
@@ -46,6 +54,7 @@ struct ResolvedSettings {
   float micropolygonPixels = 4;
   EffectSet effects;
   std::string engine;  // the visibility engine of this variant
+  bool cameraPackets = false;  // camera rays traced in blocks of pixels (RenderOptions::cameraPackets)
 };
 
 struct FrameResult {

@@ -1,6 +1,7 @@
 #include "razor/render/renderer.h"
 
 #include "razor/core/error.h"
+#include "razor/scene/generators.h"
 
 #include <gtest/gtest.h>
 
@@ -174,6 +175,70 @@ TEST(Renderer, ACropWindowRendersExactlyThoseSamplesOfTheWholeFrame) {
     }
   EXPECT_EQ(part.stats.counters.rays[size_t(RayType::Camera)], 12u * 7u * 2u);
   options.crop = {30, 0, 3, 1};  // past the 32-pixel film
+  EXPECT_THROW(Renderer(scene, options), razor::Error);
+}
+
+// Camera packets (each sample's camera rays of a 4x4-pixel block through one
+// Accelerator::intersectPacket) render the image of single rays bit for bit, with the same rays,
+// for every packet width of the engine. Crop windows whose sides are not multiples of 4 leave
+// partial blocks at every edge; a lens adds its sample's draws to each camera ray.
+TEST(Renderer, CameraPacketsRenderTheImageOfSingleRays) {
+  Scene scene = generateScene("courtyard", {1, 1});
+  struct Case {
+    std::array<int, 4> crop;
+    float aperture;
+    int packetWidth;
+  };
+  for (const Case& c : {Case{{0, 0, 0, 0}, 0.f, 8}, Case{{3, 5, 29, 22}, 0.f, 4}, Case{{1, 2, 7, 3}, 0.05f, 16},
+                        Case{{3, 5, 29, 22}, 0.f, 1}}) {
+    SCOPED_TRACE(testing::Message() << "crop " << c.crop[0] << "," << c.crop[1] << "," << c.crop[2] << ","
+                                    << c.crop[3] << " aperture " << c.aperture << " packet width " << c.packetWidth);
+    scene.camera.aperture = c.aperture;
+    for (CameraKey& key : scene.cameraKeys) key.camera.aperture = c.aperture;  // render(0) poses the camera
+    RenderOptions options;
+    options.threads = 2;
+    options.width = options.height = 40;
+    options.samplesPerPixel = 2;
+    options.quality = "fast";
+    options.crop = c.crop;
+    options.packetWidth = c.packetWidth;
+    options.cameraPackets = false;
+    Renderer single(scene, options);
+    const FrameResult a = single.render(0);
+    options.cameraPackets = true;
+    Renderer packets(scene, options);
+    const FrameResult b = packets.render(0);
+    ASSERT_TRUE(packets.settings().cameraPackets);
+    EXPECT_EQ(packets.settings().effects.depthOfField, c.aperture > 0);
+    ASSERT_EQ(a.image.pixels.size(), b.image.pixels.size());
+    EXPECT_EQ(std::memcmp(a.image.pixels.data(), b.image.pixels.data(), a.image.pixels.size() * sizeof(Vec3f)), 0);
+    const size_t pixels = size_t(packets.settings().cropWidth) * size_t(packets.settings().cropHeight);
+    EXPECT_EQ(b.stats.counters.rays[size_t(RayType::Camera)], pixels * 2);
+    for (size_t type = 0; type < a.stats.counters.rays.size(); ++type)
+      EXPECT_EQ(a.stats.counters.rays[type], b.stats.counters.rays[type]) << "ray type " << type;
+    EXPECT_EQ(a.stats.counters.shadedHits, b.stats.counters.shadedHits);
+    EXPECT_GT(b.stats.counters.traceCycles, 0u);
+  }
+  // Every ray alone (the single_ray variant) against packets everywhere (the full variant's
+  // camera, shadow and AO packets): the same image.
+  scene.camera.aperture = 0;
+  for (CameraKey& key : scene.cameraKeys) key.camera.aperture = 0;
+  RenderOptions options;
+  options.threads = 2;
+  options.width = options.height = 40;
+  options.samplesPerPixel = 2;
+  options.quality = "balanced";
+  options.packetWidth = 1;
+  options.cameraPackets = false;
+  const FrameResult single = Renderer(scene, options).render(0);
+  options.packetWidth = 8;
+  options.cameraPackets = true;
+  const FrameResult packets = Renderer(scene, options).render(0);
+  EXPECT_EQ(std::memcmp(single.image.pixels.data(), packets.image.pixels.data(),
+                        single.image.pixels.size() * sizeof(Vec3f)), 0);
+  EXPECT_EQ(single.stats.packets, 0u);
+  EXPECT_GT(packets.stats.packets, 40u * 40u * 2u / 8u);  // camera packets, then shadow and AO packets
+  options.packetWidth = 3;
   EXPECT_THROW(Renderer(scene, options), razor::Error);
 }
 

@@ -50,6 +50,7 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"kd_leaves", s.kdLeaves},
       {"kd_max_depth", s.kdMaxDepth},
       {"kd_sah_cost", s.kdSahCost},
+      {"kd_trees", s.kdTrees},
       {"kd_expanded", s.kdExpanded},
       {"kd_pending", s.kdPending},
       {"kd_proxies_opened", s.kdProxiesOpened},

@@ -80,12 +80,27 @@ void Integrator::traceOccluded(const ShadowBatch& batch, RayType type, bool* blo
   counters.traceCycles += cycleCount() - start;
 }
 
+void Integrator::traceCameraRays(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                                 bool* found, ThreadCounters& counters) const {
+  counters.rays[size_t(RayType::Camera)] += uint64_t(count);
+  const uint64_t start = cycleCount();
+  accel_.intersectPacket(rays, diffs, count, hits, found);
+  counters.traceCycles += cycleCount() - start;
+}
+
 Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleStream& stream,
                            ThreadCounters& counters, int depth) const {
   SurfaceHit hit;
   const RayType type = depth == 0 ? RayType::Camera : RayType::Reflection;
-  if (!traceClosest(ray, diff, type, &hit, counters)) return scene_.settings.background;
+  const bool found = traceClosest(ray, diff, type, &hit, counters);
+  return shade(ray, diff, found ? &hit : nullptr, stream, counters, depth);
+}
+
+Vec3f Integrator::shade(const Ray& ray, const RayDifferential& diff, const SurfaceHit* traced, SampleStream& stream,
+                        ThreadCounters& counters, int depth) const {
+  if (!traced) return scene_.settings.background;
   counters.shadedHits++;
+  SurfaceHit hit = *traced;  // its geometric normal is turned toward the ray below
 
   const Material& m = scene_.materials[hit.material];
   const Vec3f wo = -normalize(ray.direction);

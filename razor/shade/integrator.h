@@ -42,6 +42,14 @@ class Integrator {
   // Radiance arriving along the ray. `stream` is the (pixel, sample)'s random numbers.
   Vec3f radiance(const Ray& ray, const RayDifferential& diff, SampleStream& stream,
                  ThreadCounters& counters, int depth = 0) const;
+  // Radiance arriving along a ray whose closest hit is already traced (`hit`; null: it missed),
+  // e.g. by traceCameraRays. radiance() is the trace followed by this.
+  Vec3f shade(const Ray& ray, const RayDifferential& diff, const SurfaceHit* hit, SampleStream& stream,
+              ThreadCounters& counters, int depth = 0) const;
+  // The closest hits of `count` camera rays traced together (Accelerator::intersectPacket),
+  // counted and timed as camera rays; shade() each afterwards.
+  void traceCameraRays(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits, bool* found,
+                       ThreadCounters& counters) const;
   // The frame's phase-one results so far (split-phase shading); the cache dies with the
   // Integrator, which the renderer makes per frame.
   const PhaseOneCache& phaseOne() const { return phaseOne_; }

@@ -14,14 +14,16 @@ from fake_razor import SERIAL_FRACTION
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    """The quick preset as on a 4-core machine (threads 1, 2, 4), one repetition."""
+    """The quick preset as on a 4-core machine (threads 1, 2, 4), one repetition, the full variant
+    alone (the model's checks below count one variant's curves)."""
     import dataclasses
 
     from conftest import make_fake_bin
 
     tmp = tmp_path_factory.mktemp("ps")
     exp = spec.load("parallel_speedup")
-    exp = dataclasses.replace(exp, presets={"quick": dataclasses.replace(exp.preset("quick"), repetitions=1)})
+    quick = dataclasses.replace(exp.preset("quick"), repetitions=1, variants=("full",))
+    exp = dataclasses.replace(exp, presets={"quick": quick})
     summary = execute.run_experiment(exp, "quick", make_fake_bin(tmp / "bin", ("full",)), tmp / "results",
                                      nproc=4, progress=False)
     assert summary.ok, summary.text()
@@ -64,3 +66,31 @@ def test_the_legend_names_every_model_curve(run, tmp_path, monkeypatch):
     labels = [t.get_text() for ax in seen[0].axes for t in ax.get_legend().get_texts()]
     assert sum("model (s=0.250, c=0.000)" in l for l in labels) == 2  # fast, on both scenes
     assert sum(l.endswith("measured") for l in labels) == 6 and "paper, 8 cores (balanced/high)" in labels
+
+
+def test_both_ways_of_sharing_the_tree_are_measured_and_drawn(tmp_path, monkeypatch):
+    """The preset compares the shared lazy tree (full) with per-thread trees; each gets its own
+    speedup, model and curves."""
+    import dataclasses
+
+    from conftest import make_fake_bin
+    from razorlab.figures import FigureContext
+    from razorlab.plots import parallel_speedup as plots
+
+    exp = spec.load("parallel_speedup")
+    assert tuple(exp.preset("quick").variants) == ("full", "per_thread_trees")
+    quick = dataclasses.replace(exp.preset("quick"), repetitions=1, qualities=("fast",))
+    exp = dataclasses.replace(exp, presets={"quick": quick})
+    summary = execute.run_experiment(exp, "quick", make_fake_bin(tmp_path / "bin", ("full", "per_thread_trees")),
+                                     tmp_path / "results", nproc=2, progress=False)
+    assert summary.ok, summary.text()
+    df = pd.read_csv(summary.csv)
+    assert set(df["variant"]) == {"full", "per_thread_trees"}
+    assert df.groupby("variant")["model_serial_fraction"].count().tolist() == [4, 4]  # 2 scenes x 2 thread counts
+    seen = []
+    monkeypatch.setattr(plots, "save", lambda fig, ctx: seen.append(fig) or [])
+    plots.plot(df, FigureContext("parallel_speedup", tmp_path / "results", tmp_path))
+    labels = [t.get_text() for ax in seen[0].axes for t in ax.get_legend().get_texts()]
+    assert any(l.startswith("per_thread_trees fast") for l in labels) and any(l.startswith("full fast") for l in labels)
+    sentences = [l for l in plots.notes(df) if "one shared tree" in l]
+    assert len(sentences) == 2 and all("per-thread trees" in l and "2 threads" in l for l in sentences)

@@ -147,14 +147,17 @@ def fast_is_lower(tab: pd.DataFrame) -> list[str]:
     """Sentences on the paper's qualitative claim: fast quality scales worse."""
     sentences = []
     top = tab[tab["speedup"].notna()]
-    for (scene, size), group in top.groupby(["scene", "scene_size"], dropna=False):
+    several = "variant" in top.columns and top["variant"].nunique() > 1
+    keys = ["scene", "scene_size"] + (["variant"] if "variant" in top.columns else [])
+    for key, group in top.groupby(keys, dropna=False):
+        scene, size = key[0], key[1]
         t = group["threads"].max()
         at_t = group[group["threads"] == t].set_index("quality")["speedup"]
         if t < 2 or "fast" not in at_t or not ({"balanced", "high"} & set(at_t.index)):
             continue
         others = at_t.drop("fast")
         others = others[others.index.isin(["balanced", "high"])]
-        label = f"{scene}" + (f" size {int(size)}" if pd.notna(size) else "")
+        label = f"{scene}" + (f" size {int(size)}" if pd.notna(size) else "") + (f" ({key[2]})" if several else "")
         if at_t["fast"] < others.min():
             verdict = "lower than at balanced/high, as the paper reports"
         else:
@@ -255,9 +258,17 @@ def _model_comparisons(tab: pd.DataFrame) -> list[paper.Comparison]:
     return out
 
 
+def main_variant(tab: pd.DataFrame) -> pd.DataFrame:
+    """The rows of Razor as it ships (`full`) where the CSV has them: the paper's numbers are
+    compared with it, not with its ablations (per_thread_trees)."""
+    if "variant" in tab.columns and (tab["variant"] == "full").any():
+        return tab[tab["variant"] == "full"]
+    return tab
+
+
 def compare(df: pd.DataFrame) -> list[paper.Comparison]:
     """Every comparison with the paper that this CSV supports."""
-    tab = model_table(df)
+    tab = main_variant(model_table(df))
     cores = analysis.machine_summary(df)["cores"]
     return _speedup_comparisons(tab, cores) + _model_comparisons(tab) + _rays_comparisons(tab, df)
 
@@ -305,8 +316,29 @@ def quiet_note(df: pd.DataFrame) -> list[str]:
             + (f"; {left} configuration(s) had no quiet run and rest on disturbed timings." if left else ".")]
 
 
+def tree_sharing(tab: pd.DataFrame) -> list[str]:
+    """Per scene and quality at the most threads measured: the speedup of one shared lazy tree
+    (full) against per-thread trees (per_thread_trees, the paper's 2007 choice)."""
+    if "variant" not in tab.columns or not {"full", "per_thread_trees"} <= set(tab["variant"]):
+        return []
+    sentences = []
+    top = tab[tab["speedup"].notna() & (tab["threads"] >= 2)]
+    for (scene, size, quality), group in top.groupby(["scene", "scene_size", "quality"], dropna=False, sort=False):
+        t = group["threads"].max()
+        at_t = group[group["threads"] == t].set_index("variant")
+        if not {"full", "per_thread_trees"} <= set(at_t.index):
+            continue
+        shared, own = at_t.loc["full"], at_t.loc["per_thread_trees"]
+        label = f"{scene}" + (f" size {int(size)}" if pd.notna(size) else "")
+        sentences.append(
+            f"{label}, {quality}, {int(t)} threads: one shared tree {shared['speedup']:.2f}x, per-thread "
+            f"trees {own['speedup']:.2f}x (frame {own['time_total_s'] / shared['time_total_s']:.2f}x the shared "
+            f"tree's time).")
+    return sentences
+
+
 def notes(df: pd.DataFrame) -> list[str]:
     """Qualitative findings for the report (fast quality scales worse in the paper), which runs
-    the numbers rest on, and the model's numbers in words."""
+    the numbers rest on, shared against per-thread trees, and the model's numbers in words."""
     tab = model_table(df)
-    return quiet_note(df) + fast_is_lower(tab) + model_sentences(tab)
+    return quiet_note(df) + fast_is_lower(tab) + tree_sharing(tab) + model_sentences(tab)

@@ -1,0 +1,253 @@
+// MultiresEngine's per-ray machinery, shared by its scalar traversal (multires_engine.cpp) and
+// its packets (multires_packets.cpp): a patch's lazy slot, the ray's continuous level (RayLod),
+// the closest hit's record and the per-ray query that tests the patches a kD walk meets.
+// Internal to the engine: nothing outside razor/accel includes it.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+
+#include "razor/accel/multires_engine.h"
+
+namespace razor {
+
+// One patch at one level, made once by the first thread that needs it; the others wait.
+struct MultiresEngine::Slot {
+  std::atomic<uint8_t> state{0};  // 0: not made, 1: being made, 2: ready
+  bool identity = false;          // intersect the vertices themselves (no coarser level)
+  const LevelLattice* lattice = nullptr;
+};
+
+// lambda(t) = log2(E_0 / m) - log2(s(t)), with s(t) as RayScale computes it: the smaller of the
+// two differential widths perpendicular to the ray, never below the origin's scale. Each width
+// is |a + b t| for the perpendicular parts a, b of the differential's origin and direction.
+struct MultiresEngine::RayLod {
+  Vec3f origin, direction;
+  float invDirectionLength2;
+  Vec3f ax, bx, ay, by;
+  float originScale2;
+  float logE0m;
+  float maxLevel;
+
+  // `logE0m`: log2(E_0 / m), the engine's per frame (one logarithm per frame, not per ray).
+  RayLod(const Ray& ray, const RayDifferential& d, float logE0m, const LevelSet& levels)
+      : origin(ray.origin), direction(ray.direction) {
+    invDirectionLength2 = 1 / dot(ray.direction, ray.direction);
+    const Vec3f u = normalize(ray.direction);
+    auto perp = [&](Vec3f v) { return v - u * dot(v, u); };
+    ax = perp(d.dOriginX); bx = perp(d.dDirectionX);
+    ay = perp(d.dOriginY); by = perp(d.dDirectionY);
+    originScale2 = d.originScale * d.originScale;
+    this->logE0m = logE0m;
+    maxLevel = float(levels.count - 1);
+  }
+  float scale2(float t) const {
+    const Vec3f x = ax + bx * t, y = ay + by * t;
+    float w2 = std::min(dot(x, x), dot(y, y));
+    if (std::isnan(w2)) w2 = originScale2;
+    return std::max(w2, originScale2);
+  }
+  float lambda(float t) const {
+    const float l = logE0m - 0.5f * std::log2(scale2(t));
+    if (std::isnan(l)) return maxLevel;  // no usable scale: full detail
+    return std::clamp(l, 0.f, maxLevel);
+  }
+  // The geomorph weight clamp(lambda(t) - c, 0, 1) of the pair (c, c + 1), given the inverse
+  // square of the coarse level's scale; the logarithm only where it is strictly inside (0, 1).
+  // lambda - c = -log2(s / coarseScale) = -0.5 log2(s2 / coarseScale2): the ratio form makes
+  // the ends exact (w = 0 at the ratio 1, w = 1 at 1/4), so the fast logarithm keeps the weight
+  // continuous where the pair starts and ends.
+  float weight(float t, float invCoarseScale2) const {
+    const float r = scale2(t) * invCoarseScale2;
+    if (r >= 1) return 0;         // lambda <= c
+    if (r <= 0.25f) return 1;     // lambda >= c + 1
+    const float w = -0.5f * fastLog2(r);
+    return std::isnan(w) ? 1.f : std::clamp(w, 0.f, 1.f);
+  }
+  // Where point p projects onto the ray (never behind the origin).
+  float project(Vec3f p) const { return std::max(0.f, dot(p - origin, direction) * invDirectionLength2); }
+};
+
+// ---------------------------------------------------------------------------------------------
+// Geomorphing intersection
+
+struct MultiresEngine::Hit {
+  float t = kInfinity;
+  float b0 = 0, b1 = 0, b2 = 0;
+  const LevelLattice* lattice = nullptr;
+  uint16_t cellU = 0, cellV = 0;
+  uint8_t triangle = 0;  // 0: (00,10,11); 1: (00,11,01)
+  float weight[3] = {1, 1, 1};  // of the triangle's vertices: 1 is the fine vertex
+  Vec3f vertex[3];              // the customised triangle that was hit
+};
+
+namespace {
+
+// The customised vertex: P + w (V - P). Exactly V at w = 1 and exactly P at w = 0, and a pure
+// function of (V, P, w), so every triangle that shares V moves it to the same bits.
+inline Vec3f blendVertex(Vec3f v, Vec3f p, float w) {
+  if (w >= 1 || v == p) return v;
+  if (w <= 0) return p;
+  return p + (v - p) * w;
+}
+
+}  // namespace
+
+// One ray's query: its level-of-detail segments, their widened windows and its mailbox, set up
+// once; then every patch the kD walk meets is tested through testPatch. A scalar walk and a
+// packet walk (one query per lane) run the same tests.
+template <bool kAnyHit>
+struct MultiresEngine::Query {
+  const MultiresEngine& engine;
+  Ray ray;
+  Vec3f invDir;
+  WatertightRay wray;
+  RayLod lod;
+  bool geomorph = false;
+  int n = 0;  // segments
+  LodSegment segs[kMaxLodSegments];
+  float lo[kMaxLodSegments], hi[kMaxLodSegments];  // the segments' windows, widened
+  // Mailbox: a patch referenced by several kD leaves is tested once per ray. Its first test
+  // covered the whole ray up to the closest hit of the time (not only the leaf's part), and
+  // the closest hit only shrinks, so a second test cannot find anything new. Direct mapped:
+  // a collision only costs a repeated test.
+  static constexpr uint32_t kMailboxSize = 32;
+  uint32_t mailbox[kMailboxSize];
+  Hit* best;
+
+  // False when the ray cannot hit anything (degenerate, empty interval, empty scene).
+  static bool usable(const Ray& r) {
+    return isFinite(r.origin) && isFinite(r.direction) && dot(r.direction, r.direction) > 0 && !std::isnan(r.tMin) &&
+           !std::isnan(r.tMax) && r.tMax > r.tMin;
+  }
+
+  Query(const MultiresEngine& e, const Ray& r, const RayDifferential& diff, int fixedLevel, Hit* hit)
+      : engine(e), ray(r), invDir(reciprocal(r.direction)), wray(r),
+        lod(r, diff, e.logE0m_, e.levels_), best(hit) {
+    n = e.segmentsFor(ray, lod, fixedLevel, segs);
+    const bool adaptive = fixedLevel < 0 && e.levels_.count > 1;
+    geomorph = adaptive && e.settings_.mode == LodMode::Geomorph;
+    // Overlap: see MultiresSettings::segmentOverlap. Hits are accepted anywhere within the
+    // widened window and the closest one wins, so the overlap cannot add a wrong hit in front
+    // of a right one by more than the window's width; it only closes the seam between pairs.
+    const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
+    for (int k = 0; k < n; ++k) {
+      lo[k] = k > 0 ? segs[k].t0 - overlap * std::abs(segs[k].t0) : segs[k].t0;
+      hi[k] = k + 1 < n ? segs[k].t1 + overlap * std::abs(segs[k].t1) : segs[k].t1;
+      lo[k] = std::max(lo[k], ray.tMin);
+      hi[k] = std::min(hi[k], ray.tMax);
+    }
+    std::fill(mailbox, mailbox + kMailboxSize, ~0u);
+    best->t = ray.tMax;
+  }
+
+  // One patch met by the kD walk: intersected in every segment whose window overlaps the part
+  // of the ray inside the patch's box, each with that segment's level pair. (One walk for all
+  // segments: the same (patch, segment) pairs as a walk per segment, front to back.)
+  bool testPatch(uint32_t patch, float tMax) {
+    uint32_t& seen = mailbox[patch & (kMailboxSize - 1)];
+    if (seen == patch) return false;
+    seen = patch;
+    float e0, e1;
+    if (!intersectBox(engine.hierarchy_->patchBounds(patch), ray, invDir, tMax, &e0, &e1)) return false;
+    bool hitHere = false;
+    for (int k = 0; k < n; ++k) {
+      if (hi[k] < e0) continue;
+      if (lo[k] > e1) break;
+      Ray window = ray;
+      window.tMin = lo[k];
+      window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
+      if (!(window.tMax > window.tMin)) continue;
+      if (testLattice(engine.slot(patch, segs[k].fine), window, segs[k].fine - 1)) {
+        if (kAnyHit) return true;
+        hitHere = true;
+      }
+    }
+    return hitHere;
+  }
+
+  // One lattice within one window: its BVH front to back, each leaf's customised vertices
+  // made once.
+  bool testLattice(const Slot& s, const Ray& window, int coarseLevel) {
+    const LevelLattice& L = *s.lattice;
+    const bool blend = geomorph && !s.identity;  // level 0 (coarseLevel -1) is always identity
+    const float invCoarseScale2 = blend ? 1 / engine.levelScale2_[coarseLevel] : 0.f;
+    const int row = L.row();
+    float limit = window.tMax;
+    bool hitHere = false;
+    float e0, e1;
+    if (!intersectBox(L.nodes[0].box, window, invDir, limit, &e0, &e1)) return false;
+    // Both children are tested at their parent and pushed far first, so boxes are tested once
+    // and the nearer child is walked first; an entry behind the closest hit is skipped.
+    struct Entry {
+      int node;
+      float tEnter;
+    };
+    Entry stack[64];
+    int top = 0;
+    stack[top++] = {0, e0};
+    while (top > 0) {
+      const Entry entry = stack[--top];
+      if (entry.tEnter > limit) continue;
+      const LatticeNode& node = L.nodes[entry.node];
+      if (node.right >= 0) {
+        const int left = entry.node + 1;
+        float l0, l1, r0, r1;
+        const bool hitLeft = intersectBox(L.nodes[left].box, window, invDir, limit, &l0, &l1);
+        const bool hitRight = intersectBox(L.nodes[node.right].box, window, invDir, limit, &r0, &r1);
+        if (hitLeft && hitRight) {
+          if (l0 <= r0) { stack[top++] = {node.right, r0}; stack[top++] = {left, l0}; }
+          else { stack[top++] = {left, l0}; stack[top++] = {node.right, r0}; }
+        } else if (hitLeft) {
+          stack[top++] = {left, l0};
+        } else if (hitRight) {
+          stack[top++] = {node.right, r0};
+        }
+        continue;
+      }
+      // The leaf's vertices (at most 3 x 3), customised for this ray.
+      Vec3f v[9];
+      float w[9];
+      const int du = node.u1 - node.u0 + 1;
+      for (int j = node.v0; j <= node.v1; ++j)
+        for (int i = node.u0; i <= node.u1; ++i) {
+          const int src = j * row + i, dst = (j - node.v0) * du + (i - node.u0);
+          const Vec3f fineV = L.position[src];
+          if (!blend) {
+            v[dst] = fineV;
+            w[dst] = 1;
+            continue;
+          }
+          w[dst] = lod.weight(lod.project(fineV), invCoarseScale2);
+          v[dst] = blendVertex(fineV, L.coarsePosition[src], w[dst]);
+        }
+      for (int cv = node.v0; cv < node.v1; ++cv)
+        for (int cu = node.u0; cu < node.u1; ++cu) {
+          const int i00 = (cv - node.v0) * du + (cu - node.u0);
+          const int corner[2][3] = {{i00, i00 + 1, i00 + du + 1}, {i00, i00 + du + 1, i00 + du}};
+          for (int tri = 0; tri < 2; ++tri) {
+            const int* c = corner[tri];
+            TriangleHit th;
+            if (!intersectTriangle(wray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &th)) continue;
+            hitHere = true;
+            if (kAnyHit) return true;
+            limit = th.t;
+            best->t = th.t;
+            best->b0 = th.b0; best->b1 = th.b1; best->b2 = th.b2;
+            best->lattice = &L;
+            best->cellU = uint16_t(cu);
+            best->cellV = uint16_t(cv);
+            best->triangle = uint8_t(tri);
+            for (int a = 0; a < 3; ++a) {
+              best->weight[a] = w[c[a]];
+              best->vertex[a] = v[c[a]];
+            }
+          }
+        }
+    }
+    return hitHere;
+  }
+};
+
+}  // namespace razor
