@@ -138,7 +138,8 @@ class LazyKdTree {
   // exactly the leaves its scalar walk would visit (in the packet's order, which follows the
   // first active lane), so any-hit results equal the scalar ones, and closest-hit lanes, which
   // keep their own limit, too. `visitLeaf(primitives, count, laneMask)` tests the leaf for
-  // the lanes in the mask and lowers their `limit` (-inf ends a lane).
+  // the lanes in the mask and lowers their `limit` (-inf ends a lane). Where a packet thins out
+  // to one lane, that lane walks the rest of the subtree as a single ray.
   template <int W>
   struct Packet {
     static_assert(W >= 1 && W <= 32);
@@ -150,6 +151,7 @@ class LazyKdTree {
   };
   struct PacketCounters {
     uint64_t packets = 0, nodes = 0, activeLanes = 0;  // active lanes summed over visited nodes
+    uint64_t singleLaneNodes = 0;  // of those nodes, the ones a lane left alone walked as a single ray
   };
   template <int W, typename LeafVisitor>
   void walkPacket(Packet<W>& packet, LeafVisitor&& visitLeaf, PacketCounters* counters) const;
@@ -203,6 +205,11 @@ class LazyKdTree {
   uint64_t expand(uint32_t index) const;  // returns the node's new word
   template <typename LeafVisitor>
   void walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const;
+  // The scalar walk of the subtree at `index` over [tMin, tMax], the ray's part inside it (the
+  // ray as components); returns the nodes it visited.
+  template <typename LeafVisitor>
+  uint64_t walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
+                    const float direction[3], float* limit, LeafVisitor&& visitLeaf) const;
 
   const BuildHierarchy* hierarchy_ = nullptr;
   KdBuildOptions options_;
@@ -238,12 +245,19 @@ void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVis
   const float origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
   const float inverse[3] = {invDir.x, invDir.y, invDir.z};
   const float direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
+  walkFrom(root_, tMin, tMax, origin, inverse, direction, limit, visitLeaf);
+}
+
+template <typename LeafVisitor>
+uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
+                              const float direction[3], float* limit, LeafVisitor&& visitLeaf) const {
   const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
   const Chunked<const uint32_t*>& leaves = *leaves_;
   detail::LazyKdTodo todo[kMaxTraversalDepth];
   int top = 0;
-  uint32_t index = root_;
+  uint64_t visited = 0;
   while (*limit >= tMin) {
+    ++visited;
     uint64_t w = nodes[index].load(std::memory_order_acquire);
     if (isLazy(w)) w = expand(index);
     if (!isLeaf(w)) {
@@ -266,12 +280,13 @@ void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVis
       continue;
     }
     if (const uint32_t n = countOf(w)) visitLeaf(leaves[payloadOf(w)], n, limit);
-    if (top == 0) return;
+    if (top == 0) break;
     --top;
     index = todo[top].node;
     tMin = todo[top].tMin;
     tMax = todo[top].tMax;
   }
+  return visited;
 }
 
 template <typename PrimitiveTest>
@@ -338,7 +353,19 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
     // As the scalar walk's loop condition: a lane whose closest hit lies before this node's
     // interval is done with it.
     mask &= laneMask(load(p.limit) >= load(tMin));
-    if (mask) {
+    if (std::has_single_bit(mask)) {
+      // One lane left in this subtree: it goes on alone, as a single ray (the same leaves; a
+      // vector step per node would cost W lanes for one).
+      const int i = std::countr_zero(mask);
+      const float origin[3] = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
+      const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
+      const float direction[3] = {p.direction[0][i], p.direction[1][i], p.direction[2][i]};
+      const uint64_t visited = walkFrom(index, tMin[i], tMax[i], origin, inverse, direction, &p.limit[i],
+                                        [&](const uint32_t* prims, uint32_t n, float*) { visitLeaf(prims, n, mask); });
+      counters->nodes += visited;
+      counters->activeLanes += visited;
+      counters->singleLaneNodes += visited;
+    } else if (mask) {
       ++counters->nodes;
       counters->activeLanes += uint64_t(std::popcount(mask));
       uint64_t w = nodes[index].load(std::memory_order_acquire);

@@ -129,6 +129,7 @@ MultiresStats MultiresEngine::stats() const {
     st.packets += t.packets.packets;
     st.packetNodes += t.packets.nodes;
     st.packetActiveLanes += t.packets.activeLanes;
+    st.packetSingleLaneNodes += t.packets.singleLaneNodes;
   }
   return st;
 }

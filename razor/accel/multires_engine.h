@@ -102,6 +102,7 @@ struct MultiresStats {
   // over those visits (occupancy = activeLanes / (packetNodes * packetWidth)).
   int packetWidth = 1;
   uint64_t packets = 0, packetNodes = 0, packetActiveLanes = 0;
+  uint64_t packetSingleLaneNodes = 0;  // of packetNodes, those one lane walked alone
 };
 
 // A ray's segment: [t0, t1] intersected with the level pair (fine - 1, fine); fine 0 is level 0

@@ -777,6 +777,8 @@ TEST(MultiresEngine, PacketsGiveEveryLaneTheScalarHit) {
     const MultiresStats ms = engine.stats();
     EXPECT_EQ(ms.packetWidth, width);
     EXPECT_GT(double(ms.packetActiveLanes) / (double(ms.packetNodes) * width), 1.0 / width);
+    EXPECT_GT(ms.packetSingleLaneNodes, 0u);  // divergent lanes went on alone
+    EXPECT_LT(ms.packetSingleLaneNodes, ms.packetNodes);
   }
 }
 
