@@ -20,7 +20,9 @@
 // once (expanding the lazy nodes it reaches); each patch it meets is intersected in every
 // segment whose window overlaps the patch's box, with that segment's pair. (The paper's merged
 // multi-scale tree, whose nodes are leaves for a level pair and split for finer ones, is not
-// built: below a patch the lattice BVH of the segment's level takes that role.)
+// built: below a patch the lattice BVH of the segment's level takes that role.) Packets
+// (multires_packets.cpp) do all of this for W rays at once, each lane computing the bits its
+// ray would alone.
 //
 // What rays must carry: differentials for every ray (a ray without any has scale 0 and asks
 // for the finest level everywhere), and, for rays leaving a surface, an origin offset relative
@@ -98,8 +100,8 @@ struct MultiresStats {
   uint64_t micropolygons = 0;  // cells of the lattices made
   uint64_t vertices = 0;
   uint64_t latticeBytes = 0;   // lattice arrays, BVHs and records
-  // Packets (occludedPacket): packets walked, kD nodes they visited, and active lanes summed
-  // over those visits (occupancy = activeLanes / (packetNodes * packetWidth)).
+  // Packets (occludedPacket, intersectPacket): packets walked, kD nodes they visited, and active
+  // lanes summed over those visits (occupancy = activeLanes / (packetNodes * packetWidth)).
   int packetWidth = 1;
   uint64_t packets = 0, packetNodes = 0, packetActiveLanes = 0;
   uint64_t packetSingleLaneNodes = 0;  // of packetNodes, those one lane walked alone

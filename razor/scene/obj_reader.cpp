@@ -155,9 +155,12 @@ class ObjScanner {
   }
 
   // `vw vertex joint weight ...` (tinyobjloader's skin weights, unused here): tinyobjloader
-  // converts the vertex and joint numbers to int unchecked, so they must fit one.
+  // converts the vertex and joint numbers to int unchecked, so they must fit one. It reads every
+  // token of the line as a number, a `#` comment's included (the fuzzer's
+  // obj_reader-crash-b7c226e9... reproducer: "vw #no 1e39-x." gave joint int(inf)), so no token
+  // may be anything else.
   void scanSkinWeights(const std::vector<std::string_view>& tokens) {
-    for (size_t k = 1; k < tokens.size() && tokens[k][0] != '#'; ++k) {
+    for (size_t k = 1; k < tokens.size(); ++k) {
       const std::optional<float> value = parseFiniteFloat(tokens[k]);
       if (!value) failAt(path_, line_, "`vw` value '{}' is not a finite number", tokens[k]);
       const bool isIndex = k == 1 || k % 2 == 0;  // vertex, then joint/weight pairs

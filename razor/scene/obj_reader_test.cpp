@@ -273,6 +273,9 @@ TEST(ObjReaderErrors, NonFiniteCoordinates) {
             std::string::npos);
   EXPECT_NE(errorOf(dir, "v 0 0 0\nv 1 0 0\nv 1 1 0\nvw 1 3e9 0.5\nf 1 2 3\n").find(":4: `vw` index '3e9' is out of range"),
             std::string::npos);
+  // tinyobjloader reads a `vw` line's comment as numbers too (obj_reader-crash-b7c226e9...).
+  EXPECT_NE(errorOf(dir, "v 0 0 0\nv 1 0 0\nv 1 1 0\nvw #no 1e39-x.\nf 1 2 3\n").find(":4: `vw` value '#no'"),
+            std::string::npos);
 }
 
 TEST(ObjReaderErrors, MalformedTags) {
