@@ -82,7 +82,7 @@ class MultiresFrameEngine final : public FrameEngine {
     stats->kdNodes = ks.nodes;
     stats->kdLeaves = ks.leaves;
     stats->kdMaxDepth = ks.maxDepth;
-    stats->kdSahCost = ms.sahCost;
+    stats->kdSahCost = engine_.sahCost();
     stats->kdTrees = ms.trees;
     stats->kdExpanded = ks.expanded;
     stats->kdPending = ks.pending;

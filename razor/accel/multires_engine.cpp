@@ -99,11 +99,9 @@ MultiresStats MultiresEngine::stats() const {
   st.basePatches = patchCount_;
   st.secondsBuild = secondsBuild_;
   st.tree = tree_.stats();
-  st.sahCost = tree_.sahCost();
   if (perThreadTrees()) {
     st.tree = {};
     st.trees = 0;
-    st.sahCost = 0;
     for (const ThreadData& t : threads_) {
       if (!t.tree) continue;
       const LazyKdStats s = t.tree->stats();
@@ -111,10 +109,8 @@ MultiresStats MultiresEngine::stats() const {
       st.tree.expanded += s.expanded, st.tree.pending += s.pending, st.tree.proxiesOpened += s.proxiesOpened;
       st.tree.candidates += s.candidates, st.tree.primitiveReferences += s.primitiveReferences;
       st.tree.maxDepth = std::max(st.tree.maxDepth, s.maxDepth);
-      st.sahCost += t.tree->sahCost();
       ++st.trees;
     }
-    if (st.trees > 0) st.sahCost /= st.trees;
   }
   if (hierarchy_) st.hierarchy = hierarchy_->stats();
   st.patchesTouched = counters_->touched.load();
@@ -140,6 +136,15 @@ size_t MultiresEngine::memoryBytes() const {
     if (t.tree) trees += t.tree->memoryBytes();
   return trees + (hierarchy_ ? hierarchy_->memoryBytes() : 0) + patchCount_ * sizeof(std::atomic<PatchSlots*>) +
          stats().latticeBytes;
+}
+
+double MultiresEngine::sahCost() const {
+  if (!perThreadTrees()) return tree_.sahCost();
+  double sum = 0;
+  int trees = 0;
+  for (const ThreadData& t : threads_)
+    if (t.tree) sum += t.tree->sahCost(), ++trees;
+  return trees > 0 ? sum / trees : 0.0;
 }
 
 const LazyKdTree& MultiresEngine::treeForThisThread() const {

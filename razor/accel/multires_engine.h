@@ -90,7 +90,6 @@ struct MultiresStats {
   // The kD-tree and its hierarchy, so far (lazy: what rays reached):
   LazyKdStats tree;  // per-thread trees: summed over the threads' trees (maxDepth: the deepest)
   int trees = 1;     // kD-trees walked this frame (per-thread trees: one per thread that traced)
-  double sahCost = 0;  // LazyKdTree::sahCost (per-thread trees: their mean)
   PatchHierarchy::Stats hierarchy;
   // Made lazily during the frame, so far:
   uint64_t patchesTouched = 0;  // patches with any lattice
@@ -166,6 +165,9 @@ class MultiresEngine final : public Accelerator {
   const LazyKdTree& tree() const { return tree_; }
   size_t patchCount() const { return patchCount_; }
   MultiresStats stats() const;
+  // LazyKdTree::sahCost of the frame's tree (per-thread trees: their mean); a walk over every
+  // node built, so apart from stats(), which memoryBytes() and tests call freely.
+  double sahCost() const;
   // The patch kd-tree, bounds and slots plus every lattice made so far.
   size_t memoryBytes() const;
   // Whether patch `patch` has its lattice at `level` made (or shared) this frame.

@@ -677,7 +677,7 @@ TEST(MultiresEngine, FourThreadsRacingOnTheSamePatchesGetTheSingleThreadHits) {
   EXPECT_EQ(sp.tree.nodes, 4 * s1.tree.nodes);
   EXPECT_EQ(sp.tree.expanded, 4 * s1.tree.expanded);
   EXPECT_EQ(sp.lattices, s1.lattices);
-  EXPECT_DOUBLE_EQ(sp.sahCost, s1.sahCost);
+  EXPECT_DOUBLE_EQ(own.sahCost(), one.sahCost());
   EXPECT_GT(own.memoryBytes(), one.memoryBytes());
 }
 

@@ -37,9 +37,8 @@ struct MultiresEngine::PacketQuery {
   Hit hit[W];
   Mask blocked = 0;  // any hit: lanes found blocked
   bool geomorph = false;
-  // Lane-wise copies of what the kernels read: the rays, their shear (triangle test) and
-  // their RayLod (blend weights).
-  F origin[3]{}, inverse[3]{}, direction[3]{}, tMin{}, tMax{};
+  // Lane-wise copies of what the kernels read beyond the packet's rays: their shear (triangle
+  // test) and their RayLod (blend weights).
   WatertightRays<W> wray;
   F invDirectionLength2{}, ax[3]{}, bx[3]{}, ay[3]{}, by[3]{}, originScale2{};
 
@@ -55,13 +54,13 @@ struct MultiresEngine::PacketQuery {
       const Q& q = *query[i];
       geomorph = q.geomorph;  // the same for every lane: the frame's mode
       for (int a = 0; a < 3; ++a) {
-        packet.origin[a][i] = origin[a][i] = r.origin[a];
-        packet.inverse[a][i] = inverse[a][i] = q.invDir[a];
-        packet.direction[a][i] = direction[a][i] = r.direction[a];
+        packet.origin[a][i] = r.origin[a];
+        packet.inverse[a][i] = q.invDir[a];
+        packet.direction[a][i] = r.direction[a];
         ax[a][i] = q.lod.ax[a], bx[a][i] = q.lod.bx[a], ay[a][i] = q.lod.ay[a], by[a][i] = q.lod.by[a];
       }
-      packet.tMin[i] = tMin[i] = r.tMin;
-      packet.tMax[i] = packet.limit[i] = tMax[i] = r.tMax;
+      packet.tMin[i] = r.tMin;
+      packet.tMax[i] = packet.limit[i] = r.tMax;
       wray.set(i, q.wray);
       invDirectionLength2[i] = q.lod.invDirectionLength2;
       originScale2[i] = q.lod.originScale2;
@@ -74,9 +73,10 @@ struct MultiresEngine::PacketQuery {
   // with their entry and exit distances.
   Mask boxTest(const Bounds3f& b, F t0, F t1, Mask m, F* enter, F* exit) const {
     for (int a = 0; a < 3; ++a) {
-      const F tLower = (b.lower[a] - origin[a]) * inverse[a];
-      const F tUpper = (b.upper[a] - origin[a]) * inverse[a];
-      const I positive = inverse[a] >= 0.f;
+      const F origin = L::load(packet.origin[a]), inverse = L::load(packet.inverse[a]);
+      const F tLower = (b.lower[a] - origin) * inverse;
+      const F tUpper = (b.upper[a] - origin) * inverse;
+      const I positive = inverse >= 0.f;
       const F tNear = L::select(positive, tLower, tUpper);
       const F tFar = L::select(positive, tUpper, tLower) * (1 + 2 * gamma(3));
       t0 = L::select(tNear > t0, tNear, t0);
@@ -89,7 +89,9 @@ struct MultiresEngine::PacketQuery {
 
   // RayLod::project and RayLod::weight, lane-wise.
   F project(Vec3f p) const {
-    const F d = (p.x - origin[0]) * direction[0] + (p.y - origin[1]) * direction[1] + (p.z - origin[2]) * direction[2];
+    F o[3], dir[3];
+    for (int a = 0; a < 3; ++a) o[a] = L::load(packet.origin[a]), dir[a] = L::load(packet.direction[a]);
+    const F d = (p.x - o[0]) * dir[0] + (p.y - o[1]) * dir[1] + (p.z - o[2]) * dir[2];
     return L::max(L::splat(0.f), d * invDirectionLength2);
   }
   F weight(F t, float invCoarseScale2) const {
@@ -123,7 +125,8 @@ struct MultiresEngine::PacketQuery {
     }
     if (!live) return;
     F enter, exit;
-    live = boxTest(engine.hierarchy_->patchBounds(patch), tMin, kAnyHit ? tMax : limit(), live, &enter, &exit);
+    live = boxTest(engine.hierarchy_->patchBounds(patch), L::load(packet.tMin), kAnyHit ? L::load(packet.tMax) : limit(),
+                   live, &enter, &exit);
     int next[W];
     // The lane's first segment from k on whose window overlaps [enter, exit], if any.
     auto advance = [&](int i, int k) {
