@@ -6,7 +6,8 @@ Embree tracer's only change is visibility), so rays/s compares the engines. Two 
                   builds happen inside them and count)
   with build      rays_total / time_total_s (the frame's tessellation and BVH build included)
 per core = divided by the thread count. Variants: full (Razor, SIMD packets), single_ray (Razor,
-every ray alone: what the packets gain), embree (Embree, a LOW-quality
+every ray alone: what the packets gain), patch_lattices (Razor without the merged multi-scale
+kD-tree: what that tree gains), embree (Embree, a LOW-quality
 rebuild every frame) and embree_refit (refit from frame to frame; a one-frame job is a full build
 at refit quality); where Razor traces packets the Embree tracer hands camera rays to
 rtcIntersect16 (coherent) too. The paper's
@@ -14,8 +15,8 @@ Courtyard64 figure is 1.3M rays/s on one core at 1024 x 1024, 72 rays/pixel (200
 
 A timing experiment: jobs run one at a time, repetitions are the outer loop, medians of 3.
 Expected wall time on a 2-core machine:
-  quick: courtyard size 2 at 256 x 256, balanced, 1 thread, 4 variants x 3 reps -> about 80 s
-  full:  Courtyard64 at 1024 x 1024, balanced, 1 thread, 4 variants x 3 reps   -> about 40-80 minutes
+  quick: courtyard size 2 at 256 x 256, balanced, 1 thread, 5 variants x 3 reps -> about 40 s
+  full:  Courtyard64 at 1024 x 1024, balanced, 1 thread, 5 variants x 3 reps   -> about 50-100 minutes
 """
 
 EXPERIMENT = {
@@ -27,7 +28,7 @@ EXPERIMENT = {
         "quick": {
             "scenes": [{"name": "courtyard", "size": 2}],
             "frames": [0],
-            "variants": ["full", "single_ray", "embree", "embree_refit"],
+            "variants": ["full", "single_ray", "patch_lattices", "embree", "embree_refit"],
             "qualities": ["balanced"],
             "threads": [1],
             "resolutions": [[256, 256]],
@@ -39,14 +40,14 @@ EXPERIMENT = {
         "full": {
             "scenes": [{"name": "courtyard", "size": 64}],
             "frames": [0],
-            "variants": ["full", "single_ray", "embree", "embree_refit"],
+            "variants": ["full", "single_ray", "patch_lattices", "embree", "embree_refit"],
             "qualities": ["balanced"],
             "threads": [1],
             "resolutions": [[1024, 1024]],
             "spp": [None],
             "repetitions": 3,
             "timeout_s": 3600,
-            "budget_s": 4800,
+            "budget_s": 6000,
         },
     },
 }

@@ -61,6 +61,7 @@ class MultiresFrameEngine final : public FrameEngine {
     settings.build.hierarchical = config::kHierarchicalBuild;
     settings.build.scan = config::kScanBuild;
     settings.perThreadTrees = config::kPerThreadTrees;
+    if (!config::kMultiScaleTree) settings.gridCells = 0;
     const int variantPacketWidth = config::kRayPackets ? config::kPacketWidth : 1;
     settings.packetWidth = context.packetWidth > 0 ? context.packetWidth : variantPacketWidth;
     engine_.build(scene, settings);
@@ -89,6 +90,9 @@ class MultiresFrameEngine final : public FrameEngine {
     stats->kdProxiesOpened = ks.proxiesOpened;
     stats->kdCandidates = ks.candidates;
     stats->kdPrimitiveReferences = ks.primitiveReferences;
+    stats->kdMultiScaleLeaves = ks.multiScaleLeaves;
+    stats->kdLevelSubtrees = ks.levelSubtrees;
+    stats->kdLevelItems = ks.levelItems;
     stats->packetWidth = ms.packetWidth;
     stats->packets = ms.packets;
     stats->packetOccupancy =

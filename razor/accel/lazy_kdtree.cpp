@@ -18,27 +18,6 @@ std::string KdBuildOptions::name() const {
   return s;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Storage
-
-template <typename T>
-uint32_t LazyKdTree::Chunked<T>::allocate(uint32_t n) {
-  const uint32_t i = size_.fetch_add(n, std::memory_order_relaxed);
-  const uint32_t c = i >> kBits;
-  if (c >= kMaxChunks) throw std::length_error("LazyKdTree: more than 2^30 nodes");
-  if (!chunks_[c].load(std::memory_order_acquire)) {
-    T* fresh = new T[kSize]();
-    T* expected = nullptr;
-    if (!chunks_[c].compare_exchange_strong(expected, fresh, std::memory_order_acq_rel)) delete[] fresh;
-  }
-  return i;
-}
-
-template <typename T>
-size_t LazyKdTree::Chunked<T>::bytes() const {
-  return size_t(size()) * sizeof(T);
-}
-
 namespace {
 
 // A box event of the sorting build: where an item's box starts, ends, or lies flat, on one axis.
@@ -114,17 +93,28 @@ struct LazyKdTree::LazyNode {
   std::atomic<uint8_t> state{0};  // 0: lazy, 1: being expanded, 2: expanded
   Bounds3f box;
   int depth = 0;
+  int depthLimit = 0;  // leaves from this depth on
   int badRefines = 0;
   Items items;
+  // Multi-scale trees: the level this node's subtree is built for (-1: the base tree), whether
+  // its items are still to be made by the refiner (a finer level's subtree root), and the base
+  // primitives that may have geometry in its box at some level.
+  int level = -1;
+  bool levelRoot = false;
+  const uint32_t* candidates = nullptr;
+  uint32_t candidateCount = 0;
 };
 
 struct LazyKdTree::Counters {
   std::atomic<uint64_t> leaves{0}, emptyLeaves{0}, expanded{0}, proxiesOpened{0}, candidates{0}, references{0};
+  std::atomic<uint64_t> multiScaleLeaves{0}, levelRoots{0}, levelRootsExpanded{0}, levelItems{0};
   std::atomic<uint32_t> maxDepth{0};
   std::atomic<uint64_t> records{0};  // lazy node records alive
   void reset() {
     records.store(0);
-    for (auto* a : {&leaves, &emptyLeaves, &expanded, &proxiesOpened, &candidates, &references}) a->store(0);
+    for (auto* a : {&leaves, &emptyLeaves, &expanded, &proxiesOpened, &candidates, &references, &multiScaleLeaves,
+                    &levelRoots, &levelRootsExpanded, &levelItems})
+      a->store(0);
     maxDepth.store(0);
   }
 };
@@ -402,7 +392,7 @@ struct LazyKdTree::Builder {
         total += float(it.primitives);
         hasProxy |= it.proxy;
       }
-      const bool forcedLeaf = opt().singleLeaf || n->depth >= tree.maxDepth_ || (!hasProxy && I.items.size() <= 1);
+      const bool forcedLeaf = opt().singleLeaf || n->depth >= n->depthLimit || (!hasProxy && I.items.size() <= 1);
       if (forcedLeaf) {
         if (hasProxy) { openAll(&I, box); continue; }
         return {};
@@ -466,26 +456,90 @@ struct LazyKdTree::Builder {
     }
   }
 
+  // A finer level's subtree root: its items (the level's geometry in its box) from the refiner,
+  // and its own depth budget.
+  void startLevel(LazyNode* n) {
+    Counters& c = *tree.counters_;
+    std::vector<uint32_t> kept;
+    tree.refiner_->refine(n->candidates, n->candidateCount, n->level, n->box, &n->items.items, &kept);
+    n->candidateCount = uint32_t(kept.size());
+    uint32_t* list = kept.empty() ? nullptr : arenas.local().allocate(kept.size());
+    std::copy(kept.begin(), kept.end(), list);
+    n->candidates = list;
+    if (!opt().scan) makeEvents(n->items.items, 0, &n->items.events, false);
+    const int budget = int(8 + 1.3f * std::log2(float(std::max<size_t>(n->items.items.size(), 1))));
+    n->depthLimit = std::min(n->depth + budget, kMaxTraversalDepth - 2);
+    n->badRefines = 0;
+    c.levelRootsExpanded.fetch_add(1, std::memory_order_relaxed);
+    c.levelItems.fetch_add(n->items.items.size(), std::memory_order_relaxed);
+  }
+
+  // A lazy node for the subtree of level `level` below the leaf `n` (whose leaf primitives, if
+  // base ones, are the candidates).
+  uint32_t levelRoot(const LazyNode* n, int level, const uint32_t* candidates, uint32_t count) {
+    auto* root = new LazyNode();
+    root->box = n->box;
+    root->depth = n->depth + 1;
+    root->level = level;
+    root->levelRoot = true;
+    root->candidates = candidates;
+    root->candidateCount = count;
+    const uint32_t index = tree.nodes_->allocate(2);  // pairs only (see build)
+    const uint32_t record = tree.lazy_->allocate(1);
+    (*tree.lazy_)[record] = root;
+    tree.counters_->records.fetch_add(1, std::memory_order_relaxed);
+    tree.counters_->levelRoots.fetch_add(1, std::memory_order_relaxed);
+    (*tree.nodes_)[index].store((uint64_t(record) << 32) | 7, std::memory_order_relaxed);
+    return index;
+  }
+
+  // The word of a leaf holding n's items: a plain leaf, or (multi-scale trees) a leaf final for
+  // its levels and the root of the next finer level's subtree.
+  uint64_t leafWord(LazyNode* n) {
+    Counters& c = *tree.counters_;
+    const std::vector<BuildItem>& items = n->items.items;
+    const uint32_t count = uint32_t(items.size());
+    uint32_t* prims = nullptr;
+    if (count > 0) {
+      prims = arenas.local().allocate(count);
+      for (uint32_t i = 0; i < count; ++i) prims[i] = items[i].id;
+    }
+    c.leaves.fetch_add(1, std::memory_order_relaxed);
+    c.references.fetch_add(count, std::memory_order_relaxed);
+    // Base primitives are candidates for every finer level; a finer level's leaf passes its
+    // subtree's candidates on (an empty one too: finer levels may bulge into its box).
+    const bool base = n->level < 0;
+    const uint32_t* candidates = base ? prims : n->candidates;
+    const uint32_t candidateCount = base ? count : n->candidateCount;
+    if (!tree.refiner_ || candidateCount == 0) {
+      if (count == 0) c.emptyLeaves.fetch_add(1, std::memory_order_relaxed);
+      const uint32_t record = tree.leaves_->allocate(1);
+      (*tree.leaves_)[record] = prims;
+      return (uint64_t(record) << 32) | (uint64_t(count) << 4) | 3;
+    }
+    MultiScaleLeaf leaf;
+    leaf.primitives = prims;
+    leaf.count = count;
+    leaf.grids = !base;
+    leaf.first = int16_t(base ? 0 : n->level);
+    leaf.last = int16_t(base ? tree.refiner_->baseLeafLevel(prims, count) : n->level);
+    if (leaf.last + 1 < tree.refiner_->levelCount()) leaf.finer = levelRoot(n, leaf.last + 1, candidates, candidateCount);
+    const uint32_t record = tree.multiScale_->allocate(1);
+    (*tree.multiScale_)[record] = leaf;
+    c.multiScaleLeaves.fetch_add(1, std::memory_order_relaxed);
+    if (count == 0) c.emptyLeaves.fetch_add(1, std::memory_order_relaxed);
+    return (uint64_t(record) << 32) | (uint64_t(count) << 4) | 8 | 3;
+  }
+
   // Expands lazy node `index` (whose record is `n`, claimed by this thread) and publishes it.
   void expand(uint32_t index, LazyNode* n) {
     Counters& c = *tree.counters_;
+    if (n->levelRoot) startLevel(n);
     Items below, above;
     const Split s = decide(n, &below, &above);
     uint64_t w;
     if (s.axis < 0) {
-      const std::vector<BuildItem>& items = n->items.items;
-      const uint32_t count = uint32_t(items.size());
-      uint32_t* prims = nullptr;
-      if (count > 0) {
-        prims = arenas.local().allocate(count);
-        for (uint32_t i = 0; i < count; ++i) prims[i] = items[i].id;
-      }
-      const uint32_t record = tree.leaves_->allocate(1);
-      (*tree.leaves_)[record] = prims;
-      w = (uint64_t(record) << 32) | (uint64_t(count) << 3) | 3;
-      c.leaves.fetch_add(1, std::memory_order_relaxed);
-      if (count == 0) c.emptyLeaves.fetch_add(1, std::memory_order_relaxed);
-      c.references.fetch_add(count, std::memory_order_relaxed);
+      w = leafWord(n);
     } else {
       const uint32_t pair = tree.nodes_->allocate(2);
       Bounds3f boxes[2] = {n->box, n->box};
@@ -496,7 +550,11 @@ struct LazyKdTree::Builder {
         auto* child = new LazyNode();
         child->box = boxes[k];
         child->depth = n->depth + 1;
+        child->depthLimit = n->depthLimit;
         child->badRefines = n->badRefines;
+        child->level = n->level;
+        child->candidates = n->candidates;
+        child->candidateCount = n->candidateCount;
         child->items = std::move(*sides[k]);
         const uint32_t record = tree.lazy_->allocate(1);
         (*tree.lazy_)[record] = child;
@@ -520,6 +578,7 @@ struct LazyKdTree::Builder {
     size_t size = 0;
     if (isLazy(w)) {
       LazyNode* n = (*tree.lazy_)[payloadOf(w)];
+      if (n->levelRoot) return;  // finer levels: only rays know which they need
       uint8_t state = 0;
       if (!n->state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) return;
       size = n->items.items.size();
@@ -574,6 +633,7 @@ LazyKdTree::LazyKdTree()
     : nodes_(std::make_unique<Chunked<std::atomic<uint64_t>>>()),
       lazy_(std::make_unique<Chunked<LazyNode*>>()),
       leaves_(std::make_unique<Chunked<const uint32_t*>>()),
+      multiScale_(std::make_unique<Chunked<MultiScaleLeaf>>()),
       builder_(std::make_unique<Builder>(*this)),
       counters_(std::make_unique<Counters>()) {}
 
@@ -587,22 +647,28 @@ void LazyKdTree::clear() {
   nodes_->reset();
   lazy_->reset();
   leaves_->reset();
+  multiScale_->reset();
   for (PrimitiveArena& a : builder_->arenas) a.clear();
   counters_->reset();
   root_ = kNone;
   hierarchy_ = nullptr;
+  refiner_ = nullptr;
   bounds_ = Bounds3f();
 }
 
-void LazyKdTree::build(const BuildHierarchy& hierarchy, const KdBuildOptions& options) {
+void LazyKdTree::build(const BuildHierarchy& hierarchy, const KdBuildOptions& options, const LevelRefiner* refiner) {
   clear();
   hierarchy_ = &hierarchy;
+  refiner_ = refiner;
+  if (refiner && refiner->levelCount() > kMaxTreeLevels)
+    throw std::invalid_argument("LazyKdTree: more levels than kMaxTreeLevels");
   options_ = options;
   const BuildItem root = hierarchy.root();
   const uint64_t n = hierarchy.primitiveCount();
   if (n == 0 || !usable(root.box)) return;
   maxDepth_ = std::min(int(8 + 1.3f * std::log2(float(n))), kMaxTraversalDepth - 2);
   auto* node = new LazyNode();
+  node->depthLimit = maxDepth_;
   if (options.hierarchical) {
     node->items.items.push_back(root);
     node->box = root.box;
@@ -650,7 +716,11 @@ LazyKdStats LazyKdTree::stats() const {
   s.leaves = c.leaves.load();
   s.emptyLeaves = c.emptyLeaves.load();
   s.expanded = c.expanded.load();
-  s.pending = lazy_->size() - s.expanded;
+  // Finer levels' subtree roots no ray reached are not pending work: no ray needed the level.
+  s.levelSubtrees = c.levelRootsExpanded.load();
+  s.pending = lazy_->size() - s.expanded - (c.levelRoots.load() - s.levelSubtrees);
+  s.multiScaleLeaves = c.multiScaleLeaves.load();
+  s.levelItems = c.levelItems.load();
   s.proxiesOpened = c.proxiesOpened.load();
   s.candidates = c.candidates.load();
   s.primitiveReferences = c.references.load();
@@ -693,7 +763,7 @@ double LazyKdTree::sahCost() const {
 }
 
 size_t LazyKdTree::memoryBytes() const {
-  size_t bytes = nodes_->bytes() + lazy_->bytes() + leaves_->bytes();
+  size_t bytes = nodes_->bytes() + lazy_->bytes() + leaves_->bytes() + multiScale_->bytes();
   for (const PrimitiveArena& a : builder_->arenas) bytes += a.used;
   bytes += size_t(counters_->records.load()) * sizeof(LazyNode);  // pending nodes' item lists not counted
   return bytes;

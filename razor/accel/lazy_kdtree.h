@@ -26,6 +26,18 @@
 // only. Opening keeps only the children that overlap the node's box. With `hierarchical` off
 // the root holds every primitive (the build is "top-loaded", paper 4.2.4).
 //
+// MULTI-SCALE (paper 4.2.1, Figures 4 and 5; LevelRefiner below). With a refiner the tree is the
+// merged tree of every level pair: a leaf is final for a range of levels (base leaves: every
+// level at which each of their patches is still one small grid; a finer level's leaves: that
+// level) and, for the next finer level, the root of a lazy subtree over that level's grids in
+// its box, whose leaves root the next level's subtrees, and so on. A ray carries its level
+// segments (LevelWindows): at a leaf final for levels [f, l] it visits the leaf if one of its
+// segments of those levels overlaps it, then goes on into the finer subtree within the hull of
+// its segments finer than l. The node word stays 8 bytes; a
+// multi-scale leaf's word points to a small record (primitives, levels, finer root) as a plain
+// leaf's points to its primitive list. An eager build expands the base tree only: finer levels
+// are always lazy (which ones a frame needs, only its rays know).
+//
 // SPLITS. Surface area heuristic with items weighted by their primitive count.
 //  * scan (Hunt, Mark and Stoll 2006): per axis a few uniform sample planes, counts below and
 //    above by one binning pass over the items, a few more samples where the counts change
@@ -36,6 +48,7 @@
 //    and merged in), so a node costs a linear sweep: O(N log N) for the whole tree.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <bit>
@@ -46,6 +59,7 @@
 #include <string>
 #include <vector>
 
+#include "razor/core/chunked_array.h"
 #include "razor/core/lanes.h"
 #include "razor/core/ray.h"
 #include "razor/geometry/grid.h"
@@ -71,6 +85,66 @@ class BuildHierarchy {
   virtual BuildItem root() const = 0;
   virtual const std::vector<BuildItem>& open(const BuildItem& proxy) const = 0;
   virtual uint64_t primitiveCount() const = 0;
+};
+
+// Multi-scale trees (paper 4.2.1, Figures 4 and 5): with a refiner, every leaf is a leaf for a
+// range of discrete levels and, for the finer levels, the root of a subtree built over those
+// levels' geometry: "numerous separate kD-trees, each built for a different discrete scale pair,
+// layered on top of each other". The base tree's leaves hold base primitives (patches) and are
+// final for levels 0..baseLeafLevel(); below a leaf, the subtree for level l + 1 is built (lazily,
+// like every node, but never by an eager build: which levels a frame needs, only its rays know)
+// over refine()'s items: the level's geometry (grids) inside the leaf's box, from the base
+// primitives whose bounds (every level's) overlap it. Its leaves are final for level l + 1 and
+// root the subtree for l + 2, and so on. A ray segment of fine level f descends until an empty
+// leaf or a leaf final for f (walk's LevelWindows).
+class LevelRefiner {
+ public:
+  virtual ~LevelRefiner() = default;
+  virtual int levelCount() const = 0;
+  // The finest level for which the base primitives `prims` are final leaf geometry, every level
+  // from 0 up to it (-1: none).
+  virtual int baseLeafLevel(const uint32_t* prims, uint32_t count) const = 0;
+  // Level `level`'s items inside `box` (non-proxy BuildItems; their ids are the refiner's), from
+  // `candidates`, base primitives; `kept` gets the candidates whose every-level bounds overlap
+  // `box` (those that can have geometry there at any level). Thread safe.
+  virtual void refine(const uint32_t* candidates, uint32_t count, int level, const Bounds3f& box,
+                      std::vector<BuildItem>* items, std::vector<uint32_t>* kept) const = 0;
+};
+
+// Which levels a leaf's primitives serve: [first, last]; `grids`: the primitives are refined
+// items (refine()'s ids), else base primitives. Trees without a refiner: base, every level.
+struct LeafLevels {
+  int first = 0, last = 1 << 20;
+  bool grids = false;
+};
+
+constexpr int kMaxTreeLevels = 16;
+
+// Where along a ray each level is asked for: the ray's segments (their levels and widened
+// windows, in any order), read where the walk meets a multi-scale leaf. At a leaf final for
+// levels [first, last] the ray visits the leaf if a segment of one of those levels overlaps its
+// part in the leaf, and goes on into the finer subtree within the hull of its segments finer
+// than `last`. A view: the arrays belong to the caller.
+struct LevelWindows {
+  int count = 0;
+  const int* level = nullptr;
+  const float* lo = nullptr;
+  const float* hi = nullptr;
+
+  bool asks(int first, int last, float t0, float t1) const {
+    for (int k = 0; k < count; ++k)
+      if (level[k] >= first && level[k] <= last && lo[k] <= t1 && hi[k] >= t0) return true;
+    return false;
+  }
+  // [t0, t1] narrowed to the hull of the segments finer than `last`; false when that is empty.
+  bool finer(int last, float* t0, float* t1) const {
+    float a = kInfinity, b = -kInfinity;
+    for (int k = 0; k < count; ++k)
+      if (level[k] > last) a = std::min(a, lo[k]), b = std::max(b, hi[k]);
+    *t0 = std::max(*t0, a);
+    *t1 = std::min(*t1, b);
+    return *t0 <= *t1;
+  }
 };
 
 struct KdBuildOptions {
@@ -99,6 +173,10 @@ struct LazyKdStats {
   uint64_t candidates = 0;     // items the split searches looked at
   uint64_t primitiveReferences = 0;
   uint32_t maxDepth = 0;
+  // Multi-scale trees (a refiner): leaves that root a finer level's subtree, those subtrees
+  // started by rays (their roots expanded; a root never reached is not pending: no ray asked
+  // for the level there) and the items refine() gave them.
+  uint64_t multiScaleLeaves = 0, levelSubtrees = 0, levelItems = 0;
 };
 
 class LazyKdTree {
@@ -109,9 +187,12 @@ class LazyKdTree {
   LazyKdTree& operator=(const LazyKdTree&) = delete;
 
   // Starts the frame's tree over `hierarchy` (kept by reference until clear()); eager options
-  // build all of it now (in parallel inside the caller's task arena).
-  void build(const BuildHierarchy& hierarchy, const KdBuildOptions& options);
-  // Expands every lazy node now (what an eager build does); not while rays traverse the tree.
+  // build all of it now (in parallel inside the caller's task arena). With `refiner` (kept by
+  // reference too) the tree is multi-scale (LevelRefiner above).
+  void build(const BuildHierarchy& hierarchy, const KdBuildOptions& options,
+             const LevelRefiner* refiner = nullptr);
+  // Expands every lazy node now (what an eager build does) but the finer levels' subtrees; not
+  // while rays traverse the tree.
   void expandAll();
   // Discards the tree (every node, lazy or built).
   void clear();
@@ -124,8 +205,16 @@ class LazyKdTree {
   double sahCost() const;
   size_t memoryBytes() const;
 
-  // Closest hit: `test(primitive, tMax)` returns the distance of a hit closer than tMax, or
-  // +inf. Expands the lazy nodes it reaches (thread safe).
+  // The walk of one ray: `visitLeaf(primitives, count, limit, levels)` for every non-empty leaf
+  // it reaches, front to back, while *limit >= the leaf's entry (the visitor lowers *limit;
+  // -inf ends the walk). Multi-scale trees: `windows` says where the ray needs which levels
+  // (null: every leaf is visited, no finer level's subtree).
+  // Expands the lazy nodes it reaches (thread safe).
+  template <typename LeafVisitor>
+  void walk(const Ray& ray, const Vec3f& invDir, float* limit, const LevelWindows* windows,
+            LeafVisitor&& visitLeaf) const;
+  // Closest hit (trees without a refiner): `test(primitive, tMax)` returns the distance of a
+  // hit closer than tMax, or +inf.
   template <typename PrimitiveTest>
   float intersect(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const;
   // Any hit: `test(primitive)` returns true when the primitive blocks the ray.
@@ -138,8 +227,10 @@ class LazyKdTree {
   // exactly the leaves its scalar walk would visit (in the packet's order, which follows the
   // first active lane), so any-hit results equal the scalar ones, and closest-hit lanes, which
   // keep their own limit, too. `visitLeaf(primitives, count, laneMask)` tests the leaf for
-  // the lanes in the mask and lowers their `limit` (-inf ends a lane). Where a packet thins out
-  // to one lane, that lane walks the rest of the subtree as a single ray.
+  // the lanes in the mask and lowers their `limit` (-inf ends a lane); multi-scale trees also pass
+  // the leaf's LeafLevels and send each lane on into finer levels within its Packet::finer
+  // windows. Where a packet thins out to one lane, that lane walks the rest of the subtree as a
+  // single ray.
   template <int W>
   struct Packet {
     static_assert(W >= 1 && W <= 32);
@@ -148,6 +239,8 @@ class LazyKdTree {
     float origin[3][W]{}, inverse[3][W]{}, direction[3][W]{};
     float tMin[W]{}, tMax[W]{};
     float limit[W]{};  // per lane: tMax, then the closest hit so far
+    // Multi-scale trees: each lane's LevelWindows (read at multi-scale leaves only).
+    const LevelWindows* windows[W]{};
   };
   struct PacketCounters {
     uint64_t packets = 0, nodes = 0, activeLanes = 0;  // active lanes summed over visited nodes
@@ -157,61 +250,52 @@ class LazyKdTree {
   void walkPacket(Packet<W>& packet, LeafVisitor&& visitLeaf, PacketCounters* counters) const;
 
  private:
-  static constexpr int kMaxTraversalDepth = 64;
+  // The deepest path: the base tree's depth limit plus every level's subtree (each capped so
+  // that a path stays below this).
+  static constexpr int kMaxTraversalDepth = 384;
   static constexpr uint32_t kNone = ~0u;
   // Node word: low 32 bits `bits`, high 32 bits the payload (split plane or record index).
   // bits 0-1: split axis 0..2, or 3: leaf or lazy. Interior: bits 2-31 the index of the
   // children pair (below, above). Kind 3: bit 2 set for lazy (payload: its record); else a
-  // leaf, bits 3-31 its primitive count, payload its primitive list's record.
+  // leaf, bits 4-31 its primitive count, bit 3 set for a multi-scale leaf (payload: its
+  // MultiScaleLeaf record), else payload: its primitive list's record.
   static bool isLazy(uint64_t w) { return (w & 7) == 7; }
   static bool isLeaf(uint64_t w) { return (w & 7) == 3; }
+  static bool isMultiScale(uint64_t w) { return (w & 15) == 11; }
   static int axisOf(uint64_t w) { return int(w & 3); }
   static uint32_t childrenOf(uint64_t w) { return uint32_t(w) >> 2; }
-  static uint32_t countOf(uint64_t w) { return uint32_t(w) >> 3; }
+  static uint32_t countOf(uint64_t w) { return uint32_t(w) >> 4; }
   static uint32_t payloadOf(uint64_t w) { return uint32_t(w >> 32); }
   static float splitOf(uint64_t w) { return std::bit_cast<float>(payloadOf(w)); }
 
-  // An array that grows while others read it: fixed-size chunks whose addresses never move.
   template <typename T>
-  class Chunked {
-   public:
-    static constexpr int kBits = 14;
-    static constexpr uint32_t kSize = 1u << kBits, kMaxChunks = 1u << 16;
-    Chunked() : chunks_(new std::atomic<T*>[kMaxChunks]()) {}
-    ~Chunked() {
-      for (uint32_t c = 0; c < kMaxChunks; ++c) delete[] chunks_[c].load();
-    }
-    // The chunk pointer is stored before any entry in it is published (by a release store the
-    // reader has acquired), so a relaxed load sees it.
-    T& operator[](uint32_t i) const { return chunks_[i >> kBits].load(std::memory_order_relaxed)[i & (kSize - 1)]; }
-    // n consecutive entries (n a power of two up to 2, always the same n: runs never straddle
-    // a chunk).
-    uint32_t allocate(uint32_t n);
-    void reset() { size_.store(0); }
-    uint32_t size() const { return size_.load(std::memory_order_relaxed); }
-    size_t bytes() const;
-
-   private:
-    std::unique_ptr<std::atomic<T*>[]> chunks_;
-    std::atomic<uint32_t> size_{0};
-  };
+  using Chunked = ChunkedArray<T>;
   struct Items;
   struct LazyNode;
+  // A multi-scale leaf: its primitives, final for levels [first, last], and the root of the
+  // subtree for level last + 1 (kNone: the finest level, or nothing there at any level).
+  struct MultiScaleLeaf {
+    const uint32_t* primitives = nullptr;
+    uint32_t count = 0;
+    uint32_t finer = ~0u;
+    int16_t first = 0, last = 0;
+    bool grids = false;
+  };
   struct Counters;
   struct Builder;
 
   uint64_t word(uint32_t index) const { return (*nodes_)[index].load(std::memory_order_acquire); }
   const uint32_t* leafPrimitives(uint32_t record) const { return (*leaves_)[record]; }
   uint64_t expand(uint32_t index) const;  // returns the node's new word
-  template <typename LeafVisitor>
-  void walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const;
   // The scalar walk of the subtree at `index` over [tMin, tMax], the ray's part inside it (the
   // ray as components); returns the nodes it visited.
   template <typename LeafVisitor>
   uint64_t walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
-                    const float direction[3], float* limit, LeafVisitor&& visitLeaf) const;
+                    const float direction[3], float* limit, const LevelWindows* windows,
+                    LeafVisitor&& visitLeaf) const;
 
   const BuildHierarchy* hierarchy_ = nullptr;
+  const LevelRefiner* refiner_ = nullptr;
   KdBuildOptions options_;
   Bounds3f bounds_;
   uint32_t root_ = kNone;
@@ -219,6 +303,7 @@ class LazyKdTree {
   std::unique_ptr<Chunked<std::atomic<uint64_t>>> nodes_;
   std::unique_ptr<Chunked<LazyNode*>> lazy_;
   std::unique_ptr<Chunked<const uint32_t*>> leaves_;
+  std::unique_ptr<Chunked<MultiScaleLeaf>> multiScale_;
   std::unique_ptr<Builder> builder_;
   std::unique_ptr<Counters> counters_;
 };
@@ -237,7 +322,8 @@ constexpr float kLazyPlaneSlack = 2 * gamma(3);
 }  // namespace detail
 
 template <typename LeafVisitor>
-void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVisitor&& visitLeaf) const {
+void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, const LevelWindows* windows,
+                      LeafVisitor&& visitLeaf) const {
   float tMin, tMax;
   if (root_ == kNone || !intersectBox(bounds_, ray, invDir, ray.tMax, &tMin, &tMax)) return;
   // Everything the loop reads is copied to locals first: a node's word is an acquire load,
@@ -245,12 +331,13 @@ void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, LeafVis
   const float origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
   const float inverse[3] = {invDir.x, invDir.y, invDir.z};
   const float direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-  walkFrom(root_, tMin, tMax, origin, inverse, direction, limit, visitLeaf);
+  walkFrom(root_, tMin, tMax, origin, inverse, direction, limit, windows, visitLeaf);
 }
 
 template <typename LeafVisitor>
 uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
-                              const float direction[3], float* limit, LeafVisitor&& visitLeaf) const {
+                              const float direction[3], float* limit, const LevelWindows* windows,
+                              LeafVisitor&& visitLeaf) const {
   const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
   const Chunked<const uint32_t*>& leaves = *leaves_;
   detail::LazyKdTodo todo[kMaxTraversalDepth];
@@ -279,7 +366,21 @@ uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const floa
       }
       continue;
     }
-    if (const uint32_t n = countOf(w)) visitLeaf(leaves[payloadOf(w)], n, limit);
+    if (isMultiScale(w)) {
+      const MultiScaleLeaf& leaf = (*multiScale_)[payloadOf(w)];
+      if (leaf.count && (!windows || windows->asks(leaf.first, leaf.last, tMin, tMax)))
+        visitLeaf(leaf.primitives, leaf.count, limit, LeafLevels{leaf.first, leaf.last, leaf.grids});
+      // The ray's part that needs finer levels than this leaf's goes on into their subtree.
+      float lo = tMin, hi = tMax;
+      if (leaf.finer != kNone && windows && windows->finer(leaf.last, &lo, &hi) && *limit >= lo) {
+        index = leaf.finer;
+        tMin = lo;
+        tMax = hi;
+        continue;
+      }
+    } else if (const uint32_t n = countOf(w)) {
+      visitLeaf(leaves[payloadOf(w)], n, limit, LeafLevels{});
+    }
     if (top == 0) break;
     --top;
     index = todo[top].node;
@@ -293,7 +394,7 @@ template <typename PrimitiveTest>
 float LazyKdTree::intersect(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const {
   float closest = ray.tMax;
   bool found = false;
-  walk(ray, invDir, &closest, [&](const uint32_t* prims, uint32_t n, float* limit) {
+  walk(ray, invDir, &closest, nullptr, [&](const uint32_t* prims, uint32_t n, float* limit, const LeafLevels&) {
     for (uint32_t i = 0; i < n; ++i) {
       const float t = test(prims[i], *limit);
       if (t < *limit) { *limit = t; found = true; }
@@ -306,7 +407,7 @@ template <typename PrimitiveTest>
 bool LazyKdTree::occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& test) const {
   float limit = ray.tMax;
   bool blocked = false;
-  walk(ray, invDir, &limit, [&](const uint32_t* prims, uint32_t n, float* lim) {
+  walk(ray, invDir, &limit, nullptr, [&](const uint32_t* prims, uint32_t n, float* lim, const LeafLevels&) {
     for (uint32_t i = 0; i < n && !blocked; ++i) blocked = test(prims[i]);
     if (blocked) *lim = -kInfinity;  // ends the walk
   });
@@ -360,8 +461,9 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
       const float origin[3] = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
       const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
       const float direction[3] = {p.direction[0][i], p.direction[1][i], p.direction[2][i]};
-      const uint64_t visited = walkFrom(index, tMin[i], tMax[i], origin, inverse, direction, &p.limit[i],
-                                        [&](const uint32_t* prims, uint32_t n, float*) { visitLeaf(prims, n, mask); });
+      const uint64_t visited =
+          walkFrom(index, tMin[i], tMax[i], origin, inverse, direction, &p.limit[i], p.windows[i],
+                   [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, mask, levels); });
       counters->nodes += visited;
       counters->activeLanes += visited;
       counters->singleLaneNodes += visited;
@@ -409,7 +511,34 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
         mask = nowMask;
         continue;
       }
-      if (const uint32_t n = countOf(w)) visitLeaf(leaves[payloadOf(w)], n, mask);
+      if (isMultiScale(w)) {
+        const MultiScaleLeaf& leaf = (*multiScale_)[payloadOf(w)];
+        // The lanes that ask for one of the leaf's levels in their part of it (lane by lane:
+        // multi-scale leaves are few beside the interior nodes).
+        Mask asked = 0, finer = 0;
+        alignas(64) float lo[W], hi[W];
+        for (Mask k = mask; k; k &= k - 1) {
+          const int i = std::countr_zero(k);
+          const LevelWindows* lw = p.windows[i];
+          if (!lw || lw->asks(leaf.first, leaf.last, tMin[i], tMax[i])) asked |= k & -k;
+          lo[i] = tMin[i], hi[i] = tMax[i];
+          if (leaf.finer != kNone && lw && lw->finer(leaf.last, &lo[i], &hi[i])) finer |= k & -k;
+        }
+        if (leaf.count && asked) visitLeaf(leaf.primitives, leaf.count, asked, LeafLevels{leaf.first, leaf.last, leaf.grids});
+        // Each lane's part that needs finer levels than this leaf's goes on into their subtree.
+        for (Mask k = finer; k; k &= k - 1) {
+          const int i = std::countr_zero(k);
+          if (p.limit[i] >= lo[i]) tMin[i] = lo[i], tMax[i] = hi[i];
+          else finer &= ~(k & -k);
+        }
+        if (finer) {
+          mask = finer;
+          index = leaf.finer;
+          continue;
+        }
+      } else if (const uint32_t n = countOf(w)) {
+        visitLeaf(leaves[payloadOf(w)], n, mask, LeafLevels{});
+      }
     }
     if (top == 0) return;
     const Todo& t = todo[--top];

@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <mutex>
 #include <numeric>
+#include <set>
+#include <tuple>
 #include <random>
 #include <thread>
 
@@ -148,6 +151,145 @@ TEST(LazyKdTree, EveryBuildFindsTheBruteForceClosestBoxAndAnyHit) {
     const LazyKdStats s = tree.stats();
     EXPECT_GT(s.leaves, 10u) << o.name();
     if (!o.lazy) EXPECT_EQ(s.pending, 0u) << o.name();
+    EXPECT_GT(tree.sahCost(), 0) << o.name();
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Multi-scale trees: a toy level system over the random boxes
+
+// Level l of base box p is 2^l pieces: slabs along x, each shrunk in y and z by a share that
+// falls with the level (so a finer level's pieces stick out of the coarser level's, as a
+// subdivision surface's finer levels do), all inside the base box. The base box is final while
+// it has at most `maxPieces` pieces.
+class TestRefiner final : public LevelRefiner {
+ public:
+  struct Piece {
+    uint32_t base;
+    int level, index;
+  };
+  TestRefiner(const TestHierarchy& h, int levels, int maxPieces) : h_(h), levels_(levels), maxPieces_(maxPieces) {}
+  int levelCount() const override { return levels_; }
+  int baseLeafLevel(const uint32_t*, uint32_t) const override {
+    int last = 0;
+    while (last + 1 < levels_ && (2 << last) <= maxPieces_) ++last;
+    return last;
+  }
+  void refine(const uint32_t* candidates, uint32_t count, int level, const Bounds3f& box,
+              std::vector<BuildItem>* items, std::vector<uint32_t>* kept) const override {
+    for (uint32_t k = 0; k < count; ++k) {
+      if (!h_.box(candidates[k]).overlaps(box)) continue;
+      kept->push_back(candidates[k]);
+      for (int i = 0; i < (1 << level); ++i) {
+        const Bounds3f b = piece(candidates[k], level, i);
+        if (!b.overlaps(box)) continue;
+        std::lock_guard<std::mutex> lock(mutex_);
+        BuildItem item;
+        item.box = b;
+        item.id = uint32_t(pieces_.size());
+        pieces_.push_back({candidates[k], level, i});
+        items->push_back(item);
+      }
+    }
+  }
+  Bounds3f piece(uint32_t base, int level, int i) const {
+    const Bounds3f& b = h_.box(base);
+    const Vec3f d = b.diagonal();
+    const float n = float(1 << level), shrink = 0.25f * std::ldexp(1.f, -level);
+    Bounds3f out;
+    out.lower = {b.lower.x + d.x * float(i) / n, b.lower.y + d.y * shrink, b.lower.z + d.z * shrink};
+    out.upper = {b.lower.x + d.x * float(i + 1) / n, b.upper.y - d.y * shrink, b.upper.z - d.z * shrink};
+    return out;
+  }
+  Piece pieceOf(uint32_t id) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return pieces_[id];
+  }
+
+ private:
+  const TestHierarchy& h_;
+  int levels_, maxPieces_;
+  mutable std::mutex mutex_;
+  mutable std::vector<Piece> pieces_;
+};
+
+// For random rays cut into random level segments, every build's multi-scale walk reaches every
+// piece the ray meets in a segment of the piece's level (through a base leaf serving the level,
+// which stands for all of its box's pieces, or a leaf of that level holding the piece), and
+// visits leaves only for levels some segment of the ray asks for. Eager builds leave the finer
+// levels' subtrees to the rays.
+TEST(LazyKdTree, MultiScaleWalksReachEveryPieceOfEverySegmentsLevel) {
+  std::mt19937_64 rng(8);
+  const TestHierarchy h(randomBoxes(600, rng), rng);
+  constexpr int kLevels = 6;
+  std::uniform_real_distribution<float> u(0, 1);
+  for (const KdBuildOptions& o : allBuilds()) {
+    const TestRefiner refiner(h, kLevels, 2);  // base leaves serve levels 0 and 1
+    LazyKdTree tree;
+    tree.build(h, o, &refiner);
+    if (!o.lazy) {
+      EXPECT_EQ(tree.stats().pending, 0u) << o.name();
+      EXPECT_EQ(tree.stats().levelSubtrees, 0u) << o.name();
+      EXPECT_GT(tree.stats().multiScaleLeaves, 0u) << o.name();
+    }
+    uint64_t wanted = 0;
+    for (int r = 0; r < 400; ++r) {
+      Ray ray;
+      ray.origin = Vec3f(u(rng), u(rng), u(rng)) * 120.f - Vec3f(10.f);
+      ray.direction = normalize(Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f));
+      if (r % 2) ray.direction = normalize(h.box(uint32_t(rng() % h.primitiveCount())).center() - ray.origin);
+      // Segments: [0, 200] cut at random points, each piece at a random level.
+      struct Segment {
+        float lo, hi;
+        int level;
+      };
+      std::vector<Segment> segs;
+      float start = 0;
+      while (start < 200) {
+        const float end = std::min(200.f, start + 5 + 60 * u(rng));
+        segs.push_back({start, end, int(rng() % kLevels)});
+        start = end;
+      }
+      ray.tMax = 200;
+      std::vector<int> levels;
+      std::vector<float> los, his;
+      for (const Segment& sg : segs) levels.push_back(sg.level), los.push_back(sg.lo), his.push_back(sg.hi);
+      const LevelWindows windows{int(segs.size()), levels.data(), los.data(), his.data()};
+      std::set<std::pair<uint32_t, int>> baseServed;       // (base box, level) served by a base leaf
+      std::set<std::tuple<uint32_t, int, int>> piecesSeen;  // pieces reached in a leaf of their level
+      float limit = ray.tMax;
+      const Vec3f invDir = reciprocal(ray.direction);
+      tree.walk(ray, invDir, &limit, &windows,
+                [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) {
+                  bool asked = false;
+                  for (const Segment& sg : segs) asked |= sg.level >= levels.first && sg.level <= levels.last;
+                  ASSERT_TRUE(asked) << o.name() << ": a leaf for levels no segment asks for";
+                  for (uint32_t k = 0; k < n; ++k) {
+                    if (!levels.grids) {
+                      for (int l = levels.first; l <= levels.last; ++l) baseServed.insert({prims[k], l});
+                      continue;
+                    }
+                    const TestRefiner::Piece pc = refiner.pieceOf(prims[k]);
+                    ASSERT_EQ(pc.level, levels.first);
+                    piecesSeen.insert({pc.base, pc.level, pc.index});
+                  }
+                });
+      for (const Segment& sg : segs)
+        for (uint32_t p = 0; p < h.primitiveCount(); ++p)
+          for (int i = 0; i < (1 << sg.level); ++i) {
+            Ray window = ray;
+            window.tMin = sg.lo;
+            float t0, t1;
+            if (!intersectBox(refiner.piece(p, sg.level, i), window, invDir, sg.hi, &t0, &t1)) continue;
+            ++wanted;
+            ASSERT_TRUE(baseServed.count({p, sg.level}) || piecesSeen.count({p, sg.level, i}))
+                << o.name() << ": ray " << r << " missed piece " << i << " of box " << p << " at level " << sg.level;
+          }
+    }
+    EXPECT_GT(wanted, 1000u) << o.name();
+    const LazyKdStats st = tree.stats();
+    EXPECT_GT(st.levelSubtrees, 0u) << o.name();
+    EXPECT_GT(st.levelItems, st.levelSubtrees) << o.name();
     EXPECT_GT(tree.sahCost(), 0) << o.name();
   }
 }

@@ -109,6 +109,8 @@ MultiresStats MultiresEngine::stats() const {
       st.tree.expanded += s.expanded, st.tree.pending += s.pending, st.tree.proxiesOpened += s.proxiesOpened;
       st.tree.candidates += s.candidates, st.tree.primitiveReferences += s.primitiveReferences;
       st.tree.maxDepth = std::max(st.tree.maxDepth, s.maxDepth);
+      st.tree.multiScaleLeaves += s.multiScaleLeaves, st.tree.levelSubtrees += s.levelSubtrees;
+      st.tree.levelItems += s.levelItems;
       ++st.trees;
     }
   }
@@ -119,7 +121,8 @@ MultiresStats MultiresEngine::stats() const {
   for (int l = 0; l < kMaxLevels; ++l) st.latticesPerLevel[l] = counters_->perLevel[l].load();
   st.micropolygons = counters_->cells.load();
   st.vertices = counters_->vertices.load();
-  st.latticeBytes = counters_->bytes.load() + st.patchesTouched * sizeof(PatchSlots);
+  st.levelGrids = grids_.size();
+  st.latticeBytes = counters_->bytes.load() + st.patchesTouched * sizeof(PatchSlots) + grids_.bytes();
   st.packetWidth = settings_.packetWidth;
   for (const ThreadData& t : threads_) {
     st.packets += t.packets.packets;
@@ -152,7 +155,7 @@ const LazyKdTree& MultiresEngine::treeForThisThread() const {
   ThreadData& t = threads_.local();
   if (!t.tree) {
     t.tree = std::make_unique<LazyKdTree>();
-    t.tree->build(*hierarchy_, settings_.build);  // lazy: its root alone
+    t.tree->build(*hierarchy_, settings_.build, refiner());  // lazy: its root alone
   }
   return *t.tree;
 }
@@ -164,6 +167,7 @@ void MultiresEngine::endFrame() {
   if (slots_)
     for (size_t p = 0; p < patchCount_; ++p) delete slots_[p].exchange(nullptr);
   threads_.clear();  // the arenas, with every lattice
+  grids_.reset();
   Counters& c = *counters_;
   for (auto* a : {&c.touched, &c.lattices, &c.shared, &c.cells, &c.vertices, &c.bytes}) a->store(0);
   for (auto& a : c.perLevel) a.store(0);
@@ -214,12 +218,76 @@ void MultiresEngine::start(std::shared_ptr<const PatchSource> source, const Mult
   source_ = std::move(source);
   patchCount_ = source_->size();
   slots_ = std::make_unique<std::atomic<PatchSlots*>[]>(patchCount_);
+  wholeLevel_ = std::make_unique<std::atomic<int8_t>[]>(patchCount_);
+  for (size_t p = 0; p < patchCount_; ++p) wholeLevel_[p].store(-2, std::memory_order_relaxed);
   // The hierarchy: the scene graph with per-mesh patch clusters, or (any other patch source)
   // one proxy over every patch. A lazy tree starts from its root alone.
   hierarchy_ = scene ? std::make_unique<PatchHierarchy>(*scene, *source_, surfaces, settings_.displacement, &clusters_)
                      : std::make_unique<PatchHierarchy>(*source_);
-  tree_.build(*hierarchy_, settings_.build);
+  tree_.build(*hierarchy_, settings_.build, refiner());
   secondsBuild_ = clock.seconds();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The multi-scale tree's levels (LevelRefiner)
+
+int MultiresEngine::finestWholeLevel(uint32_t patch) const {
+  if (!multiScale()) return levels_.count - 1;
+  std::atomic<int8_t>& cached = wholeLevel_[patch];
+  int8_t level = cached.load(std::memory_order_relaxed);
+  if (level >= -1) return level;
+  // Cells only grow with the level: a binary search. A race computes the same value twice.
+  int last = -1;
+  source_->visit(patch, [&](const LevelPatch& p) {
+    int lo = 0, hi = levels_.count - 1;  // the answer lies in [lo - 1, hi]
+    while (lo <= hi) {
+      const int mid = (lo + hi) / 2;
+      const PatchRates r = p.rates(levels_.threshold(mid));
+      if (int64_t(r.nu) * int64_t(r.nv) <= settings_.gridCells) last = mid, lo = mid + 1;
+      else hi = mid - 1;
+    }
+  });
+  cached.store(int8_t(last), std::memory_order_relaxed);
+  return last;
+}
+
+int MultiresEngine::baseLeafLevel(const uint32_t* patches, uint32_t count) const {
+  int last = levels_.count - 1;
+  for (uint32_t k = 0; k < count && last >= 0; ++k) last = std::min(last, finestWholeLevel(patches[k]));
+  return last;
+}
+
+void MultiresEngine::refine(const uint32_t* patches, uint32_t count, int level, const Bounds3f& box,
+                            std::vector<BuildItem>* items, std::vector<uint32_t>* kept) const {
+  for (uint32_t k = 0; k < count; ++k) {
+    const uint32_t patch = patches[k];
+    if (!hierarchy_->patchBounds(patch).overlaps(box)) continue;
+    kept->push_back(patch);
+    // The grids: the largest subtrees of the lattice's BVH with at most gridCells cells whose
+    // boxes (which hold every blend of the level pair) overlap the node's.
+    const LevelLattice& L = *slot(patch, level).lattice;
+    uint32_t stack[64];
+    int top = 0;
+    stack[top++] = 0;
+    while (top > 0) {
+      const uint32_t i = stack[--top];
+      const LatticeNode& node = L.nodes[i];
+      if (!node.box.overlaps(box)) continue;
+      const int64_t cells = int64_t(node.u1 - node.u0) * int64_t(node.v1 - node.v0);
+      if (node.right >= 0 && cells > settings_.gridCells) {
+        stack[top++] = uint32_t(node.right);
+        stack[top++] = i + 1;
+        continue;
+      }
+      if (i >= (1u << 27)) throw std::length_error("MultiresEngine: a lattice with more than 2^27 BVH nodes");
+      const uint32_t id = grids_.allocate(1);
+      grids_[id] = Grid{patch, i, level};
+      BuildItem item;
+      item.box = node.box;
+      item.id = id;
+      items->push_back(item);
+    }
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -323,12 +391,12 @@ bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixe
   if (!Query<kAnyHit>::usable(ray) || tree_.empty()) return false;
   Query<kAnyHit> q(*this, ray, diff, fixedLevel, best);
   const LazyKdTree& tree = treeForThisThread();
-  if (kAnyHit) return tree.occluded(ray, q.invDir, [&](uint32_t patch) { return q.testPatch(patch, ray.tMax); });
   bool found = false;
-  tree.intersect(ray, q.invDir, [&](uint32_t patch, float tMax) {
-    if (!q.testPatch(patch, tMax)) return kInfinity;
+  float limit = ray.tMax;
+  tree.walk(ray, q.invDir, &limit, q.windows(), [&](const uint32_t* prims, uint32_t count, float* lim, const LeafLevels& levels) {
+    if (!q.testLeaf(prims, count, *lim, levels)) return;
     found = true;
-    return best->t;
+    *lim = kAnyHit ? -kInfinity : best->t;  // any hit: the walk ends
   });
   return found;
 }

@@ -11,18 +11,20 @@
 // ray. The weights belong to vertices, not triangles, so the blend of two watertight levels is
 // watertight, and the surface a ray sees changes continuously along it: no tunneling (Figure 2).
 //
-// Structure: the frame's kD-tree over the base patch instances (lazy_kdtree.h: lazy,
+// Structure (paper 4.2, Figure 4): the frame's merged multi-scale kD-tree (lazy_kdtree.h: lazy,
 // hierarchical over the scene graph and per-mesh patch clusters (lazy_scene_hierarchy.h), scan or
-// sorting SAH, as MultiresSettings::build says), its leaves holding patches whose conservative
-// bounds hold every level; and per patch and level a lattice with its BVH, made on first use by
-// whichever thread needs it (a level whose rates equal the coarser level's shares that lattice).
-// Tree, patch bounds and lattices are all discarded with the frame. A ray walks the kD-tree
-// once (expanding the lazy nodes it reaches); each patch it meets is intersected in every
-// segment whose window overlaps the patch's box, with that segment's pair. (The paper's merged
-// multi-scale tree, whose nodes are leaves for a level pair and split for finer ones, is not
-// built: below a patch the lattice BVH of the segment's level takes that role.) Packets
-// (multires_packets.cpp) do all of this for W rays at once, each lane computing the bits its
-// ray would alone.
+// sorting SAH, as MultiresSettings::build says). Its base tree's leaves hold patches, whose
+// conservative bounds hold every level; such a leaf is the leaf for every level at which each
+// of its patches is still one grid (at most MultiresSettings::gridCells cells), and for finer
+// levels the root of a subtree over grids: the level's lattices cut into sub-patches of at most
+// gridCells cells (subtrees of the lattice's BVH), and so on down, one subtree per level. Per
+// patch and level a lattice with its BVH is made on first use by whichever thread needs it (a
+// level whose rates equal the coarser level's shares that lattice). Tree, patch bounds and
+// lattices are all discarded with the frame. A ray walks the tree once (expanding the lazy nodes
+// it reaches), going into finer levels' subtrees where its segments ask for them; each patch
+// (or grid) it meets is intersected in every segment of the leaf's levels whose window overlaps
+// the patch's (grid's) box, with that segment's pair. Packets (multires_packets.cpp) do all of
+// this for W rays at once, each lane computing the bits its ray would alone.
 //
 // What rays must carry: differentials for every ray (a ray without any has scale 0 and asks
 // for the finest level everywhere), and, for rays leaving a surface, an origin offset relative
@@ -82,6 +84,10 @@ struct MultiresSettings {
   // system did, instead of the one tree all threads share (lazy_kdtree.h says why shared is the
   // default). Lattices stay shared either way. Eager builds always share their one tree.
   bool perThreadTrees = false;
+  // The multi-scale tree's grids: at most this many cells each (a patch with more at a level is
+  // cut into several there). 0: no multi-scale tree, the base tree's patches serve every level
+  // and each patch's whole lattice BVH lies below them (variants/patch_lattices).
+  int gridCells = 64;
 };
 
 struct MultiresStats {
@@ -104,6 +110,9 @@ struct MultiresStats {
   int packetWidth = 1;
   uint64_t packets = 0, packetNodes = 0, packetActiveLanes = 0;
   uint64_t packetSingleLaneNodes = 0;  // of packetNodes, those one lane walked alone
+  // The multi-scale tree: grid records its finer levels' subtrees were built over (one per item
+  // of tree.levelItems: a grid that enters the subtrees of two leaves counts twice).
+  uint64_t levelGrids = 0;
 };
 
 // A ray's segment: [t0, t1] intersected with the level pair (fine - 1, fine); fine 0 is level 0
@@ -114,7 +123,7 @@ struct LodSegment {
 };
 constexpr int kMaxLodSegments = 2 * 2 * (kMaxLevels - 1) + 2;
 
-class MultiresEngine final : public Accelerator {
+class MultiresEngine final : public Accelerator, private LevelRefiner {
  public:
   MultiresEngine();
   ~MultiresEngine() override;
@@ -178,6 +187,11 @@ class MultiresEngine final : public Accelerator {
  private:
   struct Slot;
   struct PatchSlots;
+  // A grid of the multi-scale tree: the subtree at `node` of the BVH of patch's lattice at level.
+  struct Grid {
+    uint32_t patch = 0, node = 0;
+    int level = 0;
+  };
   struct ThreadData {
     LatticeArena arena;
     LazyKdTree::PacketCounters packets;
@@ -189,6 +203,17 @@ class MultiresEngine final : public Accelerator {
   struct Query;
   template <int W, bool kAnyHit>
   struct PacketQuery;
+
+  // LevelRefiner: the multi-scale tree's finer levels (the base tree's items are patches).
+  int levelCount() const override { return levels_.count; }
+  int baseLeafLevel(const uint32_t* patches, uint32_t count) const override;
+  void refine(const uint32_t* patches, uint32_t count, int level, const Bounds3f& box,
+              std::vector<BuildItem>* items, std::vector<uint32_t>* kept) const override;
+  // The finest level at which the patch is one grid (-1: none), found once per frame.
+  int finestWholeLevel(uint32_t patch) const;
+  bool multiScale() const { return settings_.gridCells > 0 && levels_.count > 1; }
+  const LevelRefiner* refiner() const { return multiScale() ? this : nullptr; }
+  const Grid& grid(uint32_t id) const { return grids_[id]; }
 
   void start(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings, float sceneDiagonal,
              const Scene* scene, const std::vector<const CatmullClarkMesh*>& surfaces);
@@ -215,6 +240,8 @@ class MultiresEngine final : public Accelerator {
   std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;  // per mesh, across frames
   size_t patchCount_ = 0;
   std::unique_ptr<std::atomic<PatchSlots*>[]> slots_;
+  std::unique_ptr<std::atomic<int8_t>[]> wholeLevel_;  // finestWholeLevel per patch; -2: not yet
+  mutable ChunkedArray<Grid> grids_;
   MeshClusterCache clusters_;                // per mesh, across frames
   std::unique_ptr<PatchHierarchy> hierarchy_;  // the frame's
   LazyKdTree tree_;

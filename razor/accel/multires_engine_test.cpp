@@ -167,22 +167,37 @@ struct Tally {
 };
 
 // Rays from points near `center` (inside the closed cage) in random directions: every one must
-// hit (closest-hit queries) or be blocked (any-hit queries).
+// hit (closest-hit queries) or be blocked (any-hit queries). `packets`: eight rays at a time
+// through intersectPacket and occludedPacket.
 Tally shootFromInside(const MultiresEngine& engine, Vec3f center, float jitterRadius, float R,
-                      uint64_t rays, uint64_t seed) {
+                      uint64_t rays, uint64_t seed, bool packets = false) {
   std::mt19937_64 rng(seed);
   Tally tally;
+  constexpr int kBatch = 8;
+  Ray batch[kBatch];
+  RayDifferential diffs[kBatch];
   for (uint64_t r = 0; r < rays; ++r) {
-    Ray ray;
+    Ray& ray = batch[r % kBatch];
+    ray = Ray();
     ray.origin = center + randomDirection(rng) * (jitterRadius * float(rng() % 1000) / 1000.f);
     ray.direction = randomDirection(rng) * (0.5f + float(rng() % 1000) / 500.f);  // not unit
-    const RayDifferential diff = testDifferential(ray, R / length(ray.direction), engine.levels(),
-                                                  engine.settings().micropolygonPixels, int(r % 4), rng);
+    diffs[r % kBatch] = testDifferential(ray, R / length(ray.direction), engine.levels(),
+                                         engine.settings().micropolygonPixels, int(r % 4), rng);
     ++tally.rays;
     // Closest hit and any hit, each for half the rays (of every kind).
-    SurfaceHit hit;
-    const bool found = (r / 4) % 2 ? engine.intersect(ray, diff, &hit) : engine.occluded(ray, diff);
-    if (!found) ++tally.misses;
+    const bool closest = (r / 8) % 2;
+    if (!packets) {
+      SurfaceHit hit;
+      if (!(closest ? engine.intersect(ray, diffs[r % kBatch], &hit) : engine.occluded(ray, diffs[r % kBatch])))
+        ++tally.misses;
+      continue;
+    }
+    if (r % kBatch != kBatch - 1) continue;
+    SurfaceHit hits[kBatch];
+    bool found[kBatch];
+    if (closest) engine.intersectPacket(batch, diffs, kBatch, hits, found);
+    else engine.occludedPacket(batch, diffs, kBatch, found);
+    for (bool f : found) tally.misses += !f;
   }
   return tally;
 }
@@ -686,59 +701,143 @@ TEST(MultiresEngine, FourThreadsRacingOnTheSamePatchesGetTheSingleThreadHits) {
 // answer, for divergent rays and for coherent bundles like a pixel block's camera rays, on a
 // displaced curved cage where the rays blend level pairs; dead lanes and partial packets
 // included.
-TEST(MultiresEngine, PacketsGiveEveryLaneTheScalarHit) {
-  Scene scene = sceneOf(cubeCage(3, false, 0.15f, 5), Transform::translate(kFarAway), waves(0.04f, 0.9f));
+namespace {
+
+// Rays that meet every level and every blend of a scene around kFarAway: divergent ones from
+// inside (every kind of differential) and camera 4 x 4 pixel blocks from outside, a few dead
+// ones, and shadow-ray copies of them, about half of which are blocked.
+struct TestRays {
+  std::vector<Ray> rays, shadow;
+  std::vector<RayDifferential> diffs;
+};
+
+TestRays testRays(const Scene& scene, const MultiresSettings& settings) {
+  TestRays t;
+  MultiresEngine probe;
+  probe.build(scene, settings);
+  std::mt19937_64 rng(23);
+  for (int r = 0; r < 3000; ++r) {  // divergent: from inside, every level blend
+    t.rays.push_back({kFarAway + randomDirection(rng) * 0.1f, randomDirection(rng)});
+    t.diffs.push_back(testDifferential(t.rays.back(), 1, probe.levels(), 1, r % 4, rng));
+  }
+  for (int bundle = 0; bundle < 60; ++bundle) {  // coherent: a camera's 4 x 4 pixel block
+    const Vec3f eye = kFarAway + randomDirection(rng) * 6.f, at = kFarAway + randomDirection(rng) * 0.5f;
+    Vec3f e1, e2;
+    coordinateSystem(normalize(at - eye), &e1, &e2);
+    const float pixel = 0.0005f * float(1 + bundle % 6);
+    for (int y = 0; y < 4; ++y)
+      for (int x = 0; x < 4; ++x) {
+        Ray ray{eye, normalize(at - eye) + (e1 * float(x) + e2 * float(y)) * pixel};
+        RayDifferential d;
+        d.dDirectionX = e1 * pixel;
+        d.dDirectionY = e2 * pixel;
+        t.rays.push_back(ray);
+        t.diffs.push_back(d);
+      }
+  }
+  t.rays[5].direction = Vec3f(0.f);  // dead lanes: no hit, not blocked
+  t.rays[9].tMax = t.rays[9].tMin;
+  t.rays[3001].origin.x = std::numeric_limits<float>::quiet_NaN();
+  // Shadow-ray limits for the any-hit half: about half the rays blocked.
+  t.shadow = t.rays;
+  for (size_t r = 0; r < t.shadow.size(); ++r) t.shadow[r].tMax = r % 2 ? 0.08f : 12.f;
+  return t;
+}
+
+// What one engine finds for TestRays, ray by ray.
+struct TestHits {
+  std::vector<SurfaceHit> hits;
+  std::vector<char> found, blocked;
+};
+
+TestHits traceOneByOne(const MultiresEngine& engine, const TestRays& t) {
+  TestHits h;
+  h.hits.resize(t.rays.size());
+  h.found.resize(t.rays.size());
+  h.blocked.resize(t.rays.size());
+  for (size_t r = 0; r < t.rays.size(); ++r) {
+    h.found[r] = engine.intersect(t.rays[r], t.diffs[r], &h.hits[r]);
+    h.blocked[r] = engine.occluded(t.shadow[r], t.diffs[r]);
+  }
+  return h;
+}
+
+// The same through intersectPacket and occludedPacket, in uneven batches.
+TestHits traceInPackets(const MultiresEngine& engine, const TestRays& t) {
+  TestHits h;
+  h.hits.resize(t.rays.size());
+  h.found.resize(t.rays.size());
+  h.blocked.resize(t.rays.size());
+  for (size_t first = 0; first < t.rays.size();) {
+    const int n = std::min<int>(int(1 + (first * 5) % 19), int(t.rays.size() - first));
+    bool got[19], gotBlocked[19];
+    engine.intersectPacket(&t.rays[first], &t.diffs[first], n, &h.hits[first], got);
+    engine.occludedPacket(&t.shadow[first], &t.diffs[first], n, gotBlocked);
+    for (int k = 0; k < n; ++k) h.found[first + k] = got[k], h.blocked[first + k] = gotBlocked[k];
+    first += size_t(n);
+  }
+  return h;
+}
+
+// Every ray's result equal to the bit (hits of another engine: the same level's lattice, not
+// the same copy). At most `maxTies` hits may be another triangle at exactly the same distance
+// (where two blended surfaces meet at a segment seam, the one tested first wins).
+void expectSameHits(const TestHits& got, const TestHits& want, const std::string& what, int maxTies = 0) {
+  int ties = 0;
+  for (size_t r = 0; r < want.found.size(); ++r) {
+    ASSERT_EQ(got.found[r], want.found[r]) << what << " ray " << r;
+    ASSERT_EQ(got.blocked[r], want.blocked[r]) << what << " ray " << r;
+    if (!want.found[r]) continue;
+    const SurfaceHit &a = got.hits[r], &b = want.hits[r];
+    ASSERT_EQ(a.t, b.t) << what << " ray " << r;
+    ASSERT_TRUE(a.lattice && b.lattice);
+    if (a.lattice->level != b.lattice->level || a.vertex[0] != b.vertex[0] || a.vertex[1] != b.vertex[1] ||
+        a.vertex[2] != b.vertex[2]) {
+      ++ties;
+      continue;
+    }
+    EXPECT_EQ(a.position, b.position);
+    EXPECT_EQ(a.geometricNormal, b.geometricNormal);
+    EXPECT_EQ(a.shadingNormal, b.shadingNormal);
+    EXPECT_EQ(a.uv, b.uv);
+    EXPECT_EQ(a.material, b.material);
+    for (int v = 0; v < 3; ++v) {
+      EXPECT_EQ(a.blend[v], b.blend[v]);
+      EXPECT_EQ(a.barycentric[v], b.barycentric[v]);
+    }
+  }
+  EXPECT_LE(ties, maxTies) << what;
+}
+
+Scene wavyCage() { return sceneOf(cubeCage(3, false, 0.15f, 5), Transform::translate(kFarAway), waves(0.04f, 0.9f)); }
+
+MultiresSettings wavyCageSettings(const Scene& scene) {
   MultiresSettings settings;
   settings.micropolygonPixels = 1;
   settings.e0 = meanWorldEdge(scene) * 128;
-  std::vector<Ray> rays;
-  std::vector<RayDifferential> diffs;
-  {
-    MultiresEngine probe;
-    probe.build(scene, settings);
-    std::mt19937_64 rng(23);
-    for (int r = 0; r < 3000; ++r) {  // divergent: from inside, every level blend
-      rays.push_back({kFarAway + randomDirection(rng) * 0.1f, randomDirection(rng)});
-      diffs.push_back(testDifferential(rays.back(), 1, probe.levels(), 1, r % 4, rng));
-    }
-    for (int bundle = 0; bundle < 60; ++bundle) {  // coherent: a camera's 4 x 4 pixel block
-      const Vec3f eye = kFarAway + randomDirection(rng) * 6.f, at = kFarAway + randomDirection(rng) * 0.5f;
-      Vec3f e1, e2;
-      coordinateSystem(normalize(at - eye), &e1, &e2);
-      const float pixel = 0.0005f * float(1 + bundle % 6);
-      for (int y = 0; y < 4; ++y)
-        for (int x = 0; x < 4; ++x) {
-          Ray ray{eye, normalize(at - eye) + (e1 * float(x) + e2 * float(y)) * pixel};
-          RayDifferential d;
-          d.dDirectionX = e1 * pixel;
-          d.dDirectionY = e2 * pixel;
-          rays.push_back(ray);
-          diffs.push_back(d);
-        }
-    }
-  }
-  rays[5].direction = Vec3f(0.f);  // dead lanes: no hit, not blocked
-  rays[9].tMax = rays[9].tMin;
-  rays[3001].origin.x = std::numeric_limits<float>::quiet_NaN();
-  // Shadow-ray limits for the any-hit half: about half the rays blocked.
-  std::vector<Ray> shadow = rays;
-  for (size_t r = 0; r < shadow.size(); ++r) shadow[r].tMax = r % 2 ? 0.08f : 12.f;
+  return settings;
+}
 
+}  // namespace
+
+TEST(MultiresEngine, PacketsGiveEveryLaneTheScalarHit) {
+  const Scene scene = wavyCage();
+  const MultiresSettings settings = wavyCageSettings(scene);
+  const TestRays rays = testRays(scene, settings);
   MultiresEngine scalar;
   MultiresSettings single = settings;
   single.packetWidth = 1;
   scalar.build(scene, single);
-  std::vector<SurfaceHit> want(rays.size());
-  std::vector<char> wantFound(rays.size()), wantBlocked(rays.size());
+  const TestHits want = traceOneByOne(scalar, rays);
   int found = 0, blocked = 0, blended = 0;
-  for (size_t r = 0; r < rays.size(); ++r) {
-    found += wantFound[r] = scalar.intersect(rays[r], diffs[r], &want[r]);
-    blocked += wantBlocked[r] = scalar.occluded(shadow[r], diffs[r]);
-    if (wantFound[r] && want[r].blend[0] > 0 && want[r].blend[0] < 1) ++blended;
+  for (size_t r = 0; r < rays.rays.size(); ++r) {
+    found += want.found[r];
+    blocked += want.blocked[r];
+    if (want.found[r] && want.hits[r].blend[0] > 0 && want.hits[r].blend[0] < 1) ++blended;
   }
   EXPECT_GT(found, 3500);
   EXPECT_GT(blocked, 1000);
-  EXPECT_LT(blocked, int(rays.size()) - 1000);
+  EXPECT_LT(blocked, int(rays.rays.size()) - 1000);
   EXPECT_GT(blended, 300);  // the geomorph path is exercised, not only whole levels
 
   for (int width : {4, 8, 16}) {
@@ -746,39 +845,84 @@ TEST(MultiresEngine, PacketsGiveEveryLaneTheScalarHit) {
     st.packetWidth = width;
     MultiresEngine engine;
     engine.build(scene, st);
-    for (size_t first = 0; first < rays.size();) {
-      const int n = std::min<int>(int(1 + (first * 5) % 19), int(rays.size() - first));  // uneven batches
-      SurfaceHit hits[19];
-      bool got[19], gotBlocked[19];
-      engine.intersectPacket(&rays[first], &diffs[first], n, hits, got);
-      engine.occludedPacket(&shadow[first], &diffs[first], n, gotBlocked);
-      for (int k = 0; k < n; ++k) {
-        const size_t r = first + size_t(k);
-        ASSERT_EQ(got[k], bool(wantFound[r])) << "width " << width << " ray " << r;
-        ASSERT_EQ(gotBlocked[k], bool(wantBlocked[r])) << "width " << width << " ray " << r;
-        if (!got[k]) continue;
-        const SurfaceHit &a = hits[k], &b = want[r];
-        ASSERT_EQ(a.t, b.t) << "width " << width << " ray " << r;
-        EXPECT_EQ(a.position, b.position);
-        EXPECT_EQ(a.geometricNormal, b.geometricNormal);
-        EXPECT_EQ(a.shadingNormal, b.shadingNormal);
-        EXPECT_EQ(a.uv, b.uv);
-        EXPECT_EQ(a.material, b.material);
-        ASSERT_TRUE(a.lattice && b.lattice);
-        EXPECT_EQ(a.lattice->level, b.lattice->level);  // the same level's lattice (another engine's copy)
-        for (int v = 0; v < 3; ++v) {
-          EXPECT_EQ(a.vertex[v], b.vertex[v]);
-          EXPECT_EQ(a.blend[v], b.blend[v]);
-          EXPECT_EQ(a.barycentric[v], b.barycentric[v]);
-        }
-      }
-      first += size_t(n);
-    }
+    expectSameHits(traceInPackets(engine, rays), want, "width " + std::to_string(width));
     const MultiresStats ms = engine.stats();
     EXPECT_EQ(ms.packetWidth, width);
     EXPECT_GT(double(ms.packetActiveLanes) / (double(ms.packetNodes) * width), 1.0 / width);
     EXPECT_GT(ms.packetSingleLaneNodes, 0u);  // divergent lanes went on alone
     EXPECT_LT(ms.packetSingleLaneNodes, ms.packetNodes);
+  }
+}
+
+// The merged multi-scale tree (paper 4.2.1) is an acceleration structure only: with grids of any
+// size, single rays and packets, every hit is the bit-exact hit of the tree whose patches serve
+// every level with their whole lattices (gridCells 0).
+TEST(MultiresEngine, TheMultiScaleTreeFindsThePatchLatticeHits) {
+  const Scene scene = wavyCage();
+  MultiresSettings settings = wavyCageSettings(scene);
+  const TestRays rays = testRays(scene, settings);
+  settings.gridCells = 0;
+  settings.packetWidth = 1;
+  MultiresEngine reference;
+  reference.build(scene, settings);
+  const TestHits want = traceOneByOne(reference, rays);
+  EXPECT_EQ(reference.stats().tree.multiScaleLeaves, 0u);
+  EXPECT_EQ(reference.stats().tree.levelSubtrees, 0u);
+  uint64_t subtreesBefore = ~uint64_t(0);
+  for (int cells : {1, 16, 256}) {
+    for (int width : {1, 8}) {
+      MultiresSettings st = settings;
+      st.gridCells = cells;
+      st.packetWidth = width;
+      MultiresEngine engine;
+      engine.build(scene, st);
+      const std::string what = "grid cells " + std::to_string(cells) + " width " + std::to_string(width);
+      // Ties: the multi-scale walk tests a seam's two level pairs in another order.
+      expectSameHits(width == 1 ? traceOneByOne(engine, rays) : traceInPackets(engine, rays), want, what,
+                     int(rays.rays.size() / 200));
+      const MultiresStats ms = engine.stats();
+      // The finer levels' subtrees were built and walked: smaller grids, more of them.
+      EXPECT_GT(ms.tree.multiScaleLeaves, 0u) << what;
+      EXPECT_GT(ms.tree.levelSubtrees, 0u) << what;
+      EXPECT_GE(ms.tree.levelItems, ms.tree.levelSubtrees) << what;
+      EXPECT_EQ(ms.levelGrids, ms.tree.levelItems) << what;
+      if (width == 1) {
+        EXPECT_LT(ms.tree.levelSubtrees, subtreesBefore) << what;
+        subtreesBefore = ms.tree.levelSubtrees;
+      }
+    }
+  }
+  // An eager build expands the base tree alone: which finer levels a frame needs, only its rays
+  // know, so their subtrees stay lazy (and are not pending work).
+  MultiresSettings eager = settings;
+  eager.gridCells = 16;
+  eager.build.lazy = false;
+  MultiresEngine engine;
+  engine.build(scene, eager);
+  MultiresStats before = engine.stats();
+  EXPECT_EQ(before.tree.pending, 0u);
+  EXPECT_GT(before.tree.multiScaleLeaves, 0u);
+  EXPECT_EQ(before.tree.levelSubtrees, 0u);
+  EXPECT_EQ(before.levelGrids, 0u);
+  expectSameHits(traceOneByOne(engine, rays), want, "eager", int(rays.rays.size() / 200));
+  EXPECT_GT(engine.stats().tree.levelSubtrees, 0u);
+}
+
+// A multi-scale tree keeps its watertightness: rays from inside closed cages all hit with grids
+// of one lattice BVH leaf each (the most cuts between grids).
+TEST(MultiresWatertight, TheSmallestGridsStayWatertight) {
+  const Scene scene = sceneOf(cubeCage(3, true, 0.2f, 11), Transform::translate(kFarAway), waves(0.05f, 1.3f));
+  MultiresSettings settings;
+  settings.micropolygonPixels = 1;
+  settings.e0 = meanWorldEdge(scene) * 256;
+  settings.gridCells = 1;
+  for (int width : {1, 8}) {
+    settings.packetWidth = width;
+    MultiresEngine engine;
+    engine.build(scene, settings);
+    const Tally t = shootFromInside(engine, kFarAway, 0.05f, 1, 40000, 77, width > 1);
+    EXPECT_EQ(t.misses, 0u) << "of " << t.rays << " rays, width " << width;
+    EXPECT_GT(engine.stats().tree.levelSubtrees, 0u);
   }
 }
 
@@ -799,32 +943,42 @@ TEST(MultiresEngine, UniformLevelTessellatesTheNearestVisibleGeometryCorrectly) 
   c.eye = {0, 0, 0};
   c.target = {0, 0, -1};
   const PinholeCamera camera(c, 128, 128);
-  MultiresSettings settings;
-  settings.micropolygonPixels = 2;
-  MultiresEngine engine;
-  engine.build(scene, settings);
-  const int level = engine.uniformLevel(128, 128, [&](float x, float y, Ray* r, RayDifferential* d) {
-    camera.generate(x, y, r, d);
-  });
-  // The box's front face is at distance 1.75 along the view axis; off-axis probes see it a
-  // little farther along their rays but with a narrower beam.
-  const int expected = engine.levelForScale(camera.pixelWidthAt(1.75f));
-  EXPECT_GE(level, expected);
-  EXPECT_LE(level, expected + 1);
-  EXPECT_EQ(engine.stats().latticesPerLevel[0], engine.stats().lattices);  // probes: the cage only
-  // In uniform mode every ray meets that level alone.
-  engine.setFixedLevel(level);
-  Ray ray;
-  RayDifferential diff;
-  camera.generate(64, 64, &ray, &diff);
-  SurfaceHit hit;
-  ASSERT_TRUE(engine.intersect(ray, diff, &hit));
-  EXPECT_GT(engine.stats().latticesPerLevel[level], 0u);
-  for (int l = 1; l < kMaxLevels; ++l) {
-    if (l == level) continue;
-    EXPECT_EQ(engine.stats().latticesPerLevel[l], 0u) << l;
+  // Without the multi-scale tree (gridCells 0) a uniform frame makes its one level alone; with
+  // it, the levels between the base leaves' and that one too (each level's subtree is built
+  // over its own grids), never a finer one.
+  for (int cells : {0, 64}) {
+    MultiresSettings settings;
+    settings.micropolygonPixels = 2;
+    settings.gridCells = cells;
+    MultiresEngine engine;
+    engine.build(scene, settings);
+    const int level = engine.uniformLevel(128, 128, [&](float x, float y, Ray* r, RayDifferential* d) {
+      camera.generate(x, y, r, d);
+    });
+    // The box's front face is at distance 1.75 along the view axis; off-axis probes see it a
+    // little farther along their rays but with a narrower beam.
+    const int expected = engine.levelForScale(camera.pixelWidthAt(1.75f));
+    EXPECT_GE(level, expected);
+    EXPECT_LE(level, expected + 1);
+    EXPECT_EQ(engine.stats().latticesPerLevel[0], engine.stats().lattices);  // probes: the cage only
+    // In uniform mode every ray meets that level alone.
+    engine.setFixedLevel(level);
+    Ray ray;
+    RayDifferential diff;
+    camera.generate(64, 64, &ray, &diff);
+    SurfaceHit hit;
+    ASSERT_TRUE(engine.intersect(ray, diff, &hit));
+    EXPECT_EQ(hit.lattice->level, level);
+    EXPECT_GT(engine.stats().latticesPerLevel[level], 0u);
+    int between = 0;
+    for (int l = 1; l < kMaxLevels; ++l) {
+      if (l == level) continue;
+      if (cells > 0 && l < level) between += int(engine.stats().latticesPerLevel[l] > 0);
+      else EXPECT_EQ(engine.stats().latticesPerLevel[l], 0u) << l;
+    }
+    if (cells > 0) EXPECT_GT(between, 0);  // the box's patches are one grid up to a level below
+    EXPECT_GT(level, engine.levelForScale(camera.pixelWidthAt(5.f)));
   }
-  EXPECT_GT(level, engine.levelForScale(camera.pixelWidthAt(5.f)));
 }
 
 // ---------------------------------------------------------------------------------------------

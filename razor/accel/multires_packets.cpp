@@ -61,6 +61,7 @@ struct MultiresEngine::PacketQuery {
       }
       packet.tMin[i] = r.tMin;
       packet.tMax[i] = packet.limit[i] = r.tMax;
+      packet.windows[i] = query[i]->windows();
       wray.set(i, q.wray);
       invDirectionLength2[i] = q.lod.invDirectionLength2;
       originScale2[i] = q.lod.originScale2;
@@ -111,27 +112,43 @@ struct MultiresEngine::PacketQuery {
     return L::select(r != r, L::splat(1.f), w);
   }
 
-  // Query::testPatch for the lanes in `m`: each lane's segments whose windows overlap its part
-  // of the patch's box, in order; lanes whose next segment has the same level are tested
-  // together.
-  void testPatch(uint32_t patch, Mask m) {
+  // The lanes of `m` whose rays test `key` for the first time (each lane's mailbox).
+  Mask firstVisits(uint64_t key, Mask m) {
     Mask live = 0;
-    for (Mask k = m; k; k &= k - 1) {
-      const int i = std::countr_zero(k);
-      uint32_t& seen = query[i]->mailbox[patch & (Q::kMailboxSize - 1)];
-      if (seen == patch) continue;
-      seen = patch;
-      live |= Mask(1) << i;
-    }
-    if (!live) return;
+    for (Mask k = m; k; k &= k - 1)
+      if (query[std::countr_zero(k)]->firstVisit(key)) live |= k & -k;
+    return live;
+  }
+
+  // Query::testPatch for the lanes in `m`.
+  void testPatch(uint32_t patch, Mask m, int lastLevel) {
+    m = firstVisits(Q::patchKey(patch, lastLevel), m);
+    if (!m) return;
+    testSegments(engine.hierarchy_->patchBounds(patch), m, [&](int fine) { return fine <= lastLevel; },
+                 [&](int fine) -> const Slot& { return engine.slot(patch, fine); }, 0);
+  }
+
+  // Query::testGrid for the lanes in `m`.
+  void testGrid(const Grid& g, Mask m) {
+    m = firstVisits(Q::gridKey(g), m);
+    if (!m) return;
+    const Slot& s = engine.slot(g.patch, g.level);
+    testSegments(s.lattice->nodes[g.node].box, m, [&](int fine) { return fine == g.level; },
+                 [&](int) -> const Slot& { return s; }, g.node);
+  }
+
+  // For the lanes in `m`: each lane's segments of the levels `serves` accepts whose windows
+  // overlap its part of `box`, in order, each against the lattice `slotOf(level)` (its BVH's
+  // subtree at `start`); lanes whose next segment has the same level are tested together.
+  template <typename Serves, typename SlotOf>
+  void testSegments(const Bounds3f& box, Mask m, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
     F enter, exit;
-    live = boxTest(engine.hierarchy_->patchBounds(patch), L::load(packet.tMin), kAnyHit ? L::load(packet.tMax) : limit(),
-                   live, &enter, &exit);
+    const Mask live = boxTest(box, L::load(packet.tMin), kAnyHit ? L::load(packet.tMax) : limit(), m, &enter, &exit);
     int next[W];
     // The lane's first segment from k on whose window overlaps [enter, exit], if any.
     auto advance = [&](int i, int k) {
       const Q& q = *query[i];
-      while (k < q.n && q.hi[k] < enter[i]) ++k;
+      while (k < q.n && (q.hi[k] < enter[i] || !serves(q.segs[k].fine))) ++k;
       next[i] = k;
       return k < q.n && !(q.lo[k] > exit[i]);
     };
@@ -153,20 +170,21 @@ struct MultiresEngine::PacketQuery {
         if (!advance(i, s + 1)) pending &= ~(Mask(1) << i);
       }
       group &= L::mask(L::load(hi) > L::load(lo));
-      if (group) testLattice(engine.slot(patch, fine), L::load(lo), L::load(hi), group, fine - 1);
+      if (group) testLattice(slotOf(fine), L::load(lo), L::load(hi), group, fine - 1, start);
       pending &= ~blocked;
     }
   }
 
-  // Query::testLattice for the lanes in `m`, each within its window [lo, hi].
-  void testLattice(const Slot& s, F lo, F hi, Mask m, int coarseLevel) {
+  // Query::testLattice for the lanes in `m`, each within its window [lo, hi] (inlined as the
+  // scalar one).
+  [[gnu::always_inline]] void testLattice(const Slot& s, F lo, F hi, Mask m, int coarseLevel, uint32_t start) {
     const LevelLattice& lattice = *s.lattice;
     const bool blend = geomorph && !s.identity;
     const float invCoarseScale2 = blend ? 1 / engine.levelScale2_[coarseLevel] : 0.f;
     const int row = lattice.row();
     F closest = hi;  // per lane: the window's end, then the closest hit in it
     F enter, exit;
-    m = boxTest(lattice.nodes[0].box, lo, closest, m, &enter, &exit);
+    m = boxTest(lattice.nodes[start].box, lo, closest, m, &enter, &exit);
     if (!m) return;
     struct Entry {
       int node;
@@ -175,7 +193,7 @@ struct MultiresEngine::PacketQuery {
     };
     Entry stack[64];
     int top = 0;
-    stack[top++] = {0, m, enter};
+    stack[top++] = {int(start), m, enter};
     while (top > 0) {
       const Entry entry = stack[--top];
       Mask active = entry.mask & ~blocked & ~L::mask(entry.tEnter > closest);
@@ -266,8 +284,11 @@ void MultiresEngine::tracePackets(const Ray* rays, const RayDifferential* diffs,
     for (int k = 0; k < n; ++k) result[first + k] = false;
     P p(*this, rays, diffs, first, n);
     if (p.packet.count == 0) continue;
-    tree.walkPacket<W>(p.packet, [&](const uint32_t* prims, uint32_t primCount, uint32_t mask) {
-      for (uint32_t k = 0; k < primCount && (mask & ~p.blocked); ++k) p.testPatch(prims[k], mask & ~p.blocked);
+    tree.walkPacket<W>(p.packet, [&](const uint32_t* prims, uint32_t primCount, uint32_t mask, const LeafLevels& levels) {
+      for (uint32_t k = 0; k < primCount && (mask & ~p.blocked); ++k) {
+        if (levels.grids) p.testGrid(grid(prims[k]), mask & ~p.blocked);
+        else p.testPatch(prims[k], mask & ~p.blocked, levels.last);
+      }
     }, &counters);
     for (int i = 0; i < p.packet.count; ++i) {
       const int r = p.ray[i];

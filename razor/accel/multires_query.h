@@ -108,12 +108,17 @@ struct MultiresEngine::Query {
   int n = 0;  // segments
   LodSegment segs[kMaxLodSegments];
   float lo[kMaxLodSegments], hi[kMaxLodSegments];  // the segments' windows, widened
-  // Mailbox: a patch referenced by several kD leaves is tested once per ray. Its first test
-  // covered the whole ray up to the closest hit of the time (not only the leaf's part), and
-  // the closest hit only shrinks, so a second test cannot find anything new. Direct mapped:
-  // a collision only costs a repeated test.
+  // The multi-scale tree's LevelWindows: at [l + 1] the hull of the windows of the segments
+  // finer than level l (empty, lo > hi, when there are none).
+  int levelOf[kMaxLodSegments];  // segs[k].fine, for LevelWindows
+  // Mailbox: a patch (or grid) referenced by several kD leaves is tested once per ray. Its
+  // first test covered the whole ray up to the closest hit of the time (not only the leaf's
+  // part) in every segment of the leaf's levels, and the closest hit only shrinks, so a second
+  // test cannot find anything new. A patch's key holds the leaf's levels (leaves differ in how
+  // many levels their patches serve), a grid's its node and level. Direct mapped: a collision
+  // only costs a repeated test.
   static constexpr uint32_t kMailboxSize = 32;
-  uint32_t mailbox[kMailboxSize];
+  uint64_t mailbox[kMailboxSize];
   Hit* best;
 
   // False when the ray cannot hit anything (degenerate, empty interval, empty scene).
@@ -138,22 +143,52 @@ struct MultiresEngine::Query {
       lo[k] = std::max(lo[k], ray.tMin);
       hi[k] = std::min(hi[k], ray.tMax);
     }
-    std::fill(mailbox, mailbox + kMailboxSize, ~0u);
+    for (int k = 0; k < n; ++k) levelOf[k] = segs[k].fine;
+    std::fill(mailbox, mailbox + kMailboxSize, ~uint64_t(0));
     best->t = ray.tMax;
   }
 
-  // One patch met by the kD walk: intersected in every segment whose window overlaps the part
-  // of the ray inside the patch's box, each with that segment's level pair. (One walk for all
-  // segments: the same (patch, segment) pairs as a walk per segment, front to back.)
-  bool testPatch(uint32_t patch, float tMax) {
-    uint32_t& seen = mailbox[patch & (kMailboxSize - 1)];
-    if (seen == patch) return false;
-    seen = patch;
+  // The multi-scale walk's view of the segments (null without a multi-scale tree).
+  const LevelWindows* windows() {
+    if (!engine.multiScale()) return nullptr;
+    levelWindows = {n, levelOf, lo, hi};
+    return &levelWindows;
+  }
+  LevelWindows levelWindows;
+
+  static uint64_t patchKey(uint32_t patch, int lastLevel) { return uint64_t(0x80000000u | uint32_t(lastLevel + 1)) << 32 | patch; }
+  static uint64_t gridKey(const Grid& g) { return uint64_t(g.node << 4 | uint32_t(g.level)) << 32 | g.patch; }
+  // Whether this is the ray's first test of `key` (and marks it tested).
+  bool firstVisit(uint64_t key) {
+    uint64_t& seen = mailbox[(uint32_t(key) ^ uint32_t(key >> 32) * 0x9E3779B1u) & (kMailboxSize - 1)];
+    if (seen == key) return false;
+    seen = key;
+    return true;
+  }
+
+  // A kD leaf's primitives: patches serving levels up to levels.last, or grids.
+  bool testLeaf(const uint32_t* prims, uint32_t count, float tMax, const LeafLevels& levels) {
+    bool hitHere = false;
+    for (uint32_t i = 0; i < count; ++i) {
+      const bool h = levels.grids ? testGrid(engine.grid(prims[i]), tMax) : testPatch(prims[i], tMax, levels.last);
+      if (h && kAnyHit) return true;
+      hitHere |= h;
+      if (!kAnyHit) tMax = std::min(tMax, best->t);
+    }
+    return hitHere;
+  }
+
+  // One patch met by the kD walk in a leaf serving levels up to `lastLevel`: intersected in every
+  // such segment whose window overlaps the part of the ray inside the patch's box, each with
+  // that segment's level pair. (One walk for all segments: the same (patch, segment) pairs as a
+  // walk per segment, front to back.)
+  bool testPatch(uint32_t patch, float tMax, int lastLevel) {
+    if (!firstVisit(patchKey(patch, lastLevel))) return false;
     float e0, e1;
     if (!intersectBox(engine.hierarchy_->patchBounds(patch), ray, invDir, tMax, &e0, &e1)) return false;
     bool hitHere = false;
     for (int k = 0; k < n; ++k) {
-      if (hi[k] < e0) continue;
+      if (hi[k] < e0 || segs[k].fine > lastLevel) continue;
       if (lo[k] > e1) break;
       Ray window = ray;
       window.tMin = lo[k];
@@ -167,9 +202,33 @@ struct MultiresEngine::Query {
     return hitHere;
   }
 
-  // One lattice within one window: its BVH front to back, each leaf's customised vertices
-  // made once.
-  bool testLattice(const Slot& s, const Ray& window, int coarseLevel) {
+  // One grid met by the kD walk: its part of the lattice intersected in every segment of the
+  // grid's level whose window overlaps the part of the ray inside the grid's box.
+  bool testGrid(const Grid& g, float tMax) {
+    if (!firstVisit(gridKey(g))) return false;
+    const Slot& s = engine.slot(g.patch, g.level);
+    float e0, e1;
+    if (!intersectBox(s.lattice->nodes[g.node].box, ray, invDir, tMax, &e0, &e1)) return false;
+    bool hitHere = false;
+    for (int k = 0; k < n; ++k) {
+      if (hi[k] < e0 || segs[k].fine != g.level) continue;
+      if (lo[k] > e1) break;
+      Ray window = ray;
+      window.tMin = lo[k];
+      window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
+      if (!(window.tMax > window.tMin)) continue;
+      if (testLattice(s, window, g.level - 1, g.node)) {
+        if (kAnyHit) return true;
+        hitHere = true;
+      }
+    }
+    return hitHere;
+  }
+
+  // One lattice (its BVH's subtree at `start`) within one window: front to back, each leaf's
+  // customised vertices made once. Inlined into both callers (the innermost loop; called out of
+  // line it cost 10-15% of the rays/s).
+  [[gnu::always_inline]] bool testLattice(const Slot& s, const Ray& window, int coarseLevel, uint32_t start = 0) {
     const LevelLattice& L = *s.lattice;
     const bool blend = geomorph && !s.identity;  // level 0 (coarseLevel -1) is always identity
     const float invCoarseScale2 = blend ? 1 / engine.levelScale2_[coarseLevel] : 0.f;
@@ -177,7 +236,7 @@ struct MultiresEngine::Query {
     float limit = window.tMax;
     bool hitHere = false;
     float e0, e1;
-    if (!intersectBox(L.nodes[0].box, window, invDir, limit, &e0, &e1)) return false;
+    if (!intersectBox(L.nodes[start].box, window, invDir, limit, &e0, &e1)) return false;
     // Both children are tested at their parent and pushed far first, so boxes are tested once
     // and the nearer child is walked first; an entry behind the closest hit is skipped.
     struct Entry {
@@ -186,7 +245,7 @@ struct MultiresEngine::Query {
     };
     Entry stack[64];
     int top = 0;
-    stack[top++] = {0, e0};
+    stack[top++] = {int(start), e0};
     while (top > 0) {
       const Entry entry = stack[--top];
       if (entry.tEnter > limit) continue;

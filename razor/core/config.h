@@ -56,6 +56,14 @@
 #define RAZOR_PER_THREAD_TREES 0
 #endif
 
+// The merged multi-scale kD-tree (paper 4.2.1, Figure 4): leaves serve a range of levels and, for
+// finer ones, root subtrees built over the finer levels' grids (sub-patches of at most
+// MultiresSettings::gridCells cells). Off (variants/patch_lattices): the base tree's leaves serve
+// every level and each patch's whole lattice BVH lies below them.
+#ifndef RAZOR_MULTISCALE_TREE
+#define RAZOR_MULTISCALE_TREE 1
+#endif
+
 // The Embree visibility engine in place of Razor's (variants/embree*: the comparison tracer of
 // issue 6; the same camera, sampling, lights, BRDFs and effect set, Embree for visibility).
 #ifndef RAZOR_EMBREE_ENGINE
@@ -85,6 +93,7 @@ inline constexpr bool kEmbreeSubdivision = RAZOR_EMBREE_SUBDIVISION;
 inline constexpr bool kEmbreeRefit = RAZOR_EMBREE_REFIT;
 inline constexpr bool kRayPackets = RAZOR_RAY_PACKETS;
 inline constexpr bool kPerThreadTrees = RAZOR_PER_THREAD_TREES;
+inline constexpr bool kMultiScaleTree = RAZOR_MULTISCALE_TREE;
 // Packet lanes: the instruction set's register width in floats. A wider packet is slower, not
 // faster: GCC lowers vector operations wider than the registers piecewise through memory
 // (measured on AVX2: 16 lanes 0.4M camera rays/s against 8 lanes' 2.2M, bench/embree_bench.cpp).
@@ -106,6 +115,7 @@ inline constexpr Switch kSwitches[] = {
     {"split_shading", kSplitShading}, {"embree_engine", kEmbreeEngine},
     {"embree_subdivision", kEmbreeSubdivision}, {"embree_refit", kEmbreeRefit},
     {"ray_packets", kRayPackets}, {"per_thread_trees", kPerThreadTrees},
+    {"multiscale_tree", kMultiScaleTree},
 };
 
 // The instruction set this binary was compiled for.

@@ -89,6 +89,10 @@ struct FrameStats {
   // proxy openings and the items split searches looked at; scene-graph nodes and per-mesh patch
   // clusters opened (of how many), base patches whose bounds the build computed (of basePatches).
   uint64_t kdExpanded = 0, kdPending = 0, kdProxiesOpened = 0, kdCandidates = 0, kdPrimitiveReferences = 0;
+  // The merged multi-scale tree (paper 4.2.1): leaves that serve a range of levels and root the
+  // next finer level's subtree, the finer levels' subtrees rays started, and the grids
+  // (sub-patches) those subtrees were built over.
+  uint64_t kdMultiScaleLeaves = 0, kdLevelSubtrees = 0, kdLevelItems = 0;
   // Ray packets (camera rays of a pixel block, shadow and AO rays of one point): lanes per
   // packet, packets walked, and the mean share of a packet's lanes still active at the kD nodes
   // it visited (0 without packets).

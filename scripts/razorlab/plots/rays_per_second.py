@@ -66,7 +66,7 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
             like_for_like=bool(like),
             caveats=[] if like else ["Smaller scene and image than the paper's Courtyard64 at 1024x1024."]))
     target = paper.anchor("issue6_razor_over_embree_trace_rays")
-    for _, r in tab[tab["variant"] != RAZOR].iterrows():
+    for _, r in tab[tab["variant"].str.startswith("embree")].iterrows():
         out.append(paper.Comparison(
             quantity=f"Razor / {r['variant']} trace-only rays/s, {r['scene']}",
             paper=target["value"], ours=float(r["razor_over_this_trace_rays_per_s_per_core"]), unit="x",
@@ -75,7 +75,21 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
     return out
 
 
+def ablation_sentences(tab: pd.DataFrame) -> list[str]:
+    """Razor (full) against its own ablations in the table (single_ray: no packets;
+    patch_lattices: no multi-scale tree), as whole-frame time ratios: above 1, full is faster."""
+    out = []
+    for _, r in tab[(tab["variant"] != RAZOR) & ~tab["variant"].str.startswith("embree")].iterrows():
+        full = tab[(tab["variant"] == RAZOR) & (tab["scene"] == r["scene"])]
+        if full.empty:
+            continue
+        ratio = float(r["time_total_s"]) / float(full["time_total_s"].iloc[0])
+        out.append(f"{r['scene']}: {r['variant']} takes {ratio:.2f}x the full variant's frame time "
+                   f"({float(r['time_total_s']):.2f} s against {float(full['time_total_s'].iloc[0]):.2f} s, medians).")
+    return out
+
+
 def notes(df: pd.DataFrame) -> list[str]:
     return ["Razor's trace time includes its lazy builds (they run inside visibility queries); "
             "the Embree tracer builds everything before the first ray, so its trace-only figure "
-            "excludes its build and the with-build figure is the fair whole-frame one."]
+            "excludes its build and the with-build figure is the fair whole-frame one."] + ablation_sentences(table(df))
