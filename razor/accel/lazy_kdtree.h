@@ -418,42 +418,41 @@ template <int W, typename LeafVisitor>
 void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounters* counters) const {
   if (root_ == kNone || p.count <= 0) return;
   // Per-lane steps are W-wide vector operations (core/lanes.h); lanes outside the mask compute
-  // values nobody reads.
+  // values nobody reads. The lanes' current intervals stay in registers (lo, hi) and the stack
+  // holds vectors: a node step stores nothing but what waits on the stack.
   using L = Lanes<W>;
   using Mask = typename L::Mask;
   using VF = typename L::F;
   using VI = typename L::I;
   auto load = L::load;
-  auto store = L::store;
   auto laneMask = L::mask;
   struct Todo {
+    VF tMin, tMax;
     uint32_t node;
     Mask mask;
-    alignas(64) float tMin[W];
-    alignas(64) float tMax[W];
   };
   Mask mask = 0;
-  alignas(64) float tMin[W], tMax[W];
-  for (int i = 0; i < W; ++i) tMin[i] = tMax[i] = 0;
+  VF lo = L::splat(0.f), hi = L::splat(0.f);
   for (int i = 0; i < p.count; ++i) {
     Ray r;
     r.origin = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
     r.tMin = p.tMin[i];
     const Vec3f inv{p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
-    if (intersectBox(bounds_, r, inv, p.tMax[i], &tMin[i], &tMax[i])) mask |= Mask(1) << i;
+    float t0, t1;
+    if (intersectBox(bounds_, r, inv, p.tMax[i], &t0, &t1)) mask |= Mask(1) << i, lo[i] = t0, hi[i] = t1;
   }
   if (!mask) return;
-  ++counters->packets;
   const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
   const Chunked<const uint32_t*>& leaves = *leaves_;
   constexpr float kUp = 1 + detail::kLazyPlaneSlack, kDown = 1 - detail::kLazyPlaneSlack;
+  uint64_t visits = 0, activeLanes = 0, singleLaneVisits = 0;
   Todo todo[kMaxTraversalDepth];
   int top = 0;
   uint32_t index = root_;
   for (;;) {
     // As the scalar walk's loop condition: a lane whose closest hit lies before this node's
     // interval is done with it.
-    mask &= laneMask(load(p.limit) >= load(tMin));
+    mask &= laneMask(load(p.limit) >= lo);
     if (std::has_single_bit(mask)) {
       // One lane left in this subtree: it goes on alone, as a single ray (the same leaves; a
       // vector step per node would cost W lanes for one).
@@ -462,14 +461,14 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
       const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
       const float direction[3] = {p.direction[0][i], p.direction[1][i], p.direction[2][i]};
       const uint64_t visited =
-          walkFrom(index, tMin[i], tMax[i], origin, inverse, direction, &p.limit[i], p.windows[i],
+          walkFrom(index, lo[i], hi[i], origin, inverse, direction, &p.limit[i], p.windows[i],
                    [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, mask, levels); });
-      counters->nodes += visited;
-      counters->activeLanes += visited;
-      counters->singleLaneNodes += visited;
+      visits += visited;
+      activeLanes += visited;
+      singleLaneVisits += visited;
     } else if (mask) {
-      ++counters->nodes;
-      counters->activeLanes += uint64_t(std::popcount(mask));
+      ++visits;
+      activeLanes += uint64_t(std::popcount(mask));
       uint64_t w = nodes[index].load(std::memory_order_acquire);
       if (isLazy(w)) w = expand(index);
       if (!isLeaf(w)) {
@@ -479,7 +478,6 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
         // Per lane, the scalar walk's decision (first child only, second only, or both with
         // the plane's slack), sorted into the two children by the side the lane starts on.
         const VF o = load(p.origin[axis]), dir = load(p.direction[axis]);
-        const VF lo = load(tMin), hi = load(tMax);
         const VF tPlane = (VF{} + split - o) * load(p.inverse[axis]);
         const VI belowFirst = (o < split) | ((o == split) & (dir <= 0.f));
         const VI firstOnly = (tPlane > hi * kUp) | (tPlane <= 0.f) | (tPlane != tPlane);
@@ -489,26 +487,24 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
         const VF secondMin = L::select(both, tPlane * kDown, lo);
         const Mask toBelow = mask & laneMask(L::select(belowFirst, ~secondOnly, ~firstOnly));
         const Mask toAbove = mask & laneMask(L::select(belowFirst, ~firstOnly, ~secondOnly));
-        alignas(64) float belowMin[W], belowMax[W], aboveMin[W], aboveMax[W];
-        store(belowMin, L::select(belowFirst, lo, secondMin));
-        store(belowMax, L::select(belowFirst, firstMax, hi));
-        store(aboveMin, L::select(belowFirst, secondMin, lo));
-        store(aboveMax, L::select(belowFirst, hi, firstMax));
         const int votes = 2 * std::popcount(mask & laneMask(belowFirst)) - std::popcount(mask);
         // The near child of most lanes first; the other waits on the stack.
         const bool belowNow = toBelow && (votes >= 0 || !toAbove);
-        const Mask nowMask = belowNow ? toBelow : toAbove, laterMask = belowNow ? toAbove : toBelow;
+        // The children's intervals: [lo, firstMax] for the near side, [secondMin, hi] for the far.
+        const VF belowMin = L::select(belowFirst, lo, secondMin), belowMax = L::select(belowFirst, firstMax, hi);
+        const VF aboveMin = L::select(belowFirst, secondMin, lo), aboveMax = L::select(belowFirst, hi, firstMax);
+        const Mask laterMask = belowNow ? toAbove : toBelow;
         if (laterMask) {
           Todo& t = todo[top++];
           t.node = belowNow ? below + 1 : below;
           t.mask = laterMask;
-          std::memcpy(t.tMin, belowNow ? aboveMin : belowMin, sizeof t.tMin);
-          std::memcpy(t.tMax, belowNow ? aboveMax : belowMax, sizeof t.tMax);
+          t.tMin = belowNow ? aboveMin : belowMin;
+          t.tMax = belowNow ? aboveMax : belowMax;
         }
-        std::memcpy(tMin, belowNow ? belowMin : aboveMin, sizeof tMin);
-        std::memcpy(tMax, belowNow ? belowMax : aboveMax, sizeof tMax);
+        lo = belowNow ? belowMin : aboveMin;
+        hi = belowNow ? belowMax : aboveMax;
         index = belowNow ? below : below + 1;
-        mask = nowMask;
+        mask = belowNow ? toBelow : toAbove;
         continue;
       }
       if (isMultiScale(w)) {
@@ -516,19 +512,19 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
         // The lanes that ask for one of the leaf's levels in their part of it (lane by lane:
         // multi-scale leaves are few beside the interior nodes).
         Mask asked = 0, finer = 0;
-        alignas(64) float lo[W], hi[W];
+        alignas(64) float finerLo[W], finerHi[W];
         for (Mask k = mask; k; k &= k - 1) {
           const int i = std::countr_zero(k);
           const LevelWindows* lw = p.windows[i];
-          if (!lw || lw->asks(leaf.first, leaf.last, tMin[i], tMax[i])) asked |= k & -k;
-          lo[i] = tMin[i], hi[i] = tMax[i];
-          if (leaf.finer != kNone && lw && lw->finer(leaf.last, &lo[i], &hi[i])) finer |= k & -k;
+          if (!lw || lw->asks(leaf.first, leaf.last, lo[i], hi[i])) asked |= k & -k;
+          finerLo[i] = lo[i], finerHi[i] = hi[i];
+          if (leaf.finer != kNone && lw && lw->finer(leaf.last, &finerLo[i], &finerHi[i])) finer |= k & -k;
         }
         if (leaf.count && asked) visitLeaf(leaf.primitives, leaf.count, asked, LeafLevels{leaf.first, leaf.last, leaf.grids});
         // Each lane's part that needs finer levels than this leaf's goes on into their subtree.
         for (Mask k = finer; k; k &= k - 1) {
           const int i = std::countr_zero(k);
-          if (p.limit[i] >= lo[i]) tMin[i] = lo[i], tMax[i] = hi[i];
+          if (p.limit[i] >= finerLo[i]) lo[i] = finerLo[i], hi[i] = finerHi[i];
           else finer &= ~(k & -k);
         }
         if (finer) {
@@ -540,13 +536,17 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
         visitLeaf(leaves[payloadOf(w)], n, mask, LeafLevels{});
       }
     }
-    if (top == 0) return;
+    if (top == 0) break;
     const Todo& t = todo[--top];
     index = t.node;
     mask = t.mask;
-    std::memcpy(tMin, t.tMin, sizeof tMin);
-    std::memcpy(tMax, t.tMax, sizeof tMax);
+    lo = t.tMin;
+    hi = t.tMax;
   }
+  ++counters->packets;
+  counters->nodes += visits;
+  counters->activeLanes += activeLanes;
+  counters->singleLaneNodes += singleLaneVisits;
 }
 
 }  // namespace razor

@@ -321,12 +321,19 @@ int MultiresEngine::segmentsFor(const Ray& ray, const RayLod& lod, int fixedLeve
     int count = 0;
     double start = ray.tMin;
     // S_l / k = (S_0 / k) 2^-l exactly (a power of two scales without rounding): one division.
-    double crossing = std::ldexp(levelScale_[0] / k, -(levels_.count - 2));
-    for (int l = levels_.count - 2; l >= 0; --l, crossing *= 2) {
+    // The crossings grow as l falls; those of the levels above `top` lie before tMin (top is
+    // floor(log2(C / tMin)) + 1 or more), and the walk down stops at the first beyond tMax.
+    const double C = levelScale_[0] / k;
+    int top = levels_.count - 2;
+    if (start > 0 && std::isfinite(C / start) && C / start > 0) top = std::min(top, std::ilogb(C / start) + 1);
+    // C 2^-top, the power of two made from its bits (std::ldexp is a library call per ray).
+    double crossing = top >= 0 ? C * std::bit_cast<double>(uint64_t(1023 - top) << 52) : 0.0;
+    for (int l = top; l >= 0 && k > 0; --l, crossing *= 2) {
       const double S = levelScale_[l];
-      if (!(S > s0) || !(k > 0)) continue;  // lambda <= l all along: never crossed
+      if (!(S > s0)) continue;  // lambda <= l all along: never crossed
       const double t = crossing;
-      if (!(t > start && t < double(ray.tMax))) continue;
+      if (!(t < double(ray.tMax))) break;
+      if (!(t > start)) continue;
       // Before the crossing lambda lies in (l, l + 1]: the pair (l, l + 1).
       out[count++] = {float(start), float(t), l + 1};
       start = t;

@@ -234,17 +234,18 @@ struct MultiresEngine::PacketQuery {
             v[dst][a] = L::select(w[dst] >= 1.f, v[dst][a], L::select(w[dst] <= 0.f, L::splat(coarse[a]), mixed));
           }
         }
+      // Each vertex in each lane's ray space once (four triangles of a 2 x 2 leaf share one).
+      ShearedVertex<W> sheared[9];
+      for (int k = 0; k < (node.v1 - node.v0 + 1) * du; ++k) sheared[k] = shear(wray, v[k]);
       for (int cv = node.v0; cv < node.v1 && active; ++cv)
         for (int cu = node.u0; cu < node.u1 && active; ++cu) {
           const int i00 = (cv - node.v0) * du + (cu - node.u0);
           const int corner[2][3] = {{i00, i00 + 1, i00 + du + 1}, {i00, i00 + du + 1, i00 + du}};
           for (int tri = 0; tri < 2 && active; ++tri) {
             const int* c = corner[tri];
-            TriangleLanes<W> lanes;
-            for (int k = 0; k < 3; ++k)
-              for (int a = 0; a < 3; ++a) lanes.v[k][a] = v[c[k]][a];
             F t{}, b0{}, b1{}, b2{};
-            const Mask hits = intersectTriangles<W>(wray, lanes, lo, closest, active, &t, &b0, &b1, &b2);
+            const Mask hits = intersectTriangles<W>(wray, v[c[0]], v[c[1]], v[c[2]], sheared[c[0]], sheared[c[1]],
+                                                    sheared[c[2]], lo, closest, active, &t, &b0, &b1, &b2);
             if (!hits) continue;
             if (kAnyHit) {
               blocked |= hits;

@@ -130,13 +130,13 @@ struct MultiresEngine::Query {
   Query(const MultiresEngine& e, const Ray& r, const RayDifferential& diff, int fixedLevel, Hit* hit)
       : engine(e), ray(r), invDir(reciprocal(r.direction)), wray(r),
         lod(r, diff, e.logE0m_, e.levels_), best(hit) {
-    n = e.segmentsFor(ray, lod, fixedLevel, segs);
     const bool adaptive = fixedLevel < 0 && e.levels_.count > 1;
     geomorph = adaptive && e.settings_.mode == LodMode::Geomorph;
     // Overlap: see MultiresSettings::segmentOverlap. Hits are accepted anywhere within the
     // widened window and the closest one wins, so the overlap cannot add a wrong hit in front
     // of a right one by more than the window's width; it only closes the seam between pairs.
     const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
+    n = segmentsInScene(e, fixedLevel, overlap);
     for (int k = 0; k < n; ++k) {
       lo[k] = k > 0 ? segs[k].t0 - overlap * std::abs(segs[k].t0) : segs[k].t0;
       hi[k] = k + 1 < n ? segs[k].t1 + overlap * std::abs(segs[k].t1) : segs[k].t1;
@@ -146,6 +146,21 @@ struct MultiresEngine::Query {
     for (int k = 0; k < n; ++k) levelOf[k] = segs[k].fine;
     std::fill(mailbox, mailbox + kMailboxSize, ~uint64_t(0));
     best->t = ray.tMax;
+  }
+
+  // The ray's segments where they can meet the scene: a camera ray from a pinhole crosses every
+  // level between the eye and infinity, but only a few inside the scene's box (the kD root's,
+  // outside which nothing can be hit). The span is the box's interval [e0, e1] widened so that
+  // every segment whose window (widened by `overlap`) reaches into it is kept: the same
+  // segments there, so the same hits. Returns their count.
+  int segmentsInScene(const MultiresEngine& e, int fixedLevel, float overlap) {
+    Ray span = ray;
+    float e0, e1;
+    if (!intersectBox(e.tree_.bounds(), ray, invDir, ray.tMax, &e0, &e1)) return 0;
+    constexpr float kRounding = 1e-5f;
+    if (e0 > 0) span.tMin = std::max(ray.tMin, e0 / (1 + overlap) * (1 - kRounding));
+    if (e1 > 0 && overlap < 1) span.tMax = std::min(ray.tMax, e1 / (1 - overlap) * (1 + kRounding));
+    return e.segmentsFor(span, lod, fixedLevel, segs);
   }
 
   // The multi-scale walk's view of the segments (null without a multi-scale tree).

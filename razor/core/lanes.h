@@ -35,6 +35,13 @@ struct Lanes {
   using F = typename detail::LaneTypes<W>::F;
   using I = typename detail::LaneTypes<W>::I;
   using Mask = uint32_t;  // bit i: lane i
+#if defined(__AVX512F__)
+  static constexpr bool kNative = W <= 16;
+#elif defined(__AVX__)
+  static constexpr bool kNative = W <= 8;
+#else
+  static constexpr bool kNative = W <= 4;
+#endif
 
   static F load(const float* x) {
     F v;
@@ -70,13 +77,17 @@ struct Lanes {
     for (int i = 0; i < W; ++i) lane[i] = i;
     return ((I{} + int32_t(m)) >> lane & 1) != 0;
   }
-  // cond ? a : b lane by lane, as bit operations: GCC lowers a vector ?: wider than the ISA's
-  // registers (16 lanes on AVX2) lane by lane through memory, while &, | and ~ split into
-  // register-wide halves.
+  // cond ? a : b lane by lane (cond all ones or zero per lane). Within the ISA's registers a
+  // vector ?: is one blend instruction; wider (16 lanes on AVX2) GCC lowers ?: lane by lane
+  // through memory, so there bit operations, which split into register-wide halves.
   static F select(I cond, F a, F b) {
-    return F(((I)a & cond) | ((I)b & ~cond));
+    if constexpr (kNative) return cond ? a : b;
+    else return F(((I)a & cond) | ((I)b & ~cond));
   }
-  static I select(I cond, I a, I b) { return (a & cond) | (b & ~cond); }
+  static I select(I cond, I a, I b) {
+    if constexpr (kNative) return cond ? a : b;
+    else return (a & cond) | (b & ~cond);
+  }
   // std::max(a, b) and std::min(a, b) lane by lane, NaN handling included: (a < b) ? b : a.
   static F max(F a, F b) { return select(a < b, b, a); }
   static F min(F a, F b) { return select(b < a, b, a); }

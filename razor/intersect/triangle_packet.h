@@ -18,8 +18,14 @@ struct WatertightRays {
   typename L::I kxIs0{}, kxIs1{}, kyIs0{}, kyIs1{}, kzIs0{}, kzIs1{};
   typename L::F sx{}, sy{}, sz{};
   WatertightRay lane[W];  // for the lanes the scalar test decides
+  // Whether every lane set has the same permutation (kx, ky, kz): a coherent packet's usual case,
+  // where shear() indexes the axes instead of selecting them lane by lane.
+  bool uniform = true;
+  int kx = -1, ky = -1, kz = -1;
 
   void set(int i, const WatertightRay& r) {
+    if (kx < 0) kx = r.kx, ky = r.ky, kz = r.kz;
+    uniform = uniform && r.kx == kx && r.ky == ky && r.kz == kz;
     lane[i] = r;
     for (int a = 0; a < 3; ++a) origin[a][i] = r.origin[a];
     kxIs0[i] = r.kx == 0 ? -1 : 0, kxIs1[i] = r.kx == 1 ? -1 : 0;
@@ -29,36 +35,51 @@ struct WatertightRays {
   }
 };
 
-// W triangles' vertices, one triangle per lane.
+// A vertex (one per lane) in each lane's ray space: x and y sheared, z the unscaled depth (the
+// scalar test's first steps). A vertex shared by several triangles is transformed once.
 template <int W>
-struct TriangleLanes {
-  typename Lanes<W>::F v[3][3];  // v[vertex][axis]
+struct ShearedVertex {
+  typename Lanes<W>::F x, y, z;
 };
 
-// Per lane in `active`: intersects lane i's triangle within (tMin[i], tMax[i]) as
-// intersectTriangle would, and returns the lanes that hit, with t and the barycentrics.
 template <int W>
-typename Lanes<W>::Mask intersectTriangles(const WatertightRays<W>& r, const TriangleLanes<W>& tri,
-                                           typename Lanes<W>::F tMin, typename Lanes<W>::F tMax,
-                                           typename Lanes<W>::Mask active, typename Lanes<W>::F* tOut,
-                                           typename Lanes<W>::F* b0, typename Lanes<W>::F* b1,
-                                           typename Lanes<W>::F* b2) {
+[[gnu::always_inline]] inline ShearedVertex<W> shear(const WatertightRays<W>& r, const typename Lanes<W>::F v[3]) {
+  using L = Lanes<W>;
+  using F = typename L::F;
+  using I = typename L::I;
+  F rel[3];  // vertex - origin
+  for (int a = 0; a < 3; ++a) rel[a] = v[a] - r.origin[a];
+  ShearedVertex<W> s;
+  if (r.uniform) {
+    s.z = rel[r.kz];
+    s.x = rel[r.kx] - r.sx * s.z;
+    s.y = rel[r.ky] - r.sy * s.z;
+    return s;
+  }
+  auto pick = [&](I is0, I is1) { return L::select(is0, rel[0], L::select(is1, rel[1], rel[2])); };
+  s.z = pick(r.kzIs0, r.kzIs1);
+  s.x = pick(r.kxIs0, r.kxIs1) - r.sx * s.z;
+  s.y = pick(r.kyIs0, r.kyIs1) - r.sy * s.z;
+  return s;
+}
+
+// Per lane in `active`: intersects lane i's triangle (p0, p1, p2; each F[3], and the same
+// vertices sheared by shear()) within (tMin[i], tMax[i]) as intersectTriangle would, and
+// returns the lanes that hit, with t and the barycentrics. Inlined: called per triangle of a
+// lattice leaf, out of line it passed its vectors through memory.
+template <int W>
+[[gnu::always_inline]] inline typename Lanes<W>::Mask intersectTriangles(
+    const WatertightRays<W>& r, const typename Lanes<W>::F* p0, const typename Lanes<W>::F* p1,
+    const typename Lanes<W>::F* p2, const ShearedVertex<W>& s0, const ShearedVertex<W>& s1,
+    const ShearedVertex<W>& s2, typename Lanes<W>::F tMin, typename Lanes<W>::F tMax, typename Lanes<W>::Mask active,
+    typename Lanes<W>::F* tOut, typename Lanes<W>::F* b0, typename Lanes<W>::F* b1, typename Lanes<W>::F* b2) {
   using L = Lanes<W>;
   using F = typename L::F;
   using I = typename L::I;
   using Mask = typename L::Mask;
-  F rel[3][3];  // vertex - origin
-  for (int k = 0; k < 3; ++k)
-    for (int a = 0; a < 3; ++a) rel[k][a] = tri.v[k][a] - r.origin[a];
-  auto pick = [](const F* p, I is0, I is1) { return L::select(is0, p[0], L::select(is1, p[1], p[2])); };
-  F sheared[3][2], depth[3];
-  for (int k = 0; k < 3; ++k) {
-    depth[k] = pick(rel[k], r.kzIs0, r.kzIs1);
-    sheared[k][0] = pick(rel[k], r.kxIs0, r.kxIs1) - r.sx * depth[k];
-    sheared[k][1] = pick(rel[k], r.kyIs0, r.kyIs1) - r.sy * depth[k];
-  }
-  const F ax = sheared[0][0], ay = sheared[0][1], bx = sheared[1][0], by = sheared[1][1];
-  const F cx = sheared[2][0], cy = sheared[2][1];
+  const F depth[3] = {s0.z, s1.z, s2.z};
+  const F ax = s0.x, ay = s0.y, bx = s1.x, by = s1.y;
+  const F cx = s2.x, cy = s2.y;
   const F u = cx * by - cy * bx;
   const F v = ax * cy - ay * cx;
   const F w = bx * ay - by * ax;
@@ -97,9 +118,9 @@ typename Lanes<W>::Mask intersectTriangles(const WatertightRays<W>& r, const Tri
   }
   for (Mask m = onEdge; m; m &= m - 1) {
     const int i = std::countr_zero(m);
-    auto vertex = [&](int k) { return Vec3f(tri.v[k][0][i], tri.v[k][1][i], tri.v[k][2][i]); };
+    auto vertex = [&](const F* p) { return Vec3f(p[0][i], p[1][i], p[2][i]); };
     TriangleHit h;
-    if (!intersectTriangle(r.lane[i], vertex(0), vertex(1), vertex(2), tMin[i], tMax[i], &h)) continue;
+    if (!intersectTriangle(r.lane[i], vertex(p0), vertex(p1), vertex(p2), tMin[i], tMax[i], &h)) continue;
     hits |= Mask(1) << i;
     (*tOut)[i] = h.t, (*b0)[i] = h.b0, (*b1)[i] = h.b1, (*b2)[i] = h.b2;
   }
