@@ -21,6 +21,9 @@ GeometricError measureGeometricError(const Scene& scene, const Accelerator& engi
   MultiresSettings settings;
   settings.micropolygonPixels = std::min(0.25f, micropolygonPixels / 4);
   settings.displacement = displacement;
+  // One fixed level: no multi-scale tree (its finer levels' subtrees would make every level
+  // between the base leaves' and the reference's), the same hits.
+  settings.gridCells = 0;
   reference.build(scene, settings);
   out.referenceLevel = std::min(reference.uniformLevel(width, height, cameraRay, probesPerSide) + 1,
                                 reference.levels().count - 1);
