@@ -61,7 +61,10 @@ class MultiresFrameEngine final : public FrameEngine {
     settings.build.hierarchical = config::kHierarchicalBuild;
     settings.build.scan = config::kScanBuild;
     settings.perThreadTrees = config::kPerThreadTrees;
-    if (!config::kMultiScaleTree) settings.gridCells = 0;
+    // Uniform LOD traces one level: the tree of that one level pair (base leaves over whole
+    // lattices), not the multi-scale tree, whose finer levels' subtrees would make every level
+    // between the base leaves' and that one.
+    if (!config::kMultiScaleTree || !adaptive_) settings.gridCells = 0;
     const int variantPacketWidth = config::kRayPackets ? config::kPacketWidth : 1;
     settings.packetWidth = context.packetWidth > 0 ? context.packetWidth : variantPacketWidth;
     engine_.build(scene, settings);
