@@ -108,9 +108,7 @@ struct MultiresEngine::Query {
   int n = 0;  // segments
   LodSegment segs[kMaxLodSegments];
   float lo[kMaxLodSegments], hi[kMaxLodSegments];  // the segments' windows, widened
-  // The multi-scale tree's LevelWindows: at [l + 1] the hull of the windows of the segments
-  // finer than level l (empty, lo > hi, when there are none).
-  int levelOf[kMaxLodSegments];  // segs[k].fine, for LevelWindows
+  int levelOf[kMaxLodSegments];  // segs[k].fine as an array, for the walk's LevelWindows
   // Mailbox: a patch (or grid) referenced by several kD leaves is tested once per ray. Its
   // first test covered the whole ray up to the closest hit of the time (not only the leaf's
   // part) in every segment of the leaf's levels, and the closest hit only shrinks, so a second
@@ -142,8 +140,8 @@ struct MultiresEngine::Query {
       hi[k] = k + 1 < n ? segs[k].t1 + overlap * std::abs(segs[k].t1) : segs[k].t1;
       lo[k] = std::max(lo[k], ray.tMin);
       hi[k] = std::min(hi[k], ray.tMax);
+      levelOf[k] = segs[k].fine;
     }
-    for (int k = 0; k < n; ++k) levelOf[k] = segs[k].fine;
     std::fill(mailbox, mailbox + kMailboxSize, ~uint64_t(0));
     best->t = ray.tMax;
   }
@@ -199,22 +197,8 @@ struct MultiresEngine::Query {
   // walk per segment, front to back.)
   bool testPatch(uint32_t patch, float tMax, int lastLevel) {
     if (!firstVisit(patchKey(patch, lastLevel))) return false;
-    float e0, e1;
-    if (!intersectBox(engine.hierarchy_->patchBounds(patch), ray, invDir, tMax, &e0, &e1)) return false;
-    bool hitHere = false;
-    for (int k = 0; k < n; ++k) {
-      if (hi[k] < e0 || segs[k].fine > lastLevel) continue;
-      if (lo[k] > e1) break;
-      Ray window = ray;
-      window.tMin = lo[k];
-      window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
-      if (!(window.tMax > window.tMin)) continue;
-      if (testLattice(engine.slot(patch, segs[k].fine), window, segs[k].fine - 1)) {
-        if (kAnyHit) return true;
-        hitHere = true;
-      }
-    }
-    return hitHere;
+    return testSegments(engine.hierarchy_->patchBounds(patch), tMax, [&](int fine) { return fine <= lastLevel; },
+                        [&](int fine) -> const Slot& { return engine.slot(patch, fine); }, 0);
   }
 
   // One grid met by the kD walk: its part of the lattice intersected in every segment of the
@@ -222,17 +206,25 @@ struct MultiresEngine::Query {
   bool testGrid(const Grid& g, float tMax) {
     if (!firstVisit(gridKey(g))) return false;
     const Slot& s = engine.slot(g.patch, g.level);
+    return testSegments(s.lattice->nodes[g.node].box, tMax, [&](int fine) { return fine == g.level; },
+                        [&](int) -> const Slot& { return s; }, g.node);
+  }
+
+  // The segments of the levels `serves` accepts whose windows overlap the ray's part in `box`,
+  // each against the lattice `slotOf(level)` (its BVH's subtree at `start`).
+  template <typename Serves, typename SlotOf>
+  bool testSegments(const Bounds3f& box, float tMax, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
     float e0, e1;
-    if (!intersectBox(s.lattice->nodes[g.node].box, ray, invDir, tMax, &e0, &e1)) return false;
+    if (!intersectBox(box, ray, invDir, tMax, &e0, &e1)) return false;
     bool hitHere = false;
     for (int k = 0; k < n; ++k) {
-      if (hi[k] < e0 || segs[k].fine != g.level) continue;
+      if (hi[k] < e0 || !serves(segs[k].fine)) continue;
       if (lo[k] > e1) break;
       Ray window = ray;
       window.tMin = lo[k];
       window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
       if (!(window.tMax > window.tMin)) continue;
-      if (testLattice(s, window, g.level - 1, g.node)) {
+      if (testLattice(slotOf(segs[k].fine), window, segs[k].fine - 1, start)) {
         if (kAnyHit) return true;
         hitHere = true;
       }
