@@ -33,6 +33,21 @@ struct SurfaceHit {
   float blend[3] = {1, 1, 1};
 };
 
+// One crossing of a ray with the surface an engine's closest-hit query weighs, for the verifier
+// (razor/verify): misses, double hits and wrong closest hits are counted from these.
+struct SurfaceCrossing {
+  float t = 0;
+  Vec3f normal;           // the crossed triangle's (p1 - p0) x (p2 - p0), unnormalised: its winding
+  uint64_t surface = 0;   // which surface piece (a lattice, an Embree geometry): unique in the frame
+  uint32_t element = 0;   // which micro-triangle of it
+  int level = -1;         // multiresolution: the fine level of the pair that was crossed (-1: none)
+  int segment = 0;        // multiresolution: the ray's level-of-detail segment (window) it lies in
+  float segmentT0 = 0, segmentT1 = kInfinity;  // that segment
+  float windowLo = 0, windowHi = kInfinity;    // and its window (the segment widened by the overlap)
+  bool hasVertices = false;
+  Vec3f vertex[3];        // the triangle as intersected (blended), where the engine knows it
+};
+
 class Accelerator {
  public:
   virtual ~Accelerator() = default;

@@ -167,6 +167,8 @@ void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
     int flags = RTC_SCENE_FLAG_DYNAMIC;
     if (settings_.robust) flags |= RTC_SCENE_FLAG_ROBUST;
     if (settings_.compact) flags |= RTC_SCENE_FLAG_COMPACT;
+    enumerable_ = context.enumerateCrossings;
+    if (enumerable_) flags |= RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION;
     rtcSetSceneFlags(scene_, RTCSceneFlags(flags));
     rtcSetSceneBuildQuality(scene_, settings_.update == EmbreeUpdate::Refit ? RTC_BUILD_QUALITY_LOW : settings_.quality);
   }
@@ -535,26 +537,83 @@ bool EmbreeEngine::occluded(const Ray& ray, const RayDifferential&) const {
   return r.tfar < 0;  // Embree sets tfar to -inf on a hit
 }
 
+void EmbreeEngine::quadTriangle(uint32_t quad, float u, float v, uint32_t* gridOut, uint32_t idx[3], float w[3]) const {
+  const uint32_t g = uint32_t(std::upper_bound(firstQuad_.begin(), firstQuad_.end(), quad) - firstQuad_.begin()) - 1;
+  const Grid& grid = store_.grids[g];
+  const uint32_t cell = quad - firstQuad_[g], row = grid.nu + 1;
+  const uint32_t v00 = (cell / grid.nu) * row + cell % grid.nu, v10 = v00 + 1, v01 = v00 + row, v11 = v01 + 1;
+  u = std::clamp(u, 0.f, 1.f), v = std::clamp(v, 0.f, 1.f);
+  if (u + v <= 1) {  // Embree's first triangle (10, 11, 00): the grid's (00, 10, 11)
+    idx[0] = v00, idx[1] = v10, idx[2] = v11;
+    w[0] = v, w[1] = 1 - u - v, w[2] = u;
+  } else {  // the second, (01, 00, 11) at (1 - u, 1 - v): the grid's (00, 11, 01)
+    idx[0] = v00, idx[1] = v11, idx[2] = v01;
+    w[0] = 1 - u, w[1] = 1 - v, w[2] = u + v - 1;
+  }
+  *gridOut = g;
+}
+
+// Embree hands the context it was given back to the filter: the record rides behind it.
+struct EmbreeEngine::CrossingContext {
+  RTCIntersectContext base;
+  const EmbreeEngine* engine;
+  std::vector<SurfaceCrossing>* out;
+};
+
+void EmbreeEngine::recordCrossings(const RTCFilterFunctionNArguments* args) {
+  const auto* c = reinterpret_cast<const CrossingContext*>(args->context);
+  const EmbreeEngine& e = *c->engine;
+  for (unsigned i = 0; i < args->N; ++i) {
+    if (args->valid[i] == 0) continue;
+    SurfaceCrossing x;
+    x.t = RTCRayN_tfar(args->ray, args->N, i);
+    x.normal = Vec3f(RTCHitN_Ng_x(args->hit, args->N, i), RTCHitN_Ng_y(args->hit, args->N, i),
+                     RTCHitN_Ng_z(args->hit, args->N, i));
+    const unsigned geometry = RTCHitN_geomID(args->hit, args->N, i), primitive = RTCHitN_primID(args->hit, args->N, i);
+    x.surface = geometry;
+    x.element = primitive;
+    if (geometry == e.quadsId_) {
+      const float u = RTCHitN_u(args->hit, args->N, i), v = RTCHitN_v(args->hit, args->N, i);
+      uint32_t g, idx[3];
+      float w[3];
+      e.quadTriangle(primitive, u, v, &g, idx, w);
+      const Vec3f* P = &e.store_.positions[e.store_.grids[g].firstVertex];
+      x.element = 2 * primitive + (std::clamp(u, 0.f, 1.f) + std::clamp(v, 0.f, 1.f) > 1 ? 1 : 0);
+      x.hasVertices = true;
+      for (int k = 0; k < 3; ++k) x.vertex[k] = P[idx[k]];
+      // The grid's winding (Embree's quad normal may be either way round for our index order).
+      x.normal = cross(x.vertex[1] - x.vertex[0], x.vertex[2] - x.vertex[0]);
+    }
+    c->out->push_back(x);
+    args->valid[i] = 0;  // rejected: Embree goes on to the next candidate
+  }
+}
+
+bool EmbreeEngine::crossings(const Ray& ray, const RayDifferential&, std::vector<SurfaceCrossing>* out) const {
+  out->clear();
+  if (!enumerable_) throw Error("Embree engine: crossings() needs FrameContext::enumerateCrossings at beginFrame");
+  if (!validRay(ray)) return true;
+  CrossingContext context;
+  rtcInitIntersectContext(&context.base);
+  context.base.filter = &EmbreeEngine::recordCrossings;
+  context.engine = this;
+  context.out = out;
+  RTCRayHit rh;
+  toRtcRay(ray, &rh.ray);
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene_, &context.base, &rh);
+  return true;
+}
+
 SurfaceHit EmbreeEngine::surfaceHit(const RTCRayHit& rh) const {
   SurfaceHit s;
   s.t = rh.ray.tfar;
   if (rh.hit.geomID == quadsId_) {
-    // The grid and cell of the quad, and the hit's weights on the grid triangle it lies in.
-    const uint32_t quad = rh.hit.primID;
-    const uint32_t g = uint32_t(std::upper_bound(firstQuad_.begin(), firstQuad_.end(), quad) - firstQuad_.begin()) - 1;
-    const Grid& grid = store_.grids[g];
-    const uint32_t cell = quad - firstQuad_[g], row = grid.nu + 1;
-    const uint32_t v00 = (cell / grid.nu) * row + cell % grid.nu, v10 = v00 + 1, v01 = v00 + row, v11 = v01 + 1;
-    const float u = std::clamp(rh.hit.u, 0.f, 1.f), v = std::clamp(rh.hit.v, 0.f, 1.f);
-    uint32_t idx[3];
+    uint32_t g, idx[3];
     float w[3];
-    if (u + v <= 1) {  // Embree's first triangle (10, 11, 00): the grid's (00, 10, 11)
-      idx[0] = v00, idx[1] = v10, idx[2] = v11;
-      w[0] = v, w[1] = 1 - u - v, w[2] = u;
-    } else {  // the second, (01, 00, 11) at (1 - u, 1 - v): the grid's (00, 11, 01)
-      idx[0] = v00, idx[1] = v11, idx[2] = v01;
-      w[0] = 1 - u, w[1] = 1 - v, w[2] = u + v - 1;
-    }
+    quadTriangle(rh.hit.primID, rh.hit.u, rh.hit.v, &g, idx, w);
+    const Grid& grid = store_.grids[g];
     const Vec3f* P = &store_.positions[grid.firstVertex];
     const Vec3f* N = &store_.normals[grid.firstVertex];
     const Vec2f* T = &store_.uvs[grid.firstVertex];

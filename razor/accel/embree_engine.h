@@ -76,6 +76,9 @@ class EmbreeEngine final : public FrameEngine {
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
   void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                        bool* found) const override;
+  // Every primitive hit along the ray (a context filter that records and rejects each hit);
+  // needs FrameContext::enumerateCrossings at beginFrame.
+  bool crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const override;
 
   // For benchmarks and tests: the committed Embree scene of the frame, the tessellation behind
   // its quad geometry, and what the last beginFrame did.
@@ -96,6 +99,11 @@ class EmbreeEngine final : public FrameEngine {
   void tessellate(const Scene& scene, const FrameContext& context, bool keepRates);
   void buildSubdivision(const Scene& scene, const FrameContext& context, bool update);
   void check(const char* what) const;
+  // The grid triangle of quad `quad` that Embree's (u, v) lies in: its vertex indices in the
+  // store and the hit's weights on them.
+  void quadTriangle(uint32_t quad, float u, float v, uint32_t* grid, uint32_t idx[3], float w[3]) const;
+  struct CrossingContext;
+  static void recordCrossings(const RTCFilterFunctionNArguments* args);
 
   EmbreeSettings settings_;
   RTCDevice device_ = nullptr;
@@ -121,6 +129,7 @@ class EmbreeEngine final : public FrameEngine {
   std::vector<std::unique_ptr<SubdivisionGeometry>> subdivision_;  // per geometry id, or null
   BuildStats stats_;
   bool built_ = false;
+  bool enumerable_ = false;  // the scene invokes context filters (FrameContext::enumerateCrossings)
   size_t sceneSignature_ = 0;  // base patches and meshes: a refit needs the same topology
 };
 

@@ -119,6 +119,10 @@ class MultiresFrameEngine final : public FrameEngine {
   void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override {
     engine_.occludedPacket(rays, diffs, count, blocked);
   }
+  bool crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const override {
+    engine_.crossings(ray, diff, out);
+    return true;
+  }
   void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                        bool* found) const override {
     engine_.intersectPacket(rays, diffs, count, hits, found);

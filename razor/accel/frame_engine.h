@@ -6,6 +6,7 @@
 
 #include <functional>
 #include <memory>
+#include <vector>
 
 #include "razor/accel/accelerator.h"
 #include "razor/core/stats.h"
@@ -28,6 +29,9 @@ struct FrameContext {
   // tests and benchmarks of packets in any build; 0: the variant's (config::kPacketWidth;
   // single_ray: 1).
   int packetWidth = 0;
+  // The verifier will ask for crossings(): engines that must prepare for it (Embree's context
+  // filters) do, the others ignore it. Off for rendering (it costs Embree's traversal).
+  bool enumerateCrossings = false;
 };
 
 class FrameEngine : public Accelerator {
@@ -40,6 +44,13 @@ class FrameEngine : public Accelerator {
   // Bytes held for the current frame (what beginFrame built, and what rays made since).
   virtual size_t memoryBytes() const = 0;
   virtual const char* name() const = 0;
+  // Every crossing the closest-hit query for this ray weighs (the closest of them is what
+  // intersect() returns), in no particular order; a micro-triangle met in two of the ray's
+  // windows appears once per window. False when the engine cannot enumerate them.
+  virtual bool crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const {
+    (void)ray, (void)diff, (void)out;
+    return false;
+  }
 };
 
 // The engine of this binary's variant (razor/core/config.h): the multiresolution engine with

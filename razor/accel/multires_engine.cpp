@@ -408,6 +408,19 @@ bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixe
   return found;
 }
 
+void MultiresEngine::crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const {
+  out->clear();
+  if (!Query<false, true>::usable(ray) || tree_.empty()) return;
+  Hit unused;
+  Query<false, true> q(*this, ray, diff, settings_.fixedLevel, &unused);
+  q.record = out;
+  float limit = ray.tMax;
+  treeForThisThread().walk(ray, q.invDir, &limit, q.windows(),
+                           [&](const uint32_t* prims, uint32_t count, float* lim, const LeafLevels& levels) {
+                             q.testLeaf(prims, count, *lim, levels);
+                           });
+}
+
 bool MultiresEngine::intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* out) const {
   Hit h;
   if (!trace<false>(ray, diff, settings_.fixedLevel, &h)) return false;

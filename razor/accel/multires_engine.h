@@ -146,6 +146,8 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override;
   void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                        bool* found) const override;
+  // Every triangle the closest-hit query weighs, per window (FrameEngine::crossings).
+  void crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const;
   // The closest hit with one level alone (no blend), whatever the mode.
   bool intersectAtLevel(const Ray& ray, int level, SurfaceHit* hit) const;
 
@@ -199,7 +201,7 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   };
   struct Hit;
   struct RayLod;
-  template <bool kAnyHit>
+  template <bool kAnyHit, bool kAll = false>
   struct Query;
   template <int W, bool kAnyHit>
   struct PacketQuery;

@@ -96,8 +96,10 @@ inline Vec3f blendVertex(Vec3f v, Vec3f p, float w) {
 
 // One ray's query: its level-of-detail segments, their widened windows and its mailbox, set up
 // once; then every patch the kD walk meets is tested through testPatch. A scalar walk and a
-// packet walk (one query per lane) run the same tests.
-template <bool kAnyHit>
+// packet walk (one query per lane) run the same tests. kAll (the verifier's crossings()):
+// every triangle hit in every window is recorded instead of kept as the closest, and the walk
+// never narrows, so the records are every candidate the closest-hit query weighs.
+template <bool kAnyHit, bool kAll>
 struct MultiresEngine::Query {
   const MultiresEngine& engine;
   Ray ray;
@@ -118,6 +120,8 @@ struct MultiresEngine::Query {
   static constexpr uint32_t kMailboxSize = 32;
   uint64_t mailbox[kMailboxSize];
   Hit* best;
+  std::vector<SurfaceCrossing>* record = nullptr;  // kAll: where the crossings go
+  int segment = 0;                                 // kAll: the window being tested
 
   // False when the ray cannot hit anything (degenerate, empty interval, empty scene).
   static bool usable(const Ray& r) {
@@ -224,6 +228,7 @@ struct MultiresEngine::Query {
       window.tMin = lo[k];
       window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
       if (!(window.tMax > window.tMin)) continue;
+      segment = k;
       if (testLattice(slotOf(segs[k].fine), window, segs[k].fine - 1, start)) {
         if (kAnyHit) return true;
         hitHere = true;
@@ -296,6 +301,10 @@ struct MultiresEngine::Query {
             const int* c = corner[tri];
             TriangleHit th;
             if (!intersectTriangle(wray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &th)) continue;
+            if constexpr (kAll) {
+              recordCrossing(L, th.t, uint32_t(cv * row + cu) * 2 + uint32_t(tri), v[c[0]], v[c[1]], v[c[2]]);
+              continue;
+            }
             hitHere = true;
             if (kAnyHit) return true;
             limit = th.t;
@@ -313,6 +322,23 @@ struct MultiresEngine::Query {
         }
     }
     return hitHere;
+  }
+
+  void recordCrossing(const LevelLattice& L, float t, uint32_t element, Vec3f a, Vec3f b, Vec3f c) {
+    SurfaceCrossing x;
+    x.t = t;
+    x.normal = cross(b - a, c - a);
+    x.surface = uint64_t(reinterpret_cast<uintptr_t>(&L));
+    x.element = element;
+    x.level = segs[segment].fine;
+    x.segment = segment;
+    x.segmentT0 = segs[segment].t0;
+    x.segmentT1 = segs[segment].t1;
+    x.windowLo = lo[segment];
+    x.windowHi = hi[segment];
+    x.hasVertices = true;
+    x.vertex[0] = a, x.vertex[1] = b, x.vertex[2] = c;
+    record->push_back(x);
   }
 };
 

@@ -21,12 +21,13 @@ namespace {
 
 struct WatertightArgs {
   std::string mesh;
-  std::string scheme = "bilinear";
+  std::string scheme = "auto";
   int rays = 10000;
   std::string offset = "0,0,0";
   float scale = 1;
-  float edge = 0;
-  bool edgeSweep = false;
+  std::string rotate = "0,0,0,1";
+  int maxLevel = -1;
+  int threads = 2;
   uint64_t seed = 1;
   std::string json;
 };
@@ -39,7 +40,8 @@ struct AllArgs {
   bool quiet = false;
 };
 
-Vec3f parseOffset(const std::string& text) {
+// Comma-separated finite numbers, exactly `count` of them.
+std::vector<float> parseNumbers(const std::string& option, const std::string& text, size_t count, const char* form) {
   std::vector<float> values;
   std::stringstream in(text);
   std::string part;
@@ -50,11 +52,11 @@ Vec3f parseOffset(const std::string& text) {
       if (used != part.size() || !std::isfinite(v)) throw std::invalid_argument(part);
       values.push_back(v);
     } catch (const std::exception&) {
-      throw Error("--offset '{}': '{}' is not a finite number (expected X,Y,Z)", text, part);
+      throw Error("{} '{}': '{}' is not a finite number (expected {})", option, text, part, form);
     }
   }
-  if (values.size() != 3) throw Error("--offset '{}': expected three numbers X,Y,Z", text);
-  return {values[0], values[1], values[2]};
+  if (values.size() != count) throw Error("{} '{}': expected {} numbers {}", option, text, count, form);
+  return values;
 }
 
 void writeJson(const std::string& path, const nlohmann::json& j) {
@@ -68,65 +70,65 @@ void writeJson(const std::string& path, const nlohmann::json& j) {
   if (!out) throw Error("cannot write '{}'", path);
 }
 
-void printCounts(const verify::RayCounts& c) {
-  std::printf("  rays             %llu\n", (unsigned long long)c.rays);
-  std::printf("  misses           %llu\n", (unsigned long long)c.misses);
-  std::printf("  double hits      %llu\n", (unsigned long long)c.doubleHits);
-  std::printf("  winding errors   %llu\n", (unsigned long long)c.windingErrors);
-  std::printf("  occluded misses  %llu\n", (unsigned long long)c.occludedMisses);
-  std::printf("  wrong closest    %llu\n", (unsigned long long)c.wrongClosest);
+void printCounts(const char* label, const verify::RayCounts& c) {
+  std::printf("  %-12s %10llu rays: %llu misses, %llu double hits, %llu winding errors, %llu occluded misses, %llu wrong closest\n",
+              label, (unsigned long long)c.rays, (unsigned long long)c.misses, (unsigned long long)c.doubleHits,
+              (unsigned long long)c.windingErrors, (unsigned long long)c.occludedMisses, (unsigned long long)c.wrongClosest);
 }
 
 int runWatertight(const WatertightArgs& a) {
-  const SubdivisionScheme scheme = a.scheme == "catmull-clark" ? SubdivisionScheme::CatmullClark : SubdivisionScheme::Bilinear;
-  const Mesh mesh = readObj(a.mesh, scheme, std::filesystem::path(a.mesh).stem().string());
+  const std::string stem = std::filesystem::path(a.mesh).stem().string();
+  const SubdivisionScheme scheme = a.scheme == "catmull-clark" ? SubdivisionScheme::CatmullClark
+                                   : a.scheme == "bilinear"    ? SubdivisionScheme::Bilinear
+                                   : stem.rfind("catmark_", 0) == 0 ? SubdivisionScheme::CatmullClark
+                                                                    : SubdivisionScheme::Bilinear;
+  const Mesh mesh = readObj(a.mesh, scheme, stem);
   std::printf("mesh: %s (%zu vertices, %zu faces, %zu base patches, scheme %s)\n", a.mesh.c_str(), mesh.restPositions.size(),
               mesh.faceVertexCounts.size(), mesh.patches.size(), schemeName(scheme));
-  if (scheme == SubdivisionScheme::CatmullClark)
-    std::printf("note: a catmull-clark mesh is verified as its bilinear cage for now: the inside points and face\n"
-                "      orientation are the cage's, and its limit surface (inside the cage) is not what is traced here\n");
   if (auto problem = verify::openEdgeProblem(mesh)) throw Error("{}: {}", a.mesh, *problem);
+  if (scheme == SubdivisionScheme::CatmullClark)
+    for (const MeshTag& tag : mesh.tags)
+      if (tag.name == "hole")
+        throw Error("{} (line {}): a `t hole` face makes the Catmull-Clark limit surface open; watertightness needs a "
+                    "closed surface",
+                    a.mesh, tag.line);
   const std::vector<int> sense = verify::outwardFaceSense(mesh);
   int flipped = 0;
   for (int s : sense) flipped += s < 0;
-  std::printf("closed: every edge is used by exactly two faces; %d of %zu faces wound inward (counted outward)\n", flipped,
+  std::printf("closed: every edge is used by exactly two faces; %d of %zu faces wound inward (turned outward)\n", flipped,
               sense.size());
   verify::WatertightOptions o;
   o.rays = a.rays;
-  o.offset = parseOffset(a.offset);
+  const std::vector<float> offset = parseNumbers("--offset", a.offset, 3, "X,Y,Z");
+  o.offset = {offset[0], offset[1], offset[2]};
+  const std::vector<float> rotate = parseNumbers("--rotate", a.rotate, 4, "DEGREES,AX,AY,AZ");
+  o.rotateDegrees = rotate[0];
+  o.rotateAxis = {rotate[1], rotate[2], rotate[3]};
   o.scale = a.scale;
   o.seed = a.seed;
-  std::vector<float> edges;
-  if (a.edgeSweep) {
-    const float diagonal = length(mesh.objectBounds.diagonal()) * a.scale;
-    for (float f : {2.f, 8.f, 32.f, 128.f, 512.f}) edges.push_back(diagonal / f);
-  } else {
-    edges.push_back(a.edge);
+  o.maxLevel = a.maxLevel;
+  o.threads = a.threads;
+  const verify::WatertightResult w = verify::verifyWatertight(mesh, o);
+  std::printf("engine: %s (%s), level pairs up to fine level %d; scale %g, rotation %s, offset %s\n", w.engine.c_str(),
+              versionLine().c_str(), w.maxLevel, a.scale, a.rotate.c_str(), a.offset.c_str());
+  std::printf("per level pair (fine level f: levels f-1 and f blended):\n");
+  for (const auto& [level, c] : w.counts.scalar) {
+    printCounts(fmt::format("f={} single", level).c_str(), c);
+    if (auto p = w.counts.packets.find(level); p != w.counts.packets.end())
+      printCounts(fmt::format("f={} packets", level).c_str(), p->second);
   }
-  nlohmann::json runs = nlohmann::json::array();
-  bool pass = true;
-  for (float edge : edges) {
-    o.edge = edge;
-    const verify::WatertightResult w = verify::verifyWatertight(mesh, o);
-    std::printf("\nedge %g (scale %g, offset %s): %llu grids, %llu micropolygons\n", w.edge, a.scale, a.offset.c_str(),
-                (unsigned long long)w.grids, (unsigned long long)w.micropolygons);
-    std::printf("inside points: %s\n", w.insideMethod.c_str());
-    printCounts(w.result.counts);
-    for (const char* kind : {"random_direction", "aimed_at_micro_vertex", "aimed_at_micro_edge_midpoint"}) {
-      const nlohmann::json& k = w.result.details[kind];
-      std::printf("  %-29s %6llu rays: %llu misses, %llu double hits, %llu winding errors\n", kind,
-                  k.value("rays", 0ull), k.value("misses", 0ull), k.value("double_hits", 0ull), k.value("winding_errors", 0ull));
-    }
-    std::printf("  inside points confirmed by the micro-triangles' winding number: %llu (rejected %llu)\n",
-                w.result.details.value("inside_points_confirmed_by_micro_winding", 0ull),
-                w.result.details.value("inside_points_rejected_by_micro_winding", 0ull));
-    pass = pass && w.result.status == verify::Status::Pass;
-    nlohmann::json j = w.result.toJson();
-    j["mesh"] = a.mesh;
-    runs.push_back(j);
-  }
-  std::printf("\nresult: %s\n", pass ? "watertight (no misses, double hits or winding errors)" : "NOT watertight");
-  writeJson(a.json, {{"version", versionLine()}, {"mesh", a.mesh}, {"scheme", a.scheme}, {"runs", runs}, {"pass", pass}});
+  printCounts("all single", w.counts.scalarTotal());
+  printCounts("all packets", w.counts.packetTotal());
+  std::printf("  every ray drawn was shot; rays from inside not derived (no float origin fits the chord): %llu\n",
+              (unsigned long long)w.counts.insideNotPlaced);
+  for (const auto& [why, n] : w.counts.insideNotPlacedBecause) std::printf("    %llu: %s\n", (unsigned long long)n, why.c_str());
+  const bool pass = w.result.status == verify::Status::Pass;
+  std::printf("\nresult: %s\n", pass ? "watertight (every ray shot; no misses, double hits, winding errors or wrong hits)"
+                                      : "NOT watertight");
+  nlohmann::json j = w.result.toJson();
+  j["mesh"] = a.mesh;
+  writeJson(a.json, {{"version", versionLine()}, {"engine", w.engine}, {"mesh", a.mesh}, {"scheme", schemeName(scheme)},
+                     {"result", j}, {"pass", pass}});
   return pass ? 0 : 3;
 }
 
@@ -158,17 +160,20 @@ void addVerifyCommands(CLI::App& app, std::function<int()>* run) {
 
   auto w = std::make_shared<WatertightArgs>();
   CLI::App* watertight = verify->add_subcommand(
-      "watertight", "shoot rays from inside a closed mesh through the engine; exit 0 when none misses or crosses twice");
+      "watertight",
+      "shoot lines through a closed mesh, and rays from inside along them, through this binary's engine at every level "
+      "pair, single rays and packets; exit 0 when every ray was shot and none missed or crossed twice");
   watertight->add_option("mesh", w->mesh, "closed OBJ mesh")->required();
-  watertight->add_option("--scheme", w->scheme, "bilinear or catmull-clark (verified as its bilinear cage for now)")
-      ->check(CLI::IsMember({"bilinear", "catmull-clark"}));
-  watertight->add_option("--rays", w->rays, "rays to shoot (a third each: random, at micro-vertices, at micro-edges)")
-      ->check(CLI::Range(1, 100000000));
+  watertight->add_option("--scheme", w->scheme, "auto (catmark_* files Catmull-Clark, others bilinear), bilinear or catmull-clark")
+      ->check(CLI::IsMember({"auto", "bilinear", "catmull-clark"}));
+  watertight->add_option("--rays", w->rays, "rays to shoot, spread over the level pairs")->check(CLI::Range(1, 100000000));
   watertight->add_option("--offset", w->offset, "translate the mesh by X,Y,Z");
   watertight->add_option("--scale", w->scale, "scale the mesh by S")->check(CLI::PositiveNumber);
-  auto* edge = watertight->add_option("--edge", w->edge, "world-space micropolygon edge (default: 1/16 of the bounding box diagonal)")
-                   ->check(CLI::PositiveNumber);
-  watertight->add_flag("--edge-sweep", w->edgeSweep, "run at edges of 1/2, 1/8, 1/32, 1/128 and 1/512 of the diagonal")->excludes(edge);
+  watertight->add_option("--rotate", w->rotate, "rotate the mesh by DEGREES about the axis AX,AY,AZ (before the offset)");
+  watertight->add_option("--max-level", w->maxLevel,
+                         "the finest level pair's fine level (default: the finest at which no patch exceeds 1024 cells per side)")
+      ->check(CLI::Range(0, 13));
+  watertight->add_option("--threads", w->threads, "threads")->check(CLI::Range(1, 1024));
   watertight->add_option("--seed", w->seed, "random seed of the rays");
   watertight->add_option("--json", w->json, "also write the counts as JSON");
   watertight->callback([w, run] { *run = [w] { return runWatertight(*w); }; });

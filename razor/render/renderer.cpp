@@ -166,6 +166,20 @@ struct WindowRenderer {
 
 }  // namespace
 
+FrameContext cameraFrameContext(const PinholeCamera& camera, const ResolvedSettings& settings, int packetWidth) {
+  FrameContext context;
+  context.width = settings.width;
+  context.height = settings.height;
+  context.micropolygonPixels = settings.micropolygonPixels;
+  context.displacement = settings.effects.displacement;
+  context.threads = settings.threads;
+  context.packetWidth = packetWidth;
+  const float mp = settings.micropolygonPixels;
+  context.edgeTarget = [&camera, mp](const Bounds3f& region) { return mp * camera.pixelWidthNear(region); };
+  context.cameraRay = [&camera](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  return context;
+}
+
 Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), options_(options) {
   settings_.quality = &qualityPreset(options.quality.empty() ? scene.settings.quality : options.quality);
   const QualityPreset& q = *settings_.quality;
@@ -229,16 +243,7 @@ FrameResult Renderer::render(int frame) {
   // tessellates and builds its tree here, a lazy one only what every ray needs).
   scene_.animate(float(frame));
   const PinholeCamera camera(scene_.camera, settings_.width, settings_.height);
-  FrameContext context;
-  context.width = settings_.width;
-  context.height = settings_.height;
-  context.micropolygonPixels = settings_.micropolygonPixels;
-  context.displacement = settings_.effects.displacement;
-  context.threads = settings_.threads;
-  context.packetWidth = options_.packetWidth;
-  const float mp = settings_.micropolygonPixels;
-  context.edgeTarget = [&camera, mp](const Bounds3f& region) { return mp * camera.pixelWidthNear(region); };
-  context.cameraRay = [&camera](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  const FrameContext context = cameraFrameContext(camera, settings_, options_.packetWidth);
   arena.execute([&] { engine_->beginFrame(scene_, context); });
   stats.timeBuild = total.seconds();
 
@@ -273,7 +278,7 @@ FrameResult Renderer::render(int frame) {
   if (options_.geometricErrorProbes > 0) {
     Stopwatch measureClock;
     arena.execute([&] {
-      const GeometricError e = measureGeometricError(scene_, *engine_, settings_.width, settings_.height, mp,
+      const GeometricError e = measureGeometricError(scene_, *engine_, settings_.width, settings_.height, settings_.micropolygonPixels,
                                                      context.cameraRay, options_.geometricErrorProbes,
                                                      settings_.effects.displacement);
       stats.geometricErrorProbes = e.probes;

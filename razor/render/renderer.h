@@ -62,6 +62,12 @@ struct FrameResult {
   FrameStats stats;
 };
 
+class PinholeCamera;
+// What the renderer tells its engine about a frame seen by `camera` (the camera must outlive
+// the context: its level-of-detail callbacks read it); also for tools that trace a frame's rays
+// themselves (razor/verify). `packetWidth` 0: the variant's.
+FrameContext cameraFrameContext(const PinholeCamera& camera, const ResolvedSettings& settings, int packetWidth = 0);
+
 class Renderer {
  public:
   Renderer(Scene& scene, const RenderOptions& options);  // throws razor::Error on bad options

@@ -35,13 +35,11 @@ Vec3f cosineHemisphere(Vec3f n, float u1, float u2) {
   return s * (r * std::cos(phi)) + t * (r * std::sin(phi)) + n * std::sqrt(std::max(0.f, 1 - u1));
 }
 
-// The origin of a ray leaving the hit towards w: off the surface by the position's error bound
-// and by the distance at which other rays may see the surface (their own level blend).
+}  // namespace
+
 Vec3f leaveSurface(const SurfaceHit& hit, Vec3f w) {
   return offsetRayOrigin(hit.position, hit.positionError + Vec3f(hit.lodSlack), hit.geometricNormal, w);
 }
-
-}  // namespace
 
 Integrator::Integrator(const Scene& scene, const Accelerator& accel, const EffectSet& effects,
                        const ShadingSettings& settings)

@@ -91,5 +91,8 @@ class Integrator {
 // point's error bound along the normal, then rounded away from it (pbrt-v4, 6.8.6), so the
 // ray cannot hit the surface it leaves.
 Vec3f offsetRayOrigin(Vec3f p, Vec3f error, Vec3f n, Vec3f w);
+// The origin of a ray leaving `hit` towards w: off the surface by the position's error bound
+// and by the distance at which other rays may see the surface (their own level blend).
+Vec3f leaveSurface(const SurfaceHit& hit, Vec3f w);
 
 }  // namespace razor

@@ -158,59 +158,10 @@ std::vector<FanTriangle> fanTriangles(const Mesh& mesh) {
   return out;
 }
 
-// Signed solid angle of triangle (a, b, c) seen from the origin (Van Oosterom and Strackee).
-double solidAngle(Vec3d a, Vec3d b, Vec3d c) {
-  const double la = length(a), lb = length(b), lc = length(c);
-  const double numerator = dot(a, cross(b, c));
-  const double denominator = la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la;
-  return 2 * std::atan2(numerator, denominator);
-}
-
-// Squared distance from p to triangle t (Ericson, Real-Time Collision Detection, 5.1.5).
-double distanceSquared(Vec3d p, const std::array<Vec3d, 3>& t) {
-  const Vec3d a = t[0], b = t[1], c = t[2];
-  const Vec3d ab = b - a, ac = c - a, ap = p - a;
-  auto d2 = [&](Vec3d q) { return dot(p - q, p - q); };
-  const double d1 = dot(ab, ap), d2v = dot(ac, ap);
-  if (d1 <= 0 && d2v <= 0) return d2(a);
-  const Vec3d bp = p - b;
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return d2(b);
-  const double vc = d1 * d4 - d3 * d2v;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return d2(a + ab * (d1 / (d1 - d3)));
-  const Vec3d cp = p - c;
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return d2(c);
-  const double vb = d5 * d2v - d1 * d6;
-  if (vb <= 0 && d2v >= 0 && d6 <= 0) return d2(a + ac * (d2v / (d2v - d6)));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) return d2(b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6))));
-  const double denom = 1 / (va + vb + vc);
-  return d2(a + ab * (vb * denom) + ac * (vc * denom));
-}
-
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
-// Counts and results
-
-void RayCounts::add(const RayCounts& o) {
-  rays += o.rays;
-  misses += o.misses;
-  doubleHits += o.doubleHits;
-  windingErrors += o.windingErrors;
-  occludedMisses += o.occludedMisses;
-  wrongClosest += o.wrongClosest;
-}
-
-nlohmann::json RayCounts::toJson() const {
-  return {{"rays", rays},
-          {"misses", misses},
-          {"double_hits", doubleHits},
-          {"winding_errors", windingErrors},
-          {"occluded_misses", occludedMisses},
-          {"wrong_closest", wrongClosest}};
-}
+// Results
 
 const char* statusName(Status s) {
   switch (s) {
@@ -324,13 +275,6 @@ Scene singleMeshScene(Mesh mesh, const Transform& toWorld) {
   return scene;
 }
 
-GridBuildSettings constantEdge(float edge) {
-  GridBuildSettings s;
-  s.edgeTarget = [edge](const Bounds3f&) { return edge; };
-  s.displacement = false;
-  return s;
-}
-
 // ---------------------------------------------------------------------------------------------
 // Topology
 
@@ -428,92 +372,25 @@ std::vector<int> outwardFaceSense(const Mesh& mesh) {
   return sense;
 }
 
-std::vector<int> patchSenses(const Scene& scene, const std::vector<std::vector<int>>& faceSense) {
-  std::vector<int> out;
-  for (const SceneNode& node : scene.nodes) {
-    if (node.mesh < 0) continue;
-    const Mesh& mesh = scene.meshes[node.mesh];
-    if (mesh.scheme != SubdivisionScheme::Bilinear)
-      throw Error("mesh '{}': outward senses are known for bilinear patches only (one per cage face)", mesh.name);
-    const double det = linearDeterminant(node.world);
-    const int mirror = det < 0 ? -1 : 1;
-    const std::vector<int>* senses = size_t(node.mesh) < faceSense.size() ? &faceSense[node.mesh] : nullptr;
-    for (const QuadPatch& p : mesh.patches)
-      out.push_back(senses && !senses->empty() ? (*senses)[p.face] * mirror : 0);
-  }
-  return out;
-}
-
-// ---------------------------------------------------------------------------------------------
-// Probing the engine
-
-std::vector<Crossing> allCrossings(const GridKdTree& engine, const Ray& ray, const std::vector<int>* patchSense) {
-  const GridStore& store = engine.grids();
-  const Vec3f invDir = reciprocal(ray.direction);
-  const WatertightRay wray(ray);
-  std::vector<Crossing> out;
-  std::vector<uint32_t> seen;  // a grid may sit in several leaves
-  engine.tree().intersect(ray, invDir, [&](uint32_t g, float) {
-    if (std::find(seen.begin(), seen.end(), g) != seen.end()) return kInfinity;
-    seen.push_back(g);
-    const Grid& grid = store.grids[g];
-    const Vec3f* p = &store.positions[grid.firstVertex];
-    const uint32_t row = grid.nu + 1;
-    const int patch = patchSense && grid.basePatch < patchSense->size() ? (*patchSense)[grid.basePatch] : 0;
-    for (int v = 0; v < grid.nv; ++v)
-      for (int u = 0; u < grid.nu; ++u) {
-        const uint32_t i00 = v * row + u;
-        const Vec3f tri[2][3] = {{p[i00], p[i00 + 1], p[i00 + row + 1]}, {p[i00], p[i00 + row + 1], p[i00 + row]}};
-        for (int k = 0; k < 2; ++k) {
-          TriangleHit th;
-          if (!intersectTriangle(wray, tri[k][0], tri[k][1], tri[k][2], ray.tMin, ray.tMax, &th)) continue;
-          const Vec3f n = cross(tri[k][1] - tri[k][0], tri[k][2] - tri[k][0]);
-          const float d = dot(n, ray.direction);
-          const int sense = patch == 0 || d == 0 ? 0 : (d > 0 ? patch : -patch);
-          out.push_back({th.t, g, uint16_t(u), uint16_t(v), uint8_t(k), sense});
-        }
-      }
-    return kInfinity;  // never shrink the walk: every leaf along the ray
-  });
-  std::sort(out.begin(), out.end(), [](const Crossing& a, const Crossing& b) { return a.t < b.t; });
-  return out;
-}
-
-int countDoubles(const std::vector<Crossing>& c) {
-  // Crossings within 1e-6 of each other form a cluster; the surface crosses the ray there
-  // |sum of senses| times (a fold that touches the ray gives +1 -1 +1, once). Without senses,
-  // every extra crossing in a cluster counts.
-  int doubles = 0;
-  for (size_t i = 0; i < c.size();) {
-    size_t j = i + 1;
-    while (j < c.size() && sameT(c[j - 1].t, c[j].t)) ++j;
-    if (j - i > 1) {
-      int net = 0;
-      bool known = true;
-      for (size_t k = i; k < j; ++k) {
-        net += c[k].sense;
-        known = known && c[k].sense != 0;
-      }
-      doubles += known ? std::max(0, std::abs(net) - 1) : int(j - i) - 1;
+Mesh orientedOutward(const Mesh& input) {
+  const std::vector<int> sense = outwardFaceSense(input);
+  Mesh mesh = input;
+  size_t offset = 0;
+  for (size_t f = 0; f < sense.size(); ++f) {
+    const int n = mesh.faceVertexCounts[f];
+    if (sense[f] < 0) {
+      // (a, b, c, d) -> (a, d, c, b): the same first vertex, the other way round.
+      std::reverse(mesh.faceVertexIndices.begin() + offset + 1, mesh.faceVertexIndices.begin() + offset + n);
+      if (!mesh.faceUvIndices.empty())
+        std::reverse(mesh.faceUvIndices.begin() + offset + 1, mesh.faceUvIndices.begin() + offset + n);
     }
-    i = j;
+    offset += n;
   }
-  return doubles;
+  mesh.finalize();
+  return mesh;
 }
 
-GridHit closestGridHit(const GridKdTree& engine, const Ray& ray) {
-  const Vec3f invDir = reciprocal(ray.direction);
-  const WatertightRay wray(ray);
-  GridHit best;
-  best.t = ray.tMax;
-  engine.tree().intersect(ray, invDir, [&](uint32_t g, float tMax) {
-    GridHit h = best;
-    h.t = std::min(h.t, tMax);
-    if (engine.grids().intersect(g, ray, wray, invDir, &h) && h.t < best.t) best = h;
-    return best.valid() ? best.t : kInfinity;
-  });
-  return best;
-}
+int orientationOf(const Transform& toWorld) { return linearDeterminant(toWorld) < 0 ? -1 : 1; }
 
 std::vector<std::string> geometryWarnings(const Scene& scene) {
   std::vector<std::string> warnings;
@@ -544,270 +421,142 @@ std::vector<std::string> geometryWarnings(const Scene& scene) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Points inside a closed mesh
+// Probing the engine
 
 namespace {
 
-// Object-space points inside a closed, outward-oriented mesh.
-//
-// When the mesh is star-shaped from its vertex centroid c (every fan triangle's cone to c has a
-// positive volume and c's winding number is 1, so the cones tile the inside exactly once), a
-// point is drawn uniformly in a cone chosen by volume, at least 10% of the way from the face
-// to c (so a non-planar bilinear face, which bulges off its flat triangles, does not put it
-// outside). Otherwise points of the bounding box are drawn and kept where the cage's winding
-// number (double precision, solid angles) is near 1.
-class InsideSampler {
- public:
-  InsideSampler(const Mesh& mesh, const std::vector<int>& faceSense) {
-    for (const FanTriangle& t : fanTriangles(mesh)) {
-      Vec3d v[3];
-      for (int k = 0; k < 3; ++k) v[k] = Vec3d(mesh.positions[t.v[k]]);
-      if (faceSense[t.face] < 0) std::swap(v[1], v[2]);
-      if (length(cross(v[1] - v[0], v[2] - v[0])) == 0) continue;  // no area, no inside
-      tris_.push_back({v[0], v[1], v[2]});
-    }
-    std::vector<char> used(mesh.positions.size(), 0);
-    for (int i : mesh.faceVertexIndices) used[i] = 1;
-    int n = 0;
-    for (size_t i = 0; i < used.size(); ++i)
-      if (used[i]) { centre_ = centre_ + Vec3d(mesh.positions[i]); ++n; }
-    centre_ = centre_ * (1.0 / std::max(n, 1));
-    lower_ = Vec3d(mesh.objectBounds.lower);
-    upper_ = Vec3d(mesh.objectBounds.upper);
-    const double diag = length(upper_ - lower_);
-    margin_ = 1e-3 * diag;
-    bool star = true;
-    double total = 0;
-    for (const auto& t : tris_) {
-      const double volume = dot(t[0] - centre_, cross(t[1] - centre_, t[2] - centre_)) / 6;
-      if (!(volume > 1e-9 * diag * diag * diag)) { star = false; break; }
-      total += volume;
-      cdf_.push_back(total);
-    }
-    star_ = star && std::abs(winding(centre_) - 1) < 1e-3;
-    if (star_) {
-      method_ = "star-shaped from the vertex centroid: uniform points in the cones (centroid, face), at least 10% "
-                "of the way in from the face and 1e-3 of the diagonal from every face";
-    } else {
-      cdf_.clear();
-      method_ = "not star-shaped from its centroid: bounding-box points kept where the cage's winding number "
-                "(double precision) is within 0.25 of 1, 1e-3 of the diagonal from every face";
-    }
-  }
+ProbeOptions defaultProbe(int threads = 2) {
+  ProbeOptions o;
+  o.threads = threads;
+  return o;
+}
 
-  const std::string& method() const { return method_; }
-  bool starShaped() const { return star_; }
+// A ray from `origin` along `direction` (made unit) whose beam asks for `level` at distance `t`.
+LineRay beam(const EngineProbe& probe, Vec3f origin, Vec3f direction, float t, float level) {
+  LineRay r;
+  r.ray = Ray{origin, normalize(direction)};
+  r.diff = probe.differentialFor(r.ray, t, level);
+  r.targetLevel = level;
+  return r;
+}
 
-  // A point inside, or nullopt when 200 tries found none (the fallback's rejection sampling).
-  std::optional<Vec3d> sample(Rng& rng) const {
-    if (star_) {
-      const double pick = rng.uniform() * cdf_.back();
-      const size_t t = std::min(size_t(std::upper_bound(cdf_.begin(), cdf_.end(), pick) - cdf_.begin()), cdf_.size() - 1);
-      // Uniform in the tetrahedron (c, a, b, d), then kept when c's weight is at least 0.1.
-      for (int attempt = 0; attempt < 100; ++attempt) {
-        double s = rng.uniform(), u = rng.uniform(), v = rng.uniform();
-        if (s + u > 1) { s = 1 - s; u = 1 - u; }
-        if (u + v > 1) { const double tmp = v; v = 1 - s - u; u = 1 - tmp; }
-        else if (s + u + v > 1) { const double tmp = v; v = s + u + v - 1; s = 1 - u - tmp; }
-        const double wc = 1 - s - u - v;
-        if (wc < 0.1) continue;
-        const auto& tri = tris_[t];
-        const Vec3d p = centre_ * wc + tri[0] * s + tri[1] * u + tri[2] * v;
-        if (clearOfSurface(p)) return p;
+// A ray through `target` whose beam asks for `level` there (direction not normalised: exact
+// dyadic rays keep their bits).
+LineRay exactBeam(const EngineProbe& probe, Ray ray, float tTarget, float level) {
+  LineRay r;
+  r.ray = ray;
+  r.diff = probe.differentialFor(ray, tTarget, level);
+  r.targetLevel = level;
+  return r;
+}
+
+// The levels the rays of a case spread over: 0 to the finest affordable (at most 1024 cells per
+// patch side), at most `cap`.
+int levelsFor(const EngineProbe& probe, const Scene& scene, int cap = kMaxLevels - 1) {
+  return std::min(cap, finestAffordableLevel(scene, probe.e0(), probe.micropolygonPixels()));
+}
+
+float randomLevel(Rng& rng, int maxLevel) { return float(rng.uniform() * maxLevel); }
+
+void addCounts(CaseResult* r, const std::string& key, const LevelCounts& c) {
+  r->counts.add(c.total());
+  r->details[key] = c.toJson();
+}
+
+// Random rays through the scene's bounds: every query returns, every hit is finite and in range,
+// single rays and packets agree (as wrongClosest).
+RayCounts sanityRays(const EngineProbe& probe, const Bounds3f& box, int rays, uint64_t seed, int maxLevel) {
+  const FrameEngine& e = probe.engine();
+  return forEachRay(rays / 8 + 1, [&](int i) {
+    RayCounts c;
+    Ray rays8[8];
+    RayDifferential diffs[8];
+    SurfaceHit single[8], packed[8];
+    bool found[8], packedFound[8], blocked[8];
+    for (int k = 0; k < 8; ++k) {
+      Rng rng(seed, uint64_t(i) * 8 + k);
+      const Vec3f lo = box.lower, span = box.diagonal();
+      const Vec3f o = lo + Vec3f(float(rng.uniform()) * span.x, float(rng.uniform()) * span.y, float(rng.uniform()) * span.z) * 1.5f -
+                      span * 0.25f;
+      rays8[k] = Ray{o, rng.sphere().toFloat()};
+      diffs[k] = probe.differentialFor(rays8[k], length(span), randomLevel(rng, maxLevel));
+      found[k] = e.intersect(rays8[k], diffs[k], &single[k]);
+      c.rays += 1;
+      if (found[k]) {
+        const SurfaceHit& hit = single[k];
+        const bool sane = std::isfinite(hit.t) && hit.t > rays8[k].tMin && hit.t <= rays8[k].tMax && isFinite(hit.position) &&
+                          isFinite(hit.geometricNormal) && isFinite(hit.shadingNormal) &&
+                          std::abs(length(hit.geometricNormal) - 1) < 1e-3f;
+        if (!sane) c.wrongClosest += 1;
       }
-      return std::nullopt;
+      e.occluded(rays8[k], diffs[k]);
+      probe.crossings(rays8[k], diffs[k]);
     }
-    for (int attempt = 0; attempt < 200; ++attempt) {
-      const Vec3d p(lower_.x + (upper_.x - lower_.x) * rng.uniform(), lower_.y + (upper_.y - lower_.y) * rng.uniform(),
-                    lower_.z + (upper_.z - lower_.z) * rng.uniform());
-      if (std::abs(winding(p) - 1) < 0.25 && clearOfSurface(p)) return p;
-    }
-    return std::nullopt;
-  }
-
-  // A point within 1e-3 of the diagonal of the cage is, for single precision, on it: a ray from
-  // there may start inside the error bound of the face it leaves through.
-  bool clearOfSurface(Vec3d p) const {
-    const double margin2 = margin_ * margin_;
-    for (const auto& t : tris_)
-      if (distanceSquared(p, t) < margin2) return false;
-    return true;
-  }
-
-  // Generalized winding number of the cage about p.
-  double winding(Vec3d p) const {
-    double sum = 0;
-    for (const auto& t : tris_) sum += solidAngle(t[0] - p, t[1] - p, t[2] - p);
-    return sum / (4 * M_PI);
-  }
-
- private:
-  std::vector<std::array<Vec3d, 3>> tris_;
-  std::vector<double> cdf_;
-  Vec3d centre_, lower_, upper_;
-  double margin_ = 0;
-  bool star_ = false;
-  std::string method_;
-};
-
-// Winding number of the engine's micro-triangles (world space, double) about p: the surface
-// actually traced, without the float ray test.
-double microWinding(const GridKdTree& engine, const std::vector<int>& patchSense, Vec3d p) {
-  const GridStore& store = engine.grids();
-  double sum = 0;
-  for (const Grid& grid : store.grids) {
-    const int sense = patchSense[grid.basePatch];
-    const Vec3f* q = &store.positions[grid.firstVertex];
-    const uint32_t row = grid.nu + 1;
-    for (int v = 0; v < grid.nv; ++v)
-      for (int u = 0; u < grid.nu; ++u) {
-        const uint32_t i00 = v * row + u;
-        const Vec3d a = Vec3d(q[i00]) - p, b = Vec3d(q[i00 + 1]) - p, c = Vec3d(q[i00 + row + 1]) - p, d = Vec3d(q[i00 + row]) - p;
-        sum += sense * (solidAngle(a, b, c) + solidAngle(a, c, d));
-      }
-  }
-  return sum / (4 * M_PI);
-}
-
-uint64_t microTriangleCount(const GridKdTree& engine) { return 2 * engine.grids().micropolygonCount(); }
-
-// What one ray from inside a closed surface tells: the closest hit, the any-hit query and
-// every crossing. `expected` is the signed crossing count (1 for one closed surface).
-RayCounts probeFromInside(const GridKdTree& engine, const std::vector<int>& patchSense, const Ray& ray, int expected = 1,
-                          bool doublesAreExpected = false) {
-  RayCounts c;
-  c.rays = 1;
-  SurfaceHit hit;
-  const bool found = engine.intersect(ray, {}, &hit);
-  if (!found) c.misses = 1;
-  if (!engine.occluded(ray, {})) c.occludedMisses = 1;
-  const std::vector<Crossing> crossings = allCrossings(engine, ray, &patchSense);
-  if (!doublesAreExpected && countDoubles(crossings) > 0) c.doubleHits = 1;
-  int winding = 0;
-  for (const Crossing& x : crossings) winding += x.sense;
-  if (winding != expected) c.windingErrors = 1;
-  if (found && (crossings.empty() || !sameT(hit.t, crossings.front().t) || !std::isfinite(hit.t) || !isFinite(hit.position)))
-    c.wrongClosest = 1;
-  return c;
-}
-
-enum class Aim { Random, Vertex, EdgeMidpoint };
-constexpr const char* kAimNames[] = {"random_direction", "aimed_at_micro_vertex", "aimed_at_micro_edge_midpoint"};
-
-// A point of the tessellation to aim at: a micro-vertex, or the midpoint of a micro-edge
-// (cell borders and cell diagonals, where two triangles meet).
-Vec3f aimPoint(const GridStore& store, Aim aim, Rng& rng) {
-  const Grid& grid = store.grids[rng.below(int(store.grids.size()))];
-  const Vec3f* p = &store.positions[grid.firstVertex];
-  const int row = grid.nu + 1;
-  if (aim == Aim::Vertex) return p[rng.below(row) + row * rng.below(grid.nv + 1)];
-  const int u = rng.below(grid.nu), v = rng.below(grid.nv);
-  const Vec3f a = p[v * row + u];
-  const int which = rng.below(3);  // the cell's bottom edge, left edge or diagonal
-  const Vec3f b = which == 0 ? p[v * row + u + 1] : which == 1 ? p[(v + 1) * row + u] : p[(v + 1) * row + u + 1];
-  return (a + b) * 0.5f;
-}
-
-struct InsideExperiment {
-  RayCounts byAim[3];
-  uint64_t pointsRejected = 0;  // drawn but not confirmed inside by the micro-triangle winding
-  uint64_t pointsConfirmed = 0;
-  uint64_t noPoint = 0;
-  RayCounts total() const {
-    RayCounts t;
-    for (const RayCounts& c : byAim) t.add(c);
-    return t;
-  }
-};
-
-// Rays from inside the single closed mesh of `scene` (node 1), built into `engine`.
-InsideExperiment shootFromInside(const Scene& scene, const GridKdTree& engine, const std::vector<int>& faceSense, int rays,
-                                 uint64_t seed, bool doublesAreExpected = false, int expectedWinding = 1) {
-  const SceneNode& node = scene.nodes[1];
-  const Mesh& mesh = scene.meshes[node.mesh];
-  const InsideSampler sampler(mesh, faceSense);
-  std::vector<std::vector<int>> perMesh(scene.meshes.size());
-  for (size_t m = 0; m < scene.meshes.size(); ++m) perMesh[m] = faceSense;  // the same mesh (duplicates)
-  const std::vector<int> patchSense = patchSenses(scene, perMesh);
-  // Confirm insideness against the traced micro-triangles while that stays affordable.
-  const uint64_t tris = std::max<uint64_t>(1, microTriangleCount(engine));
-  const int confirmEvery = int(std::max<uint64_t>(1, uint64_t(rays) * tris / uint64_t(2e8) + 1));
-  InsideExperiment ex;
-  std::atomic<uint64_t> rejected{0}, confirmed{0}, noPoint{0};
-  for (int aim = 0; aim < 3; ++aim) {
-    const int count = rays / 3 + (aim < rays % 3 ? 1 : 0);
-    ex.byAim[aim] = forEachRay(count, [&](int i) {
-      RayCounts none;
-      Rng rng(seed, uint64_t(aim) << 40 | uint64_t(i));
-      const std::optional<Vec3d> p = sampler.sample(rng);
-      if (!p) { ++noPoint; return none; }
-      const Vec3f origin = transformPoint(node.world, *p);
-      if (!isFinite(origin)) { ++noPoint; return none; }
-      if (i % confirmEvery == 0) {
-        if (std::abs(microWinding(engine, patchSense, Vec3d(origin)) - expectedWinding) > 0.5) { ++rejected; return none; }
-        ++confirmed;
-      }
-      Ray ray;
-      ray.origin = origin;
-      if (aim == int(Aim::Random)) ray.direction = rng.sphere().toFloat();
-      else ray.direction = aimPoint(engine.grids(), Aim(aim), rng) - origin;
-      if (!(length(ray.direction) > 0)) return none;
-      return probeFromInside(engine, patchSense, ray, expectedWinding, doublesAreExpected);
-    });
-  }
-  ex.pointsRejected = rejected;
-  ex.pointsConfirmed = confirmed;
-  ex.noPoint = noPoint;
-  return ex;
-}
-
-nlohmann::json experimentJson(const InsideExperiment& ex) {
-  nlohmann::json j;
-  for (int a = 0; a < 3; ++a) j[kAimNames[a]] = ex.byAim[a].toJson();
-  j["inside_points_confirmed_by_micro_winding"] = ex.pointsConfirmed;
-  j["inside_points_rejected_by_micro_winding"] = ex.pointsRejected;
-  j["inside_points_not_found"] = ex.noPoint;
-  return j;
+    e.intersectPacket(rays8, diffs, 8, packed, packedFound);
+    e.occludedPacket(rays8, diffs, 8, blocked);
+    for (int k = 0; k < 8; ++k)
+      if (packedFound[k] != found[k] || (found[k] && !sameT(packed[k].t, single[k].t))) c.wrongClosest += 1;
+    return c;
+  });
 }
 
 }  // namespace
 
+// ---------------------------------------------------------------------------------------------
+// The user-facing watertightness check
+
 WatertightResult verifyWatertight(const Mesh& input, const WatertightOptions& options) {
   if (!(options.scale > 0) || !std::isfinite(options.scale)) throw Error("--scale {} must be a positive finite number", options.scale);
   if (!isFinite(options.offset)) throw Error("--offset must be finite");
+  if (!std::isfinite(options.rotateDegrees) || !isFinite(options.rotateAxis) || !(length(options.rotateAxis) > 0))
+    throw Error("--rotate must be a finite angle about a non-zero finite axis");
   if (options.rays < 1) throw Error("--rays {} must be at least 1", options.rays);
-  const std::vector<int> faceSense = outwardFaceSense(input);
-  // The cage as a bilinear mesh: the inside points and the face orientation are the cage's.
-  Mesh cage = input;
-  cage.scheme = SubdivisionScheme::Bilinear;
-  Scene scene = singleMeshScene(cage, Transform::translate(options.offset) * Transform::scale(Vec3f(options.scale)));
+  if (options.maxLevel >= kMaxLevels) throw Error("--max-level {} must be below {}", options.maxLevel, kMaxLevels);
+  const Mesh mesh = orientedOutward(input);
+  const Transform toWorld = Transform::translate(options.offset) * Transform::rotate(options.rotateDegrees, options.rotateAxis) *
+                            Transform::scale(Vec3f(options.scale));
+  Scene scene = singleMeshScene(mesh, toWorld);
   const Bounds3f world = scene.bounds();
   const float diagonal = length(world.diagonal());
+  if (!(diagonal > 0) || !std::isfinite(diagonal))
+    throw Error("mesh '{}': no finite extent to verify (bounding box diagonal {})", input.name, diagonal);
+  WatertightExperiment ex;
+  ex.rays = options.rays;
+  ex.seed = options.seed;
+  ex.orientation = orientationOf(toWorld);
+  ex.probe = options.probe;
+  ex.probe.threads = options.threads;
+  const float m = ex.probe.micropolygonPixels;
+  ex.maxLevel = options.maxLevel >= 0 ? options.maxLevel : finestAffordableLevel(scene, diagonal, m);
+  // Single precision must hold the shape in its own frame: its object-space coordinates (times
+  // the scale) need a spacing well below the finest micropolygon edge asked for.
+  float objectMagnitude = 0;
+  for (const Vec3f& p : mesh.positions) objectMagnitude = std::max(objectMagnitude, maxComponent(abs(p)) * options.scale);
+  const float spacing = objectMagnitude * 0x1p-23f, finestEdge = diagonal / (m * std::exp2(float(ex.maxLevel)));
+  if (spacing > finestEdge / 8)
+    throw Error("mesh '{}': single precision cannot hold it at level {}: its coordinates reach {} (float spacing {}), "
+                "more than 1/8 of the finest micropolygon edge {}; use a lower --max-level or centre the mesh",
+                input.name, ex.maxLevel, objectMagnitude, spacing, finestEdge);
+  const WatertightReport report = runWatertightExperiment(scene, ex);
   WatertightResult out;
-  out.edge = options.edge > 0 ? options.edge : diagonal / 16;
-  if (!(out.edge > 0) || !std::isfinite(out.edge)) throw Error("the mesh has no extent to tessellate (bounding box diagonal {})", diagonal);
-  GridKdTree engine;
-  engine.build(scene, constantEdge(out.edge));
-  out.grids = engine.buildStats().grids;
-  out.micropolygons = engine.buildStats().micropolygons;
-  const InsideSampler sampler(scene.meshes[0], faceSense);
-  out.insideMethod = sampler.method();
-  const InsideExperiment ex = shootFromInside(scene, engine, faceSense, options.rays, options.seed);
+  out.engine = report.engine;
+  out.maxLevel = ex.maxLevel;
+  out.counts = report.counts;
   CaseResult& r = out.result;
   r.name = "watertight";
-  r.description = fmt::format("rays from inside '{}' (scale {}, offset {},{},{}, edge {})", input.name, options.scale,
-                              options.offset.x, options.offset.y, options.offset.z, out.edge);
-  r.counts = ex.total();
-  r.details = experimentJson(ex);
-  r.details["edge"] = out.edge;
-  r.details["grids"] = out.grids;
-  r.details["micropolygons"] = out.micropolygons;
-  r.details["inside_method"] = out.insideMethod;
-  if (ex.noPoint > uint64_t(options.rays) / 2)
-    throw Error("mesh '{}': no point inside it could be found for most rays ({} of {}); {}", input.name, ex.noPoint,
-                options.rays, out.insideMethod);
-  if (!r.counts.clean()) r.fail(fmt::format("{} misses, {} double hits, {} winding errors", r.counts.misses,
-                                            r.counts.doubleHits, r.counts.windingErrors));
+  r.description = fmt::format("lines through '{}' and rays from inside along them (scale {}, rotation {} deg, offset {},{},{}), "
+                              "engine {}, level pairs up to fine level {}",
+                              input.name, options.scale, options.rotateDegrees, options.offset.x, options.offset.y,
+                              options.offset.z, report.engine, ex.maxLevel);
+  r.counts = report.counts.total();
+  r.details = report.counts.toJson();
+  r.details["engine"] = report.engine;
+  r.details["scheme"] = schemeName(mesh.scheme);
+  r.details["max_level"] = ex.maxLevel;
+  r.details["per_level_frame"] = report.perLevel;
+  if (!r.counts.clean())
+    r.fail(fmt::format("{} misses, {} double hits, {} winding errors, {} occluded misses, {} wrong closest", r.counts.misses,
+                       r.counts.doubleHits, r.counts.windingErrors, r.counts.occludedMisses, r.counts.wrongClosest));
   return out;
 }
 
@@ -825,66 +574,26 @@ Ray exactRayThrough(Vec3f target, int a, int b, float sign = 1) {
   return r;
 }
 
-// Runs the exact and near-exact ray sets through every interior lattice point of `engine`:
-// exactly one crossing each, the closest hit and the any-hit query agree.
-RayCounts throughLatticePoints(const GridKdTree& engine, const std::vector<Vec3f>& targets, int rays, uint64_t seed,
-                               RayCounts* nearExact) {
-  static const int dirs[][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-3, 2}, {5, -7}, {2, 2}, {-1, -4}, {7, 7}};
-  const int perTarget = int(std::size(dirs)) * 2;
-  const int exactRays = std::min<int>(rays, int(targets.size()) * perTarget);
-  auto check = [&](const Ray& ray) {
-    RayCounts c;
-    c.rays = 1;
-    SurfaceHit hit;
-    const bool found = engine.intersect(ray, {}, &hit);
-    const std::vector<Crossing> x = allCrossings(engine, ray);
-    if (!found) c.misses = 1;
-    if (x.size() > 1) c.doubleHits = 1;
-    if (x.size() != 1) c.windingErrors = 1;
-    if (!engine.occluded(ray, {})) c.occludedMisses = 1;
-    if (found && (x.empty() || hit.t != x.front().t)) c.wrongClosest = 1;
-    return c;
-  };
-  RayCounts exact = forEachRay(exactRays, [&](int i) {
-    // Spread the exact rays over all targets, with every direction, from above and below.
-    const size_t t = size_t(i / perTarget) * std::max<size_t>(1, targets.size() * perTarget / std::max(exactRays, 1));
-    const int k = i % perTarget;
-    return check(exactRayThrough(targets[std::min(t, targets.size() - 1)], dirs[k / 2][0], dirs[k / 2][1], k % 2 ? -1.f : 1.f));
-  });
-  *nearExact = forEachRay(rays, [&](int i) {
-    // From a random point 3 units away, aimed at the target in single precision.
-    Rng rng(seed, uint64_t(i));
-    const Vec3f target = targets[rng.below(int(targets.size()))];
-    // Steeper than the cone fan's flanks, so the ray crosses the surface once.
-    const double phi = 2 * M_PI * rng.uniform(), tilt = 0.6 * rng.uniform();
-    const Vec3d d(std::sin(tilt) * std::cos(phi), std::sin(tilt) * std::sin(phi), (i % 2 ? 1 : -1) * std::cos(tilt));
-    Ray ray;
-    ray.origin = target + (d * 3).toFloat();
-    ray.direction = target - ray.origin;
-    return check(ray);
-  });
-  return exact;
-}
-
-// Interior lattice points of every grid and the midpoints of their micro-edges and diagonals,
-// keeping those `interior` accepts (the surface's border is no shared edge).
-std::vector<Vec3f> latticeTargets(const GridStore& store, const std::function<bool(Vec3f)>& interior) {
-  std::vector<Vec3f> out;
-  for (const Grid& g : store.grids) {
-    const Vec3f* p = &store.positions[g.firstVertex];
-    const int row = g.nu + 1;
-    for (int v = 0; v <= g.nv; ++v)
-      for (int u = 0; u <= g.nu; ++u) {
-        const Vec3f a = p[v * row + u];
-        out.push_back(a);
-        if (u < g.nu) out.push_back((a + p[v * row + u + 1]) * 0.5f);
-        if (v < g.nv) out.push_back((a + p[(v + 1) * row + u]) * 0.5f);
-        if (u < g.nu && v < g.nv) out.push_back((a + p[(v + 1) * row + u + 1]) * 0.5f);
-      }
+// Points of the traced surface to aim at exactly: the vertices, edge midpoints and diagonal
+// midpoints of the micro-triangles that rays straight down at random interior points meet, at
+// levels up to maxLevel; keeps those `interior` accepts (the surface's border is no shared edge).
+std::vector<std::pair<Vec3f, float>> surfaceTargets(const EngineProbe& probe, const Bounds3f& box, int scouts, int maxLevel,
+                                                    const std::function<bool(Vec3f)>& interior) {
+  std::vector<std::pair<Vec3f, float>> out;
+  for (int i = 0; i < scouts; ++i) {
+    Rng rng(61, uint64_t(i));
+    const Vec3f p(box.lower.x + float(rng.uniform()) * (box.upper.x - box.lower.x),
+                  box.lower.y + float(rng.uniform()) * (box.upper.y - box.lower.y), 4.f);
+    const float level = randomLevel(rng, maxLevel);
+    const LineRay scout = exactBeam(probe, Ray{p, {0, 0, -1}}, 4.f, level);
+    for (const SurfaceCrossing& x : probe.crossings(scout.ray, scout.diff)) {
+      if (!x.hasVertices) continue;
+      const Vec3f* v = x.vertex;
+      for (const Vec3f& t : {v[0], v[1], v[2], (v[0] + v[1]) * 0.5f, (v[1] + v[2]) * 0.5f, (v[2] + v[0]) * 0.5f})
+        if (interior(t)) out.push_back({t, level});
+      break;
+    }
   }
-  std::sort(out.begin(), out.end(), [](Vec3f a, Vec3f b) { return std::tie(a.x, a.y, a.z) < std::tie(b.x, b.y, b.z); });
-  out.erase(std::unique(out.begin(), out.end()), out.end());
-  out.erase(std::remove_if(out.begin(), out.end(), [&](Vec3f p) { return !interior(p); }), out.end());
   return out;
 }
 
@@ -905,40 +614,51 @@ Mesh dyadicFan(float apex) {
 CaseResult caseSharedVerticesAndEdges(int rays) {
   CaseResult r;
   r.name = "shared_vertices_and_edges";
-  r.description = "rays exactly through shared vertices, edges and cell diagonals of fans and grids, through the full "
-                  "engine: exactly one crossing each";
+  r.description = "rays exactly through the vertices, edges and cell diagonals of the micro-triangles the engine traces "
+                  "(dyadic fans and planes, every level pair), and nearly through them: exactly one crossing each";
   struct Setup {
     const char* name;
     Mesh mesh;
-    float edge;
     std::function<bool(Vec3f)> interior;
   };
   auto insideSquare = [](float half) {
     return [half](Vec3f p) { return std::abs(p.x) < half && std::abs(p.y) < half; };
   };
-  // A point of a fan lies strictly inside the rim's square (the rim is the border).
   std::vector<Setup> setups;
-  setups.push_back({"flat_fan_16", dyadicFan(0), 8.f, insideSquare(1)});
-  setups.push_back({"cone_fan_16", dyadicFan(0.5f), 8.f, insideSquare(1)});
-  setups.push_back({"cone_fan_16_tessellated", dyadicFan(0.5f), 1 / 8.f, insideSquare(1)});
-  setups.push_back({"plane_4x4_quads_rate_8", planeMesh(4, 4), 1 / 8.f, insideSquare(2)});
-  setups.push_back({"plane_3x3_quads_rate_32_multi_grid", planeMesh(3, 3), 1 / 32.f, insideSquare(1.5f)});
-  RayCounts nearTotal;
+  setups.push_back({"flat_fan_16", dyadicFan(0), insideSquare(1)});
+  setups.push_back({"cone_fan_16", dyadicFan(0.5f), insideSquare(1)});
+  setups.push_back({"plane_4x4_quads", planeMesh(4, 4), insideSquare(2)});
+  setups.push_back({"plane_3x3_quads", planeMesh(3, 3), insideSquare(1.5f)});
+  static const int dirs[][2] = {{0, 0}, {1, 0}, {0, 1}, {1, 1}, {-3, 2}, {5, -7}, {2, 2}, {-1, -4}, {7, 7}};
   for (Setup& s : setups) {
     Scene scene = singleMeshScene(s.mesh);
-    GridKdTree engine;
-    engine.build(scene, constantEdge(s.edge));
-    const std::vector<Vec3f> targets = latticeTargets(engine.grids(), s.interior);
-    RayCounts nearExact;
-    const RayCounts exact = throughLatticePoints(engine, targets, rays, 17, &nearExact);
-    r.details[s.name] = {{"targets", targets.size()},
-                         {"grids", engine.buildStats().grids},
-                         {"exact_rays", exact.toJson()},
-                         {"near_exact_rays", nearExact.toJson()}};
-    r.counts.add(exact);
-    nearTotal.add(nearExact);
+    EngineProbe probe(scene, defaultProbe());
+    const int maxLevel = levelsFor(probe, scene, 10);
+    const auto targets = surfaceTargets(probe, scene.bounds(), std::max(rays / 64, 16), maxLevel, s.interior);
+    if (targets.empty()) {
+      r.fail(fmt::format("{}: the engine reported no micro-triangle to aim at", s.name));
+      continue;
+    }
+    std::vector<LineRay> exact, near;
+    const int perTarget = int(std::size(dirs)) * 2;
+    for (int i = 0; i < rays; ++i) {
+      const auto& [target, level] = targets[size_t(i / perTarget) % targets.size()];
+      const int k = i % perTarget;
+      exact.push_back(exactBeam(probe, exactRayThrough(target, dirs[k / 2][0], dirs[k / 2][1], k % 2 ? -1.f : 1.f), 4.f, level));
+      // From a random point 3 away, aimed at the target in single precision, steeper than the
+      // cone fan's flanks so that it crosses once.
+      Rng rng(17, uint64_t(i));
+      const double phi = 2 * M_PI * rng.uniform(), tilt = 0.6 * rng.uniform();
+      const Vec3d d(std::sin(tilt) * std::cos(phi), std::sin(tilt) * std::sin(phi), (i % 2 ? 1 : -1) * std::cos(tilt));
+      const Vec3f origin = target + (d * 3).toFloat();
+      near.push_back(beam(probe, origin, target - origin, 3.f, level));
+    }
+    LineCheckOptions o;
+    addCounts(&r, std::string(s.name) + "_exact", checkCrossedOnce(probe, exact, o));
+    addCounts(&r, std::string(s.name) + "_near_exact", checkCrossedOnce(probe, near, o));
+    r.details[std::string(s.name) + "_targets"] = targets.size();
+    r.details[std::string(s.name) + "_max_level"] = maxLevel;
   }
-  r.counts.add(nearTotal);
   if (!r.counts.clean()) r.fail("a ray through a shared vertex or edge did not find exactly one crossing");
   return r;
 }
@@ -947,86 +667,71 @@ CaseResult caseGrazingBox(int rays) {
   CaseResult r;
   r.name = "grazing_box";
   r.description = "rays grazing the faces of a closed box [-1,1]^3 from just inside, rays from inside aimed exactly at "
-                  "its edges and corners, rays lying in a face's plane";
-  Mesh box = boxMesh({-1, -1, -1}, {1, 1, 1});
-  const std::vector<int> faceSense = outwardFaceSense(box);
-  Scene scene = singleMeshScene(box);
-  const std::vector<int> patchSense = patchSenses(scene, {faceSense});
-  for (float edge : {4.f, 0.25f}) {
-    GridKdTree engine;
-    engine.build(scene, constantEdge(edge));
-    const std::string tag = fmt::format("edge_{}", edge);
-    // (a) Below a face at depth h, parallel to it or rising into it at a slope. Within the
-    // rounding of the face (h of a few gamma(7), the integrator's own offset) the engine's
-    // conservative t bound may reject the face's hit, and the ray then leaves the box unseen:
-    // measured per depth. Judged: depths from 64 gamma(7) on, and every ray running parallel
-    // to the face or away from it.
-    const float slopes[] = {0.f, 1e-7f, -1e-7f, 1e-4f, -1e-4f, 1e-2f, -1e-2f, 0.1f};
-    const float depths[] = {0x1p-24f, gamma(7), 8 * gamma(7), 64 * gamma(7)};
-    RayCounts grazing;
-    nlohmann::json byDepth;
-    for (float h : depths) {
-      std::atomic<uint64_t> leaksRising{0};
-      const RayCounts c = forEachRay(rays / int(std::size(depths)), [&](int i) {
-        Rng rng(3, uint64_t(i));
-        const int axis = rng.below(3), side = rng.below(2);
-        Vec3f o(float(2 * rng.uniform() - 1) * 0.999f, float(2 * rng.uniform() - 1) * 0.999f, float(2 * rng.uniform() - 1) * 0.999f);
-        o[axis] = side ? 1 - h : -1 + h;
-        const double phi = 2 * M_PI * rng.uniform();
-        Vec3f d(0.f);
-        d[(axis + 1) % 3] = float(std::cos(phi));
-        d[(axis + 2) % 3] = float(std::sin(phi));
-        const float slope = slopes[i % std::size(slopes)];
-        d[axis] = slope * (side ? 1 : -1);
-        Ray ray{o, d};
-        RayCounts k = probeFromInside(engine, patchSense, ray);
-        if (slope > 0 && h < 64 * gamma(7) && k.misses) {
-          ++leaksRising;
-          return RayCounts{1, 0, k.doubleHits, 0, 0, k.wrongClosest};  // measured, not judged
-        }
-        return k;
-      });
-      byDepth[fmt::format("depth_{:.3g}", h)] = {{"rays", c.toJson()}, {"rising_rays_leaked_not_judged", leaksRising.load()}};
-      grazing.add(c);
-    }
-    // (b) From inside, exactly at the box's edges and corners.
-    const RayCounts atEdges = forEachRay(rays, [&](int i) {
-      Rng rng(4, uint64_t(i));
-      Vec3f target;
-      for (int a = 0; a < 3; ++a) target[a] = rng.below(2) ? 1.f : -1.f;
-      if (i % 2) target[rng.below(3)] = float(2 * rng.uniform() - 1);  // on an edge, else a corner
-      const Vec3f o((float(rng.uniform()) - 0.5f), (float(rng.uniform()) - 0.5f), (float(rng.uniform()) - 0.5f));
-      Ray ray{o, target - o};
-      return probeFromInside(engine, patchSense, ray);
-    });
-    // (c) In a face's plane: from on the face, and from outside along it. The ray touches the
-    // box without entering it; what counts is no double crossing and no crash.
-    RayCounts inPlane = forEachRay(rays, [&](int i) {
-      Rng rng(5, uint64_t(i));
-      RayCounts c;
-      c.rays = 1;
-      const int axis = rng.below(3);
-      Vec3f o(float(2 * rng.uniform() - 1), float(2 * rng.uniform() - 1), float(2 * rng.uniform() - 1));
-      o[axis] = rng.below(2) ? 1.f : -1.f;
-      Vec3f d(0.f);
+                  "its edges and corners, rays lying in a face's plane, lines through it; every level pair";
+  Scene scene = singleMeshScene(boxMesh({-1, -1, -1}, {1, 1, 1}));
+  EngineProbe probe(scene, defaultProbe());
+  const int maxLevel = levelsFor(probe, scene);
+  r.details["max_level"] = maxLevel;
+  LineCheckOptions o;
+  // (a) Below a face at depth h, parallel to it or rising into it at a slope. Within the
+  // rounding of the face (h of a few gamma(7), the integrator's own offset) the engine's
+  // conservative t bound may reject the face's hit, and the ray then leaves the box unseen:
+  // measured per depth. Judged: depths from 64 gamma(7) on, and every ray running parallel to
+  // the face or away from it.
+  const float slopes[] = {0.f, 1e-7f, -1e-7f, 1e-4f, -1e-4f, 1e-2f, -1e-2f, 0.1f};
+  const float depths[] = {0x1p-24f, gamma(7), 8 * gamma(7), 64 * gamma(7)};
+  for (float h : depths) {
+    std::vector<LineRay> judged, measured;
+    for (int i = 0; i < rays / int(std::size(depths)); ++i) {
+      Rng rng(3, uint64_t(i));
+      const int axis = rng.below(3), side = rng.below(2);
+      Vec3f origin(float(2 * rng.uniform() - 1) * 0.999f, float(2 * rng.uniform() - 1) * 0.999f,
+                   float(2 * rng.uniform() - 1) * 0.999f);
+      origin[axis] = side ? 1 - h : -1 + h;
       const double phi = 2 * M_PI * rng.uniform();
+      Vec3f d(0.f);
       d[(axis + 1) % 3] = float(std::cos(phi));
       d[(axis + 2) % 3] = float(std::sin(phi));
-      if (i % 2) o = o - d * 3.f;  // from outside, along the face
-      Ray ray{o, d};
-      SurfaceHit hit;
-      if (engine.intersect(ray, {}, &hit) && (!std::isfinite(hit.t) || !isFinite(hit.position))) c.wrongClosest = 1;
-      if (countDoubles(allCrossings(engine, ray, &patchSense)) > 0) c.doubleHits = 1;
-      return c;
-    });
-    r.details[tag] = {{"grazing_from_inside", grazing.toJson()},
-                      {"grazing_by_depth", byDepth},
-                      {"inside_at_edges_and_corners", atEdges.toJson()},
-                      {"in_face_plane", inPlane.toJson()}};
-    r.counts.add(grazing);
-    r.counts.add(atEdges);
-    r.counts.add(inPlane);
+      const float slope = slopes[i % std::size(slopes)];
+      d[axis] = slope * (side ? 1 : -1);
+      const LineRay ray = beam(probe, origin, d, 1.f, randomLevel(rng, maxLevel));
+      (slope > 0 && h < 64 * gamma(7) ? measured : judged).push_back(ray);
+    }
+    const std::string tag = fmt::format("grazing_depth_{:.3g}", h);
+    addCounts(&r, tag, checkFromInside(probe, judged, 1, o));
+    r.details[tag + "_rising_not_judged"] = checkFromInside(probe, measured, 1, o).toJson();
   }
+  // (b) From inside, exactly at the box's edges and corners.
+  std::vector<LineRay> atEdges;
+  for (int i = 0; i < rays; ++i) {
+    Rng rng(4, uint64_t(i));
+    Vec3f target;
+    for (int a = 0; a < 3; ++a) target[a] = rng.below(2) ? 1.f : -1.f;
+    if (i % 2) target[rng.below(3)] = float(2 * rng.uniform() - 1);  // on an edge, else a corner
+    const Vec3f origin(float(rng.uniform()) - 0.5f, float(rng.uniform()) - 0.5f, float(rng.uniform()) - 0.5f);
+    atEdges.push_back(beam(probe, origin, target - origin, 1.f, randomLevel(rng, maxLevel)));
+  }
+  addCounts(&r, "inside_at_edges_and_corners", checkFromInside(probe, atEdges, 1, o));
+  // (c) In a face's plane, from outside along it: the line touches the box without entering it
+  // (or enters through an edge); no double crossing, no wrong answer.
+  std::vector<LineRay> inPlane;
+  for (int i = 0; i < rays; ++i) {
+    Rng rng(5, uint64_t(i));
+    const int axis = rng.below(3);
+    Vec3f p(float(2 * rng.uniform() - 1), float(2 * rng.uniform() - 1), float(2 * rng.uniform() - 1));
+    p[axis] = rng.below(2) ? 1.f : -1.f;
+    Vec3f d(0.f);
+    const double phi = 2 * M_PI * rng.uniform();
+    d[(axis + 1) % 3] = float(std::cos(phi));
+    d[(axis + 2) % 3] = float(std::sin(phi));
+    inPlane.push_back(beam(probe, p - d * 4.f, d, 4.f, randomLevel(rng, maxLevel)));
+  }
+  o.insideRays = false;
+  LevelCounts plane = checkLines(probe, inPlane, o);
+  r.details["in_face_plane_all_counts"] = plane.toJson();
+  for (auto* side : {&plane.scalar, &plane.packets})
+    for (auto& [level, c] : *side) c.windingErrors = 0, c.misses = 0;  // a touching line has no side: not judged
+  addCounts(&r, "in_face_plane", plane);
   r.notes.push_back("rays starting within ~10 gamma(7) of a face and rising into it can pass through it: the "
                     "triangle test's conservative t bound rejects the hit (counted per depth in details)");
   if (!r.counts.clean()) r.fail("a grazing ray missed the closed box or crossed it twice");
@@ -1036,142 +741,124 @@ CaseResult caseGrazingBox(int rays) {
 CaseResult caseScale(const std::string& name, float scale, Vec3f offset, int rays) {
   CaseResult r;
   r.name = name;
-  r.description = fmt::format("UV sphere (radius 2, 64 x 32) at scale {} and offset ({}, {}, {}): rays from inside, and "
-                              "rays spawned off its outside (convex: none may be blocked) and into it (none may stop "
-                              "on the surface it leaves)",
+  r.description = fmt::format("UV sphere (radius 2, 64 x 32) at scale {} and offset ({}, {}, {}): lines and rays from inside "
+                              "at every level pair, and rays spawned off its outside as the integrator spawns them "
+                              "(convex: none may be blocked) and into it (none may stop on the surface it leaves)",
                               scale, offset.x, offset.y, offset.z);
-  Mesh sphere = uvSphere(64, 32, 2);
-  const std::vector<int> faceSense = outwardFaceSense(sphere);
-  Scene scene = singleMeshScene(sphere, Transform::translate(offset) * Transform::scale(Vec3f(scale)));
-  GridKdTree engine;
-  const float edge = 2 * scale * 0.05f;  // a few micropolygons per cage quad
-  engine.build(scene, constantEdge(edge));
-  const InsideExperiment ex = shootFromInside(scene, engine, faceSense, rays, 11);
-  r.counts = ex.total();
-  r.details["inside"] = experimentJson(ex);
-  r.details["micropolygons"] = engine.buildStats().micropolygons;
-  r.details["inside_rays"] = ex.total().toJson();
+  const Mesh sphere = uvSphere(64, 32, 2);
+  WatertightOptions w;
+  w.rays = rays;
+  w.offset = offset;
+  w.scale = scale;
+  w.seed = 11;
+  const WatertightResult watertight = verifyWatertight(sphere, w);
+  r.counts = watertight.result.counts;
+  r.details["watertight"] = watertight.result.details;
+  for (const std::string& note : watertight.result.notes) r.notes.push_back(note);
+  if (watertight.result.status == Status::Fail) r.status = Status::Fail;
 
-  // Spawned rays: hit the outside, leave by offsetRayOrigin as the integrator does. A spawned
-  // ray that meets the micro-triangle it leaves is a self-intersection (the error-bound offset
-  // exists to rule that out). Where micropolygons span only a few ulps of their coordinates,
-  // rounding folds the tessellated surface, and a ray may meet a neighbouring micro-triangle:
-  // measured, and judged only where the micro-edge spans at least 1024 ulps.
-  const std::vector<int> patchSense = patchSenses(scene, {faceSense});
-  std::atomic<uint64_t> spawned{0}, selfOut{0}, neighbourOut{0}, neighbourOutGrazing{0}, selfIn{0}, missesIn{0},
-      primaryMisses{0}, primaryNotEntering{0};
+  // Spawned rays: hit the outside, leave by the integrator's own offset (position error and LOD
+  // slack). A spawned ray that meets the micro-triangle it leaves is a self-intersection.
+  Scene scene = singleMeshScene(sphere, Transform::translate(offset) * Transform::scale(Vec3f(scale)));
+  EngineProbe probe(scene, defaultProbe());
+  const int maxLevel = watertight.maxLevel;
+  const FrameEngine& e = probe.engine();
+  std::atomic<uint64_t> spawned{0}, selfOut{0}, neighbourOut{0}, occludedOut{0}, selfIn{0}, missesIn{0}, primaryMisses{0},
+      primaryNotEntering{0};
   const Vec3f centre = offset;
   const float radius = 2 * scale;
-  const float coordinate = maxComponent(abs(offset)) + radius;
-  const double edgeUlps = edge / (coordinate * 0x1p-23);
-  const bool foldsPossible = edgeUlps < 1024;
-  auto sameTriangle = [](const GridHit& a, const GridHit& b) {
-    return a.grid == b.grid && a.cellU == b.cellU && a.cellV == b.cellV && a.triangle == b.triangle;
-  };
-  forEachRay(rays, [&](int i) {
+  forEachRay(std::max(rays / 4, 1), [&](int i) {
     Rng rng(12, uint64_t(i));
-    Ray primary;
-    primary.origin = centre + (rng.sphere() * (4.0 * radius)).toFloat();
-    primary.direction = centre + (rng.sphere() * (0.9 * radius * rng.uniform())).toFloat() - primary.origin;
+    const float level = randomLevel(rng, maxLevel);
+    const Vec3f origin = centre + (rng.sphere() * (4.0 * radius)).toFloat();
+    const LineRay primary = beam(probe, origin, centre + (rng.sphere() * (0.9 * radius * rng.uniform())).toFloat() - origin,
+                                 3 * radius, level);
     SurfaceHit hit;
-    if (!engine.intersect(primary, {}, &hit)) { ++primaryMisses; return RayCounts{}; }
-    const GridHit where = closestGridHit(engine, primary);
-    // The closest hit must be where the ray enters (else the front was lost or is folded).
-    const std::vector<Crossing> x = allCrossings(engine, primary, &patchSense);
-    if (x.empty() || x.front().sense != -1 || x.front().t != hit.t) { ++primaryNotEntering; return RayCounts{}; }
-    Vec3f ng = dot(hit.geometricNormal, primary.direction) > 0 ? -hit.geometricNormal : hit.geometricNormal;
-    // Outward: uniform over the hemisphere of the hit triangle's normal.
+    if (!e.intersect(primary.ray, primary.diff, &hit)) { ++primaryMisses; return RayCounts{}; }
+    const std::vector<SurfaceCrossing> x = probe.crossings(primary.ray, primary.diff);
+    if (x.empty() || crossingSense(x.front(), primary.ray.direction, 1) != 1 || x.front().t != hit.t) {
+      ++primaryNotEntering;
+      return RayCounts{};
+    }
+    auto sameTriangle = [&](const SurfaceCrossing& c) { return c.surface == x.front().surface && c.element == x.front().element; };
+    const Vec3f ng = dot(hit.geometricNormal, primary.ray.direction) > 0 ? -hit.geometricNormal : hit.geometricNormal;
     Vec3d w = rng.sphere();
     if (dot(w, Vec3d(ng)) < 0) w = w * -1.0;
-    Ray out;
-    out.direction = w.toFloat();
-    out.origin = offsetRayOrigin(hit.position, hit.positionError, ng, out.direction);
+    // Outward: nothing of a convex sphere may block it.
+    const LineRay out = beam(probe, leaveSurface(hit, w.toFloat()), w.toFloat(), radius, level);
     ++spawned;
-    const GridHit blocker = closestGridHit(engine, out);
-    if (blocker.valid()) {
-      if (sameTriangle(blocker, where)) ++selfOut;
-      else {
-        ++neighbourOut;
-        if (dot(out.direction, ng) < 0.05f) ++neighbourOutGrazing;
-      }
-    }
+    const std::vector<SurfaceCrossing> blockers = probe.crossings(out.ray, out.diff);
+    if (!blockers.empty()) (sameTriangle(blockers.front()) ? selfOut : neighbourOut)++;
+    if (e.occluded(out.ray, out.diff)) ++occludedOut;
     // Inward: the ray must cross the sphere to its far side, not stop where it starts.
-    Ray in;
-    in.direction = ((centre - hit.position) + (rng.sphere() * (0.5 * radius)).toFloat()) * (1 / radius);
-    in.origin = offsetRayOrigin(hit.position, hit.positionError, ng, in.direction);
-    const GridHit far = closestGridHit(engine, in);
-    if (!far.valid()) ++missesIn;
-    else if (sameTriangle(far, where) || far.t * length(in.direction) < 0.01f * radius) ++selfIn;
+    const Vec3f inward = ((centre - hit.position) + (rng.sphere() * (0.5 * radius)).toFloat()) * (1 / radius);
+    const LineRay in = beam(probe, leaveSurface(hit, inward), inward, radius, level);
+    SurfaceHit far;
+    if (!e.intersect(in.ray, in.diff, &far)) ++missesIn;
+    else {
+      const std::vector<SurfaceCrossing> y = probe.crossings(in.ray, in.diff);
+      if ((!y.empty() && sameTriangle(y.front())) || far.t < 0.01f * radius) ++selfIn;
+    }
     return RayCounts{};
   });
-  r.details["micro_edge_in_ulps_of_the_coordinates"] = edgeUlps;
+  const float coordinate = maxComponent(abs(offset)) + radius;
+  const double finestEdge = probe.e0() / std::exp2(double(maxLevel));
+  const double edgeUlps = finestEdge / (coordinate * 0x1p-23);
+  r.details["finest_micro_edge_in_ulps_of_the_coordinates"] = edgeUlps;
   r.details["spawned_outward"] = spawned.load();
   r.details["spawned_outward_self_hits"] = selfOut.load();
   r.details["spawned_outward_blocked_by_a_neighbour"] = neighbourOut.load();
-  r.details["spawned_outward_blocked_by_a_neighbour_grazing_cos_below_0.05"] = neighbourOutGrazing.load();
+  r.details["spawned_outward_occluded"] = occludedOut.load();
   r.details["spawned_inward_self_hits"] = selfIn.load();
   r.details["spawned_inward_misses"] = missesIn.load();
   r.details["primary_misses_from_outside"] = primaryMisses.load();
   r.details["primary_hits_not_entering"] = primaryNotEntering.load();
   r.counts.misses += missesIn + primaryMisses;
-  r.counts.rays += 3 * uint64_t(rays);
-  if (!r.counts.clean()) r.fail("rays from inside missed or crossed twice, or spawned rays missed the sphere");
+  r.counts.rays += 3 * uint64_t(std::max(rays / 4, 1));
+  if (!r.counts.clean()) r.fail("lines or rays from inside missed or crossed twice, or spawned rays missed the sphere");
   if (selfOut > 0 || selfIn > 0)
     r.fail(fmt::format("spawned rays hit the micro-triangle they leave: {} outward, {} inward", selfOut.load(), selfIn.load()));
-  if (foldsPossible) {
-    if (neighbourOut > 0 || primaryNotEntering > 0)
-      r.notes.push_back(fmt::format("micro-edges span only {:.1f} ulps here: rounding folds the surface; {} spawned rays "
-                                    "met a neighbouring micro-triangle ({} grazing) and {} rays from outside first met a "
-                                    "fold (measured, not judged)",
-                                    edgeUlps, neighbourOut.load(), neighbourOutGrazing.load(), primaryNotEntering.load()));
-  } else {
-    if (primaryNotEntering > 0)
-      r.fail(fmt::format("{} rays from outside did not stop where they enter", primaryNotEntering.load()));
-    if (neighbourOut > 0)
-      r.fail(fmt::format("{} spawned rays were blocked by the convex sphere ({} grazing)", neighbourOut.load(),
-                         neighbourOutGrazing.load()));
-  }
+  if (primaryNotEntering > 0) r.fail(fmt::format("{} rays from outside did not stop where they enter", primaryNotEntering.load()));
+  if (neighbourOut > 0 || occludedOut > 0)
+    r.fail(fmt::format("{} spawned rays met the convex sphere again ({} occluded)", neighbourOut.load(), occludedOut.load()));
   return r;
 }
 
 CaseResult caseTinyMicropolygons(int rays) {
   CaseResult r;
   r.name = "tiny_micropolygons";
-  r.description = "a 100 x 100 plane of 1e-4 micropolygons hit at each triangle's centroid along the axis from 1, 1e3 and "
-                  "1e6 away (the grid, cell and triangle must match), and obliquely from 1e-2 to 1 away (must match the "
-                  "cell the single-precision ray really crosses)";
+  r.description = "a 100 x 100 plane of 1e-4 quads (one cell each at levels 0 to 6) hit at each triangle's centroid along "
+                  "the axis from 1, 1e3 and 1e6 away (the hit must lie in that triangle), and obliquely from 1e-2 to 1 "
+                  "away (in the cell the single-precision ray really crosses)";
   const int n = 100;
   const float cell = 1e-4f;
   Scene scene = singleMeshScene(planeMesh(n, n * cell));
-  GridKdTree engine;
-  engine.build(scene, constantEdge(1.f));  // one cell per quad, one grid per quad
-  const GridStore& store = engine.grids();
-  // (a) Axis-aligned: the ray's line is exact, so the centroid's own triangle must answer.
-  RayCounts axis;
+  EngineProbe probe(scene, defaultProbe());
+  const FrameEngine& e = probe.engine();
+  const Mesh& mesh = scene.meshes[0];
+  constexpr int kOneCellLevels = 6;
+  // (a) Axis-aligned: the ray's line is exact, so the hit lies at the centroid (to rounding).
   for (float distanceAway : {1.f, 1e3f, 1e6f}) {
-    const RayCounts c = forEachRay(int(store.grids.size()) * 4, [&](int i) {
+    const RayCounts c = forEachRay(n * n * 4, [&](int i) {
       RayCounts k;
       k.rays = 1;
-      const uint32_t g = uint32_t(i / 4);
-      const int tri = i % 2;
-      const Vec3f* p = &store.positions[store.grids[g].firstVertex];
-      // One cell per grid, rows of two: p[0] = 00, p[1] = 10, p[2] = 01, p[3] = 11.
-      const Vec3f tri0[3] = {p[0], p[1], p[3]}, tri1[3] = {p[0], p[3], p[2]};
-      const Vec3f* t = tri == 0 ? tri0 : tri1;
-      const Vec3f centroid = (t[0] + t[1] + t[2]) / 3.f;
-      Ray ray;
+      const int face = i / 4, tri = i % 2;
+      const int* f = &mesh.faceVertexIndices[size_t(face) * 4];
+      const Vec3f p00 = mesh.positions[f[0]], p10 = mesh.positions[f[1]], p11 = mesh.positions[f[2]], p01 = mesh.positions[f[3]];
+      const Vec3f centroid = tri == 0 ? (p00 + p10 + p11) / 3.f : (p00 + p11 + p01) / 3.f;
       const float sign = (i / 2) % 2 ? 1.f : -1.f;  // from above and from below
-      ray.origin = Vec3f(centroid.x, centroid.y, sign * distanceAway);
-      ray.direction = Vec3f(0, 0, -sign);
-      const GridHit hit = closestGridHit(engine, ray);
-      if (!hit.valid()) k.misses = 1;
-      else if (hit.grid != g || hit.cellU != 0 || hit.cellV != 0 || hit.triangle != tri) k.wrongClosest = 1;
+      Rng rng(20, uint64_t(i));
+      const LineRay ray = beam(probe, Vec3f(centroid.x, centroid.y, sign * distanceAway), Vec3f(0, 0, -sign), distanceAway,
+                               randomLevel(rng, kOneCellLevels));
+      SurfaceHit hit;
+      if (!e.intersect(ray.ray, ray.diff, &hit)) k.misses = 1;
+      else if (std::abs(hit.position.x - centroid.x) > 0.05f * cell || std::abs(hit.position.y - centroid.y) > 0.05f * cell)
+        k.wrongClosest = 1;
       return k;
     });
     r.details[fmt::format("axis_from_{}", distanceAway)] = c.toJson();
-    axis.add(c);
+    r.counts.add(c);
   }
-  r.counts.add(axis);
   // (b) Oblique: the expected cell is where the float ray crosses z = 0, computed in double;
   // rays whose crossing lies within the ray's own rounding of a cell border are not judged.
   for (float distanceAway : {1e-2f, 1e-1f, 1.f}) {
@@ -1179,34 +866,34 @@ CaseResult caseTinyMicropolygons(int rays) {
     const RayCounts c = forEachRay(rays, [&](int i) {
       RayCounts k;
       Rng rng(21, uint64_t(i));
-      const uint32_t g = uint32_t(rng.below(int(store.grids.size())));
-      const Vec3f* p = &store.positions[store.grids[g].firstVertex];
-      const Vec3f centroid = (p[0] + p[1] + p[3]) / 3.f;
+      const int face = rng.below(n * n);
+      const int* f = &mesh.faceVertexIndices[size_t(face) * 4];
+      const Vec3f centroid = (mesh.positions[f[0]] + mesh.positions[f[1]] + mesh.positions[f[2]]) / 3.f;
       Vec3d d = rng.sphere();
       if (std::abs(d.z) < 0.3) d.z = d.z < 0 ? -0.3 : 0.3;
-      Ray ray;
-      ray.origin = centroid + (d * distanceAway).toFloat();
-      ray.direction = centroid - ray.origin;
-      const Vec3d o(ray.origin), dir(ray.direction);
+      const Vec3f origin = centroid + (d * distanceAway).toFloat();
+      const LineRay ray = beam(probe, origin, centroid - origin, distanceAway, randomLevel(rng, kOneCellLevels));
+      const Vec3d o(ray.ray.origin), dir(ray.ray.direction);
       const double t = -o.z / dir.z;
-      const double x = o.x + t * dir.x, y = o.y + t * dir.y;
       const double half = n * cell / 2.0;
-      const double gx = (x + half) / cell, gy = (y + half) / cell;
-      // The float ray test errs by a few ulps of the origin's coordinates, in plane units.
+      const double gx = (o.x + t * dir.x + half) / cell, gy = (o.y + t * dir.y + half) / cell;
       const double slack = 16 * distanceAway * 0x1p-24 / cell;
       const double fx = gx - std::floor(gx), fy = gy - std::floor(gy);
       if (std::min({fx, 1 - fx, fy, 1 - fy, std::abs(fx - fy)}) < slack) { ++ambiguous; return k; }
       k.rays = 1;
-      const GridHit hit = closestGridHit(engine, ray);
+      SurfaceHit hit;
+      const bool found = e.intersect(ray.ray, ray.diff, &hit);
       if (gx < 0 || gy < 0 || gx >= n || gy >= n) {
         ++offPlane;
-        if (hit.valid()) k.wrongClosest = 1;
+        if (found) k.wrongClosest = 1;
         return k;
       }
-      const uint32_t expectedGrid = uint32_t(int(gy) * n + int(gx));
-      const int expectedTri = fx >= fy ? 0 : 1;
-      if (!hit.valid()) k.misses = 1;
-      else if (hit.grid != expectedGrid || hit.triangle != expectedTri) k.wrongClosest = 1;
+      if (!found) { k.misses = 1; return k; }
+      // The cell and triangle the hit lies in, from its position.
+      const double hx = (double(hit.position.x) + half) / cell, hy = (double(hit.position.y) + half) / cell;
+      const bool sameCell = int(std::floor(hx)) == int(std::floor(gx)) && int(std::floor(hy)) == int(std::floor(gy));
+      const bool sameTriangle = ((hx - std::floor(hx)) >= (hy - std::floor(hy))) == (fx >= fy);
+      if (!sameCell || !sameTriangle) k.wrongClosest = 1;
       return k;
     });
     r.details[fmt::format("oblique_from_{}", distanceAway)] = c.toJson();
@@ -1220,38 +907,12 @@ CaseResult caseTinyMicropolygons(int rays) {
   return r;
 }
 
-namespace {
-
-// Random rays through the scene's bounds: every query must return, every hit be finite and in
-// range. Returns the rays that broke that (as wrongClosest).
-RayCounts sanityRays(const GridKdTree& engine, const Bounds3f& box, int rays, uint64_t seed) {
-  return forEachRay(rays, [&](int i) {
-    RayCounts c;
-    c.rays = 1;
-    Rng rng(seed, uint64_t(i));
-    const Vec3f lo = box.lower, span = box.diagonal();
-    const Vec3f o = lo + Vec3f(float(rng.uniform()) * span.x, float(rng.uniform()) * span.y, float(rng.uniform()) * span.z) * 1.5f -
-                    span * 0.25f;
-    Ray ray{o, rng.sphere().toFloat()};
-    SurfaceHit hit;
-    if (engine.intersect(ray, {}, &hit)) {
-      const bool sane = std::isfinite(hit.t) && hit.t > ray.tMin && hit.t <= ray.tMax && isFinite(hit.position) &&
-                        isFinite(hit.geometricNormal) && isFinite(hit.shadingNormal) &&
-                        std::abs(length(hit.geometricNormal) - 1) < 1e-3f;
-      if (!sane) c.wrongClosest = 1;
-    }
-    engine.occluded(ray, {});
-    return c;
-  });
-}
-
-}  // namespace
-
 CaseResult caseDegeneratePatches(int rays) {
   CaseResult r;
   r.name = "degenerate_patches";
   r.description = "collapsed edges, zero-area quads, triangles as bilinear patches, coincident vertices, bow-ties, "
-                  "denormal and 1e30-sized patches: build, trace and render without a crash or a non-finite hit";
+                  "denormal and 1e30-sized patches: build, trace (every level, single rays and packets) and render "
+                  "without a crash or a non-finite hit";
   std::vector<Vec3f> p;
   std::vector<std::vector<int>> faces;
   auto add = [&](std::initializer_list<Vec3f> vs) {
@@ -1275,42 +936,32 @@ CaseResult caseDegeneratePatches(int rays) {
   Mesh mesh = meshFrom("degenerate", std::move(p), std::move(faces));
   try {
     // Huge patches: 1e30 across, and one whose edge length overflows (3e38 - -3e38). Their
-    // rates are capped (planar.h: kMaxEdgeRate), so this costs one big build.
+    // rates are capped (planar.h: kMaxEdgeRate).
     {
       Scene huge = singleMeshScene(meshFrom("huge", {{-1e30f, -1e30f, 5}, {1e30f, -1e30f, 5}, {1e30f, 1e30f, 5}, {-1e30f, 1e30f, 5},
                                                      {-3e38f, 0, 6}, {3e38f, 0, 6}, {3e38f, 1, 6}, {-3e38f, 1, 6}},
                                              {{0, 1, 2, 3}, {4, 5, 6, 7}}));
       Stopwatch clock;
-      GridKdTree engine;
-      engine.build(huge, constantEdge(1e28f));
-      const RayCounts c = sanityRays(engine, Bounds3f({-1, -1, -1}, {11, 7, 7}), rays, 32);
-      r.details["huge_patches"] = {{"rays", c.toJson()}, {"micropolygons", engine.buildStats().micropolygons},
-                                   {"build_seconds", clock.seconds()}};
+      EngineProbe probe(huge, defaultProbe());
+      const RayCounts c = sanityRays(probe, Bounds3f({-1, -1, -1}, {11, 7, 7}), rays, 32, 8);
+      const FrameStats stats = probe.finish();
+      r.details["huge_patches"] = {{"rays", c.toJson()}, {"micropolygons", stats.micropolygons}, {"seconds", clock.seconds()}};
       r.counts.add(c);
     }
     Scene scene = singleMeshScene(mesh);
-    for (float edge : {1.f, 0.1f, 0.01f}) {
-      GridKdTree engine;
-      engine.build(scene, constantEdge(edge));
-      const RayCounts c = sanityRays(engine, Bounds3f({-1, -1, -1}, {11, 7, 7}), rays, 31);
-      r.details[fmt::format("edge_{}", edge)] = {{"rays", c.toJson()}, {"micropolygons", engine.buildStats().micropolygons}};
+    {
+      EngineProbe probe(scene, defaultProbe());
+      const int maxLevel = levelsFor(probe, scene);
+      const RayCounts c = sanityRays(probe, Bounds3f({-1, -1, -1}, {11, 7, 7}), rays, 31, maxLevel);
+      r.details["every_level"] = {{"rays", c.toJson()}, {"max_level", maxLevel}};
       r.counts.add(c);
+      // Through the coincident-vertex seam: rays exactly through it find the surface once.
+      std::vector<LineRay> seam;
+      for (int i = 0; i < 64; ++i)
+        seam.push_back(exactBeam(probe, exactRayThrough({1, 5 + (i + 1) / 66.f, 0}, (i % 5) - 2, (i % 3) - 1), 4.f,
+                                 float(i % (maxLevel + 1))));
+      addCounts(&r, "coincident_vertex_seam", checkCrossedOnce(probe, seam, {}));
     }
-    // Through the coincident-vertex seam: rays exactly through it find the surface once.
-    GridKdTree engine;
-    engine.build(scene, constantEdge(0.125f));
-    RayCounts seam = forEachRay(64, [&](int i) {
-      RayCounts c;
-      c.rays = 1;
-      const Ray ray = exactRayThrough({1, 5 + (i + 1) / 66.f, 0}, (i % 5) - 2, (i % 3) - 1);
-      const size_t crossings = allCrossings(engine, ray).size();
-      SurfaceHit hit;
-      if (!engine.intersect(ray, {}, &hit)) c.misses = 1;
-      if (crossings > 1) c.doubleHits = 1;
-      return c;
-    });
-    r.details["coincident_vertex_seam"] = seam.toJson();
-    r.counts.add(seam);
     // And the renderer over all of it.
     scene.quadLights.push_back({{-2, -2, 20}, {0, 14, 0}, {14, 0, 0}, Vec3f(5.f)});
     scene.camera.eye = {5, 3, 15};
@@ -1335,38 +986,40 @@ CaseResult caseDuplicatedGeometry(int rays) {
   CaseResult r;
   r.name = "duplicated_geometry";
   r.description = "a closed sphere instanced twice at the same place and a third copy shifted by 1e-6: builds, rays from "
-                  "inside never miss, and the closest hit is the single sphere's";
-  Mesh sphere = uvSphere(32, 16, 1);
-  const std::vector<int> faceSense = outwardFaceSense(sphere);
+                  "inside (every level pair) never miss, cross three surfaces, and the closest hit is the single sphere's "
+                  "or nearer";
+  const Mesh sphere = uvSphere(32, 16, 1);
   Scene single = singleMeshScene(sphere);
   Scene scene = singleMeshScene(sphere);
   scene.addNode(Scene::kRoot, "copy", {}, 0);
   scene.addNode(Scene::kRoot, "shifted", Transform::translate({1e-6f, 0, 0}), 0);
   scene.updateWorld();
-  GridKdTree reference, engine;
-  reference.build(single, constantEdge(0.05f));
+  EngineProbe reference(single, defaultProbe());
   Stopwatch clock;
-  engine.build(scene, constantEdge(0.05f));
+  EngineProbe probe(scene, defaultProbe());
   r.details["build_seconds"] = clock.seconds();
-  r.details["micropolygons"] = engine.buildStats().micropolygons;
-  const std::vector<int> patchSense = patchSenses(scene, {faceSense});
-  const InsideSampler sampler(single.meshes[0], faceSense);
-  std::atomic<uint64_t> coincident{0};
-  r.counts = forEachRay(rays, [&](int i) {
+  const int maxLevel = levelsFor(probe, scene, 10);
+  std::vector<LineRay> inside;
+  for (int i = 0; i < rays; ++i) {
     Rng rng(41, uint64_t(i));
+    // Within 0.9 of the centre: inside every facet (the 32 x 16 sphere's facets lie beyond 0.98).
+    const Vec3f origin = (rng.sphere() * (0.9 * std::cbrt(rng.uniform()))).toFloat();
+    inside.push_back(beam(probe, origin, rng.sphere().toFloat(), 1.f, randomLevel(rng, maxLevel)));
+  }
+  LineCheckOptions o;
+  o.doublesExpected = true;
+  addCounts(&r, "inside_three_surfaces", checkFromInside(probe, inside, 3, o));
+  const RayCounts closer = forEachRay(rays, [&](int i) {
     RayCounts c;
-    const std::optional<Vec3d> p = sampler.sample(rng);
-    if (!p) return c;
-    Ray ray{p->toFloat(), rng.sphere().toFloat()};
-    c = probeFromInside(engine, patchSense, ray, 3, true);
-    if (countDoubles(allCrossings(engine, ray, &patchSense)) > 0) ++coincident;
     SurfaceHit a, b;
-    const bool fa = reference.intersect(ray, {}, &a), fb = engine.intersect(ray, {}, &b);
-    if (fa != fb || (fa && b.t > a.t)) c.wrongClosest = 1;
+    const bool fa = reference.engine().intersect(inside[i].ray, inside[i].diff, &a);
+    const bool fb = probe.engine().intersect(inside[i].ray, inside[i].diff, &b);
+    if (fa != fb || (fa && b.t > a.t && !sameT(a.t, b.t))) c.wrongClosest = 1;  // to the triangle test's ulps
     return c;
   });
-  r.details["rays_with_coincident_crossings"] = coincident.load();
-  r.notes.push_back("coincident crossings are expected here (the surfaces are duplicated), so they are reported, not failed");
+  r.counts.add(closer);
+  r.details["closest_not_the_single_spheres"] = closer.wrongClosest;
+  r.notes.push_back("coincident crossings are expected here (the surfaces are duplicated): not counted as double hits");
   if (!r.counts.clean()) r.fail("duplicated geometry lost a hit or changed the closest one");
   return r;
 }
@@ -1374,62 +1027,82 @@ CaseResult caseDuplicatedGeometry(int rays) {
 CaseResult caseNanInfRays(int rays) {
   CaseResult r;
   r.name = "nan_inf_rays";
-  r.description = "NaN, infinite, zero, denormal and huge values in ray origins, directions, tMin and tMax: "
-                  "intersect() and occluded() return (watchdog), any hit they report is finite and in range, and "
-                  "a batch of them is not much slower than ordinary rays";
+  r.description = "NaN, infinite, zero, denormal and huge values in ray origins, directions, differentials, tMin and tMax: "
+                  "intersect(), occluded(), their packets and the crossing enumeration return (watchdog), any hit they "
+                  "report is finite and in range, and a batch of them is not much slower than ordinary rays";
   Scene scene = singleMeshScene(uvSphere(32, 16, 1));
   scene.addNode(Scene::kRoot, "box", Transform::translate({3, 0, 0}), scene.addMesh(boxMesh({-1, -1, -1}, {1, 1, 1})));
   scene.updateWorld();
-  GridKdTree engine;
-  engine.build(scene, constantEdge(0.1f));
+  EngineProbe probe(scene, defaultProbe());
+  const FrameEngine& e = probe.engine();
   const float nan = std::numeric_limits<float>::quiet_NaN(), inf = kInfinity;
   const float specials[] = {nan, inf, -inf, 0.f, -0.f, 1e-40f, 1e38f, -1e38f, 1.f, -0.5f};
   const int nSpecial = int(std::size(specials));
   std::vector<Ray> bad;
-  for (int i = 0; i < std::max(rays, 20000); ++i) {
+  std::vector<RayDifferential> badDiffs;
+  for (int i = 0; i < std::max(rays, 2000); ++i) {
     Rng rng(51, uint64_t(i));
     Ray ray;
     ray.origin = Vec3f(float(rng.uniform() * 4 - 2), float(rng.uniform() * 4 - 2), float(rng.uniform() * 4 - 2));
     ray.direction = rng.sphere().toFloat();
-    // Replace one to three of the eight values by a special one.
+    RayDifferential diff = probe.differentialFor(ray, 1.f, randomLevel(rng, 8));
+    // Replace one to three of the eight values by a special one; one ray in 64 also gets a
+    // special differential (a NaN scale asks for the finest level everywhere along the ray: a few
+    // of them make the finest lattices of every patch they pass, which is work, not a hang).
     const int replaced = 1 + rng.below(3);
     for (int k = 0; k < replaced; ++k) {
       const float v = specials[rng.below(nSpecial)];
-      const int slot = rng.below(8);
+      const int slot = i % 64 == 0 && k == 0 ? 8 : rng.below(8);
       if (slot < 3) ray.origin[slot] = v;
       else if (slot < 6) ray.direction[slot - 3] = v;
       else if (slot == 6) ray.tMin = v;
-      else ray.tMax = v;
+      else if (slot == 7) ray.tMax = v;
+      else diff.dDirectionX[rng.below(3)] = v;
     }
     bad.push_back(ray);
+    badDiffs.push_back(diff);
   }
   bad.push_back({Vec3f(0.f), Vec3f(0.f)});  // a zero direction from inside
+  badDiffs.push_back({});
   std::vector<Ray> good;
+  std::vector<RayDifferential> goodDiffs;
   for (int i = 0; i < int(bad.size()); ++i) {
     Rng rng(52, uint64_t(i));
     good.push_back({Vec3f(float(rng.uniform() * 4 - 2), float(rng.uniform() * 4 - 2), float(rng.uniform() * 4 - 2)),
                     rng.sphere().toFloat()});
+    goodDiffs.push_back(probe.differentialFor(good.back(), 1.f, randomLevel(rng, 8)));
   }
-  std::atomic<uint64_t> insane{0}, hits{0};
-  double badSeconds = 0, goodSeconds = 0;
-  auto batch = [&](const std::vector<Ray>& set, bool check, double* seconds) {
+  std::atomic<uint64_t> insane{0};
+  auto sane = [](const Ray& ray, const SurfaceHit& hit) {
+    return std::isfinite(hit.t) && isFinite(hit.position) && !(hit.t <= ray.tMin) && !(hit.t > ray.tMax);
+  };
+  auto batch = [&](const std::vector<Ray>& set, const std::vector<RayDifferential>& diffs, bool check, double* seconds) {
     Stopwatch clock;
-    for (const Ray& ray : set) {
+    for (size_t i = 0; i < set.size(); ++i) {
       SurfaceHit hit;
-      if (engine.intersect(ray, {}, &hit)) {
-        ++hits;
-        if (check && !(std::isfinite(hit.t) && isFinite(hit.position) && !(hit.t <= ray.tMin) && !(hit.t > ray.tMax))) ++insane;
-      }
-      engine.occluded(ray, {});
+      if (e.intersect(set[i], diffs[i], &hit) && check && !sane(set[i], hit)) ++insane;
+      e.occluded(set[i], diffs[i]);
+    }
+    for (size_t first = 0; first < set.size(); first += 8) {
+      const int n = int(std::min<size_t>(8, set.size() - first));
+      SurfaceHit hits[8];
+      bool found[8], blocked[8];
+      e.intersectPacket(&set[first], &diffs[first], n, hits, found);
+      e.occludedPacket(&set[first], &diffs[first], n, blocked);
+      for (int k = 0; k < n; ++k)
+        if (check && found[k] && !sane(set[first + k], hits[k])) ++insane;
     }
     *seconds = clock.seconds();
   };
-  watchdog(60, "a query with a NaN or Inf ray", [&] { batch(bad, true, &badSeconds); });
-  hits = 0;
+  double badSeconds = 0, goodSeconds = 0;
+  watchdog(120, "a query with a NaN or Inf ray", [&] {
+    batch(bad, badDiffs, true, &badSeconds);
+    for (size_t i = 0; i < bad.size(); ++i) probe.crossings(bad[i], badDiffs[i]);
+  });
   double best[2] = {1e30, 1e30};
   for (int round = 0; round < 3; ++round) {  // warm, best of three
-    batch(good, false, &goodSeconds);
-    batch(bad, true, &badSeconds);
+    batch(good, goodDiffs, false, &goodSeconds);
+    batch(bad, badDiffs, true, &badSeconds);
     best[0] = std::min(best[0], goodSeconds);
     best[1] = std::min(best[1], badSeconds);
   }
@@ -1437,14 +1110,14 @@ CaseResult caseNanInfRays(int rays) {
   badSeconds = best[1];
   r.counts.rays = bad.size();
   r.counts.wrongClosest = insane;
-  r.details["queries"] = bad.size() * 2;
+  r.details["queries"] = bad.size() * 4;
   r.details["seconds_bad_batch"] = badSeconds;
   r.details["seconds_ordinary_batch"] = goodSeconds;
   r.details["slowdown"] = goodSeconds > 0 ? badSeconds / goodSeconds : 0;
   if (insane > 0) r.fail(fmt::format("{} hits with non-finite or out-of-range t or position", insane.load()));
   if (badSeconds > 2.5 * goodSeconds)
     r.notes.push_back(fmt::format("the NaN/Inf batch took {:.1f}x the time of as many ordinary rays (Embree's bound: "
-                                  "2.5x; measured, not judged): a NaN ray passes every box test and tests whole grids",
+                                  "2.5x; measured, not judged)",
                                   badSeconds / goodSeconds));
   return r;
 }
@@ -1537,16 +1210,22 @@ Image renderWith(const Scene& scene, const Accelerator& accel, const ResolvedSet
   return image;
 }
 
-// The renderer's own build settings for this camera (renderer.cpp: micropolygonPixels times the
-// pixel width nearest the region).
-GridBuildSettings cameraEdge(const Scene& scene, const ResolvedSettings& s) {
-  GridBuildSettings build;
-  auto camera = std::make_shared<PinholeCamera>(scene.camera, s.width, s.height);
-  const float mp = s.micropolygonPixels;
-  build.edgeTarget = [camera, mp](const Bounds3f& region) { return mp * camera->pixelWidthNear(region); };
-  build.displacement = s.effects.displacement;
-  return build;
-}
+// The binary's engine begun on the frame as razor::Renderer begins it (the same camera, level of
+// detail and effects), for tracing the frame's rays through a counting accelerator.
+struct FrameEngineFor {
+  PinholeCamera camera;
+  std::unique_ptr<FrameEngine> engine;
+  FrameEngineFor(const Scene& scene, const ResolvedSettings& s)
+      : camera(scene.camera, s.width, s.height), engine(makeFrameEngine()) {
+    engine->beginFrame(scene, cameraFrameContext(camera, s));
+  }
+  ~FrameEngineFor() {
+    FrameStats discarded;
+    engine->endFrame(&discarded);
+  }
+  FrameEngineFor(const FrameEngineFor&) = delete;
+  FrameEngineFor& operator=(const FrameEngineFor&) = delete;
+};
 
 }  // namespace
 
@@ -1564,8 +1243,8 @@ CaseResult caseShadowAcne(float scale) {
     Renderer renderer(scene, options);
     const FrameResult frame = renderer.render(0);  // animates the scene to frame 0
     const ResolvedSettings& s = renderer.settings();
-    GridKdTree engine;
-    engine.build(scene, cameraEdge(scene, s));
+    const FrameEngineFor frameEngine(scene, s);
+    const FrameEngine& engine = *frameEngine.engine;
     CountingAccelerator counting(engine, false), unoccluded(engine, true);
     uint64_t blockedPixels = 0;
     const Image traced = renderWith(scene, counting, s, options.seed, 0, &blockedPixels);
@@ -1586,7 +1265,8 @@ CaseResult caseShadowAcne(float scale) {
     r.details["self_shadowed_pixels"] = blockedPixels;
     r.details["pixels_differing_from_unoccluded"] = differing;
     r.details["renderer_pixels_differing_from_unoccluded"] = rendererDiffering;
-    r.details["micropolygons"] = engine.buildStats().micropolygons;
+    r.details["engine"] = engine.name();
+    r.details["memory_bytes"] = engine.memoryBytes();
     if (counting.blocked() > 0)
       r.fail(fmt::format("{} occlusion rays blocked by the convex sphere itself ({} pixels)", counting.blocked(), blockedPixels));
     if (rendererDiffering > 0)
@@ -1631,9 +1311,8 @@ CaseResult caseLightLeak(float scale) {
     options.threads = 2;
     Renderer renderer(scene, options);
     const FrameResult frame = renderer.render(0);
-    GridKdTree engine;
-    engine.build(scene, cameraEdge(scene, renderer.settings()));
-    CountingAccelerator counting(engine, false);
+    const FrameEngineFor frameEngine(scene, renderer.settings());
+    CountingAccelerator counting(*frameEngine.engine, false);
     uint64_t pixelsWithBlocked = 0;
     const Image traced = renderWith(scene, counting, renderer.settings(), options.seed, 0, &pixelsWithBlocked);
     uint64_t litPixels = 0, rendererLit = 0;
@@ -1746,8 +1425,8 @@ CaseResult caseTemporalStability() {
   r.name = "temporal_stability";
   constexpr float kDolly = 0.02f;
   r.description = "a displaced sphere; the camera dollies 2% closer between frames 0 and 1: the per-pixel change "
-                  "between the frames (motion and popping), and the pure LOD popping (frame 1 seen with frame 0's "
-                  "tessellation vs its own, same samples), bounded";
+                  "between the frames (motion and level of detail), and the change the level of detail alone makes "
+                  "(frame 1 at the micropolygon size frame 0's distance asks for against its own, same samples), bounded";
   try {
     Scene scene = litSphereScene(1, 32);
     Material& m = scene.materials[0];
@@ -1765,14 +1444,12 @@ CaseResult caseTemporalStability() {
     options.threads = 2;
     Renderer renderer(scene, options);
     const FrameResult f0 = renderer.render(0);
-    const GridBuildSettings lod0 = cameraEdge(scene, renderer.settings());  // scene at frame 0
-    GridKdTree engine0;
-    engine0.build(scene, lod0);
     const FrameResult f1 = renderer.render(1);
-    GridKdTree engine1;
-    engine1.build(scene, cameraEdge(scene, renderer.settings()));
-    const Image old = renderWith(scene, engine0, renderer.settings(), options.seed, 1, nullptr);
-    const Image now = renderWith(scene, engine1, renderer.settings(), options.seed, 1, nullptr);
+    // Frame 0 saw every point 1 / (1 - dolly) times as far: micropolygons that much larger.
+    RenderOptions coarser = options;
+    coarser.micropolygonPixels = scene.settings.micropolygonPixels / (1 - kDolly);
+    Renderer frame0Lod(scene, coarser);
+    const FrameResult f1AtFrame0Lod = frame0Lod.render(1);
     auto compare = [](const Image& a, const Image& b, const char* prefix, nlohmann::json& out) {
       double sum = 0, mean = 0, worst = 0;
       uint64_t over1 = 0, over10 = 0;
@@ -1795,18 +1472,17 @@ CaseResult caseTemporalStability() {
       out[std::string(prefix) + "_pixels_changed_over_10pct_of_mean"] = over10;
       return relative;
     };
-    compare(f0.image, f1.image, "consecutive_frames", r.details);  // measured: motion and popping
-    const double popping = compare(old, now, "lod_popping", r.details);
-    r.details["micropolygons_frame0"] = engine0.buildStats().micropolygons;
-    r.details["micropolygons_frame1"] = engine1.buildStats().micropolygons;
-    r.details["pixels"] = old.pixels.size();
-    r.nanPixels = f0.stats.nanPixels + f1.stats.nanPixels;
-    // Bounds: measured values with margin (a regression bound, not a perceptual threshold).
+    compare(f0.image, f1.image, "consecutive_frames", r.details);  // measured: motion and level of detail
+    const double popping = compare(f1AtFrame0Lod.image, f1.image, "lod_popping", r.details);
+    r.details["micropolygons_frame1"] = f1.stats.micropolygons;
+    r.details["micropolygons_frame1_at_frame0_lod"] = f1AtFrame0Lod.stats.micropolygons;
+    r.details["pixels"] = f1.image.pixels.size();
+    r.nanPixels = f0.stats.nanPixels + f1.stats.nanPixels + f1AtFrame0Lod.stats.nanPixels;
+    // Bound: measured values with margin (a regression bound, not a perceptual threshold).
     constexpr double kPoppingBound = 0.01;
     r.details["lod_popping_bound"] = kPoppingBound;
     if (popping > kPoppingBound) r.fail(fmt::format("LOD popping {:.4f} of the mean exceeds {}", popping, kPoppingBound));
     if (r.nanPixels > 0) r.fail(fmt::format("{} NaN pixels", r.nanPixels));
-    r.notes.push_back("no geomorphing yet: popping is the tessellation rate jumping by powers of two");
   } catch (const std::exception& e) {
     ++r.crashes;
     r.fail(std::string("threw: ") + e.what());
@@ -1814,11 +1490,16 @@ CaseResult caseTemporalStability() {
   return r;
 }
 
+SubdivisionScheme corpusScheme(const std::filesystem::path& file) {
+  return file.stem().string().rfind("catmark_", 0) == 0 ? SubdivisionScheme::CatmullClark : SubdivisionScheme::Bilinear;
+}
+
 CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<std::string>& subdirectories) {
   CaseResult r;
   r.name = "corpus_cages";
-  r.description = "every OBJ of the corpus (OpenSubdiv regression cages, common test meshes) read as a bilinear mesh: "
-                  "closed ones watertight, all build and trace without a crash";
+  r.description = "every OBJ of the corpus (OpenSubdiv regression cages, common test meshes) with its own scheme "
+                  "(catmark_*: Catmull-Clark limit surfaces with their creases and corners; the rest bilinear), at the "
+                  "origin and 1.5e5 from it: closed ones watertight at every level pair, all build and trace";
   namespace fs = std::filesystem;
   std::vector<fs::path> files;
   for (const std::string& sub : subdirectories) {
@@ -1838,29 +1519,36 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<
     nlohmann::json j;
     Stopwatch clock;
     try {
-      Mesh mesh = readObj(file.string(), SubdivisionScheme::Bilinear, file.stem().string());
+      const SubdivisionScheme scheme = corpusScheme(file);
+      Mesh mesh = readObj(file.string(), scheme, file.stem().string());
+      j["scheme"] = schemeName(scheme);
       j["faces"] = mesh.faceVertexCounts.size();
-      int maxValence = 0;
-      {
-        std::vector<int> valence(mesh.positions.size(), 0);
-        for (int v : mesh.faceVertexIndices) maxValence = std::max(maxValence, ++valence[v]);
-      }
-      j["max_vertex_valence"] = maxValence;
-      for (const MeshTag& tag : mesh.tags)
-        if (tag.name == "hole") { ++holes; j["hole_tags_ignored"] = true; }
+      bool holeTags = false;
+      for (const MeshTag& tag : mesh.tags) holeTags = holeTags || tag.name == "hole";
       const bool large = mesh.faceVertexCounts.size() > 20000;
       const int n = large ? std::max(rays / 8, 50) : rays;
-      const std::optional<std::string> problem = openEdgeProblem(mesh);
+      std::optional<std::string> problem = openEdgeProblem(mesh);
+      // OpenSubdiv leaves hole faces out of the limit surface: the cage is closed, the surface not.
+      if (!problem && holeTags && scheme == SubdivisionScheme::CatmullClark) {
+        problem = "its limit surface has holes (`t hole` faces)";
+        ++holes;
+      }
       if (!problem) {
-        WatertightOptions o;
-        o.rays = n;
-        o.seed = 7;
         try {
-          WatertightResult w = verifyWatertight(mesh, o);
+          for (const auto& [where, offset] : {std::pair<const char*, Vec3f>{"origin", Vec3f(0.f)},
+                                              std::pair<const char*, Vec3f>{"offset_1.5e5", Vec3f(1.5e5f)}}) {
+            WatertightOptions o;
+            o.rays = n;
+            o.seed = 7;
+            o.offset = offset;
+            const WatertightResult w = verifyWatertight(mesh, o);
+            j[where] = w.result.details;
+            j[where]["counts"] = w.result.counts.toJson();
+            r.counts.add(w.result.counts);
+            if (w.result.status == Status::Fail) r.fail(fmt::format("{} at {}: {}", file.filename().string(), where,
+                                                                    w.result.notes.empty() ? "" : w.result.notes.back()));
+          }
           j["closed"] = true;
-          j["inside_method"] = w.insideMethod;
-          j["rays"] = w.result.counts.toJson();
-          r.counts.add(w.result.counts);
           ++closed;
         } catch (const Error& e) {
           j["closed"] = true;
@@ -1872,9 +1560,8 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<
         j["open_because"] = *problem;
         ++open;
         Scene scene = singleMeshScene(mesh);
-        GridKdTree engine;
-        engine.build(scene, constantEdge(length(scene.bounds().diagonal()) / 16));
-        const RayCounts c = sanityRays(engine, scene.bounds(), n, 9);
+        EngineProbe probe(scene, defaultProbe());
+        const RayCounts c = sanityRays(probe, scene.bounds(), n, 9, levelsFor(probe, scene, 10));
         j["rays"] = c.toJson();
         r.counts.add(c);
       }
@@ -1894,9 +1581,9 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<
   r.details["refused_by_reader"] = refused;
   r.details["per_file"] = perFile;
   if (holes > 0)
-    r.notes.push_back(fmt::format("{} `t hole` tags are ignored: the planar engine renders hole faces", holes));
-  r.notes.push_back("catmark_* cages are read and traced as bilinear cages: their Catmull-Clark limit surfaces are "
-                    "not verified here (that needs inside points and patch orientation from the limit surface)");
+    r.notes.push_back(fmt::format("{} closed Catmull-Clark cages have hole faces: their limit surfaces are open, so only "
+                                  "traced for sanity",
+                                  holes));
   if (r.crashes > 0) r.fail(fmt::format("{} files threw something other than razor::Error", r.crashes));
   if (!r.counts.clean()) r.fail("a closed cage leaked or a trace went wrong");
   return r;

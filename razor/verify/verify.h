@@ -1,19 +1,11 @@
-// The hard-case suite (issue 7): every numerical and bad-input case we know to break ray
-// tracers, as reusable functions that build their own geometry, run it through the frame's
-// engine (GridKdTree: tessellation, grid BVHs, kD-tree, watertight triangles) and count what
-// went wrong. The tests (verify_test.cpp) assert on the counts; `razor verify` prints them for a
-// user's own meshes; `razor verify all` writes them to the robustness report.
-//
-// Words used throughout:
-// - miss: a closest-hit query finds nothing where the geometry must be hit (a ray from inside a
-//   closed mesh, a ray aimed at a micropolygon).
-// - double hit: distinct micro-triangles cross the ray at the same t (relative 1e-6) more often
-//   than the surface does there: their senses (leaving +1, entering -1) sum to 2 or more in
-//   magnitude, where the mesh crosses the ray once. A fold made by rounding vertices, which
-//   meets the ray as leaving, entering, leaving at one t, sums to 1 and is not a double hit.
-// - winding error: from a point inside a closed, consistently oriented surface, the leaving
-//   crossings minus the entering crossings along a ray must be exactly 1; anything else means
-//   the ray slipped through a crack or crossed some surface twice.
+// The hard-case suite (issues 7 and 14): every numerical and bad-input case we know to break
+// ray tracers, as reusable functions that build their own geometry, run it through the
+// binary's own engine (EngineProbe: makeFrameEngine, so `razor verify` in any variant's binary
+// verifies that variant's engine: in `full` the lazy multi-scale kD-tree, geomorphs, packets and
+// Catmull-Clark limit surfaces) and count what went wrong (engine_probe.h says how, and defines
+// misses, double hits, winding errors and wrong closest hits). The tests (verify_test.cpp) assert
+// on the counts; `razor verify` prints them for a user's own meshes; `razor verify all` writes them
+// to the robustness report.
 #pragma once
 
 #include <cstdint>
@@ -24,25 +16,13 @@
 
 #include <nlohmann/json.hpp>
 
-#include "razor/accel/grid_kdtree.h"
 #include "razor/scene/scene.h"
+#include "razor/verify/engine_probe.h"
 
 namespace razor::verify {
 
 // ---------------------------------------------------------------------------------------------
 // Counts and results
-
-struct RayCounts {
-  uint64_t rays = 0;
-  uint64_t misses = 0;          // closest hit found nothing where something must be hit
-  uint64_t doubleHits = 0;      // rays with a double hit (see above)
-  uint64_t windingErrors = 0;   // rays whose signed crossing count is not the expected one
-  uint64_t occludedMisses = 0;  // occluded() said free where the geometry must block
-  uint64_t wrongClosest = 0;    // the closest hit is not the nearest crossing (or wrong cell)
-  void add(const RayCounts& o);
-  bool clean() const { return misses == 0 && doubleHits == 0 && windingErrors == 0 && occludedMisses == 0 && wrongClosest == 0; }
-  nlohmann::json toJson() const;
-};
 
 enum class Status { Pass, Fail, Skip };
 const char* statusName(Status s);
@@ -80,8 +60,6 @@ Mesh pyramidMesh(const std::string& name = "pyramid");
 
 // A scene holding `mesh` once under `toWorld`, one diffuse material, world data up to date.
 Scene singleMeshScene(Mesh mesh, const Transform& toWorld = {});
-// Build settings with one world-space micropolygon edge target everywhere.
-GridBuildSettings constantEdge(float edge);
 
 // ---------------------------------------------------------------------------------------------
 // Topology
@@ -93,35 +71,11 @@ std::optional<std::string> openEdgeProblem(const Mesh& mesh);
 // outside (each connected part oriented by the sign of its enclosed volume). Throws
 // razor::Error when the mesh is not closed, cannot be oriented, or encloses no volume.
 std::vector<int> outwardFaceSense(const Mesh& mesh);
-// Per base patch of the frame (Grid::basePatch order: nodes in order, then each mesh's
-// patches), the outward sense of its lattice winding in world space; meshes without an entry
-// in `faceSense` (an empty vector) get 0, unknown.
-std::vector<int> patchSenses(const Scene& scene, const std::vector<std::vector<int>>& faceSense);
-
-// ---------------------------------------------------------------------------------------------
-// Probing the engine
-
-// One crossing of a ray with a micro-triangle, as the engine's own triangle test reports it.
-struct Crossing {
-  float t;
-  uint32_t grid;
-  uint16_t cellU, cellV;
-  uint8_t triangle;
-  int sense;  // +1 leaving, -1 entering the outward-oriented surface, 0 when unknown
-};
-
-// Every crossing along the ray in (ray.tMin, ray.tMax), sorted by t: the engine's kD-tree
-// walks the ray with an unbounded limit and every micro-triangle of each grid it reaches is
-// tested with the engine's watertight test. `patchSense` (optional, indexed like
-// Grid::basePatch) orients each base patch outward: +1 when its lattice winding points out.
-std::vector<Crossing> allCrossings(const GridKdTree& engine, const Ray& ray,
-                                   const std::vector<int>* patchSense = nullptr);
-// The engine's closest hit with its grid, cell and triangle (GridKdTree::intersect's own walk,
-// which hides them).
-GridHit closestGridHit(const GridKdTree& engine, const Ray& ray);
-// Double hits among sorted crossings: in each cluster of crossings within relative 1e-6 of each
-// other, |sum of senses| - 1 (or the extra crossings, where senses are unknown).
-int countDoubles(const std::vector<Crossing>& crossings);
+// The mesh with every face wound outward (outwardFaceSense; texture coordinates follow), so that
+// every engine's triangles, wound like their faces, have outward normals by the right-hand rule.
+Mesh orientedOutward(const Mesh& mesh);
+// +1, or -1 where `toWorld` mirrors (a negative determinant turns the winding inward).
+int orientationOf(const Transform& toWorld);
 
 // Warnings for geometry no renderer can trace: nodes whose world transform or bounds are not
 // finite (e.g. scale 1e30 under scale 1e30), meshes with non-finite positions after
@@ -135,23 +89,27 @@ struct WatertightOptions {
   int rays = 10000;
   Vec3f offset{0.f};
   float scale = 1;
-  float edge = 0;  // world-space micropolygon edge; 0: 1/16 of the world bounding box diagonal
+  Vec3f rotateAxis{0, 0, 1};
+  float rotateDegrees = 0;
+  int maxLevel = -1;  // the finest level pair's fine level; -1: the finest affordable (at most 1024 cells per patch side)
   uint64_t seed = 1;
+  int threads = 2;
+  ProbeOptions probe;  // which engine and its tessellation settings
 };
 
 struct WatertightResult {
-  CaseResult result;      // counts over all rays; details per ray kind
-  float edge = 0;         // the edge target used
-  uint64_t grids = 0, micropolygons = 0;
-  std::string insideMethod;  // how inside points were found
+  CaseResult result;  // counts over all rays; details per level pair, single rays and packets
+  std::string engine;
+  int maxLevel = 0;
+  LevelCounts counts;
 };
 
-// Shoots rays from points inside the closed mesh (placed at `offset`, scaled by `scale`),
-// traced as its bilinear cage whatever its scheme (the inside points and face orientation are
-// the cage's; a Catmull-Clark limit surface lies inside its cage, so it needs its own sampler):
-// a third in random directions, a third aimed at micro-vertices and a third at the midpoints of
-// micro-edges of the tessellation. Throws razor::Error when the mesh is not closed, cannot be
-// oriented, or no point inside it can be found.
+// Lines through the closed mesh (placed under scale, rotation and offset, its faces wound
+// outward) and rays from inside along them, through the binary's engine at every level pair
+// from 0 to maxLevel (engine_probe.h: runWatertightExperiment), traced with the mesh's own
+// scheme (Catmull-Clark meshes as their limit surfaces). Throws razor::Error when the mesh is not
+// closed or cannot be oriented, and when single precision cannot hold the shape at that scale
+// and offset (naming the coordinate, its spacing and the finest edge).
 WatertightResult verifyWatertight(const Mesh& mesh, const WatertightOptions& options);
 
 // ---------------------------------------------------------------------------------------------
@@ -163,11 +121,12 @@ CaseResult caseSharedVerticesAndEdges(int rays);
 // Rays grazing the faces of a closed box from just inside (per depth below the face), aimed
 // from inside at its edges and corners, and lying in a face's plane.
 CaseResult caseGrazingBox(int rays);
-// A UV sphere at scale `scale` and offset: rays from inside, and shadow rays spawned from hits
-// on its outside (a convex object: none may be blocked).
+// A UV sphere at scale `scale` and offset: lines and rays from inside at every level pair, and
+// rays spawned off hits on its outside as the integrator spawns them (convex: none may be
+// blocked) and into it (none may stop on the surface it leaves).
 CaseResult caseScale(const std::string& name, float scale, Vec3f offset, int rays);
-// 1e-4 micropolygons hit at their centroids along the axis from up to 1e6 away (the grid,
-// cell and triangle must match) and obliquely from nearby.
+// 1e-4 micropolygons hit at their centroids along the axis from up to 1e6 away (the hit must
+// lie in that micro-triangle) and obliquely from nearby.
 CaseResult caseTinyMicropolygons(int rays);
 // Collapsed edges, zero-area, bow-tie, denormal and huge patches, coincident vertices: build,
 // trace and render without a crash, a non-finite hit or a NaN pixel.
@@ -185,15 +144,17 @@ CaseResult caseShadowAcne(float scale);
 // A plane under a quad light with a blocker between them at scale `scale`: every shadow ray
 // from the viewed part of the plane must be blocked (no light leak).
 CaseResult caseLightLeak(float scale);
-// Two frames of a displaced sphere with the camera dollying 2%: the LOD popping, bounded.
+// Two frames of a displaced sphere with the camera dollying 2%: the change between frames, and
+// the image change a 2% change of the level of detail alone makes (geomorphs: small), bounded.
 CaseResult caseTemporalStability();
-// Every OBJ cage of the `subdirectories` of `corpusDir` read as a bilinear mesh: closed ones
-// must be watertight, all must build and trace without crashing.
+// Every OBJ cage of the `subdirectories` of `corpusDir` with its own scheme (catmark_*: Catmull-
+// Clark limit surfaces, creases and all; the rest bilinear), at the origin and 1.5e5 from it:
+// closed ones must be watertight, all must build and trace without crashing.
 CaseResult caseCorpus(const std::string& corpusDir, int rays,
                       const std::vector<std::string>& subdirectories = {"opensubdiv", "meshes"});
 
 struct SuiteOptions {
-  int rays = 4000;          // per ray experiment
+  int rays = 4000;          // per ray experiment (per closed shape and placement)
   std::string corpusDir;    // empty: the corpus case is skipped
   std::vector<std::string> only;  // case names to run; empty: all
 };

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
 #include "razor/core/error.h"
 #include "razor/scene/obj_reader.h"
@@ -63,18 +64,91 @@ TEST(Topology, FlippedFacesAreReorientedAndInsideOutMeshesTurned) {
   EXPECT_EQ(flipped, 5);
 }
 
-TEST(Probe, AllCrossingsOfARayThroughASphereAreOneEnteringAndOneLeaving) {
-  const Mesh sphere = uvSphere(16, 8, 1);
-  Scene scene = singleMeshScene(sphere);
-  GridKdTree engine;
-  engine.build(scene, constantEdge(0.1f));
-  const std::vector<int> patchSense = patchSenses(scene, {outwardFaceSense(sphere)});
-  const std::vector<Crossing> x = allCrossings(engine, Ray{{0.1f, 0.2f, -5}, {0, 0, 1}}, &patchSense);
-  ASSERT_EQ(x.size(), 2u);
-  EXPECT_EQ(x[0].sense, -1);
-  EXPECT_EQ(x[1].sense, 1);
-  EXPECT_NEAR(x[0].t, 5 - std::sqrt(1 - 0.05f), 0.06);  // the facets lie inside the sphere
-  EXPECT_EQ(countDoubles(x), 0);
+TEST(Topology, OrientedOutwardWindsEveryFaceOutward) {
+  Mesh box = boxMesh({-1, -1, -1}, {1, 1, 1});
+  std::reverse(box.faceVertexIndices.begin() + 8, box.faceVertexIndices.begin() + 12);
+  box.finalize();
+  for (int s : outwardFaceSense(orientedOutward(box))) EXPECT_EQ(s, 1);
+  EXPECT_EQ(orientationOf(Transform::scale({1, 1, -1})), -1);
+  EXPECT_EQ(orientationOf(Transform::rotate(40, {1, 2, 3})), 1);
+}
+
+// The engine probe -----------------------------------------------------------------------------
+
+// The renderer's own engine: a line through a sphere crosses its traced surface once in and once
+// out, the closest hit is the entry, and the engine's triangles wind outward (the senses the
+// verifier judges by), for planar and Catmull-Clark surfaces, under a mirror too.
+TEST(Probe, ALineThroughASphereEntersOnceAndLeavesOnceAtEveryLevel) {
+  for (SubdivisionScheme scheme : {SubdivisionScheme::Bilinear, SubdivisionScheme::CatmullClark}) {
+    for (const Transform& toWorld : {Transform(), Transform::scale({1, 1, -1})}) {
+      Mesh sphere = uvSphere(16, 8, 1);
+      sphere.scheme = scheme;
+      sphere.finalize();
+      Scene scene = singleMeshScene(sphere, toWorld);
+      EngineProbe probe(scene, {});
+      ASSERT_TRUE(probe.enumerates()) << probe.engineName();
+      const int orientation = orientationOf(toWorld);
+      for (float level : {0.f, 3.5f, 7.f, 9.99f}) {
+        const Ray ray{{0.1f, 0.2f, -5}, {0, 0, 1}};
+        const RayDifferential diff = probe.differentialFor(ray, 4, level);
+        const std::vector<SurfaceCrossing> x = probe.crossings(ray, diff);
+        ASSERT_GE(x.size(), 2u) << schemeName(scheme) << " level " << level;
+        EXPECT_EQ(crossingSense(x.front(), ray.direction, orientation), 1) << schemeName(scheme) << " level " << level;
+        EXPECT_EQ(crossingSense(x.back(), ray.direction, orientation), -1) << schemeName(scheme) << " level " << level;
+        EXPECT_NEAR(x.front().t, 5 - std::sqrt(1 - 0.05f), 0.1) << schemeName(scheme);
+        SurfaceHit hit;
+        ASSERT_TRUE(probe.engine().intersect(ray, diff, &hit));
+        EXPECT_EQ(hit.t, x.front().t);
+        const LineRay line{ray, diff, level, true};
+        LineCheckOptions o;
+        o.orientation = orientation;
+        const LevelCounts c = checkLines(probe, {line}, o);
+        EXPECT_TRUE(c.clean()) << c.toJson().dump();
+        EXPECT_EQ(c.scalarTotal().rays, 3u);  // the line and two rays from inside along it
+        EXPECT_EQ(c.packetTotal().rays, 3u);
+      }
+    }
+  }
+}
+
+// The judgement can fail: an engine that drops every crossing of one micro-triangle in ten
+// leaks, and the counts say so.
+class LeakyEngine final : public FrameEngine {
+ public:
+  LeakyEngine() : inner_(makeFrameEngine()) {}
+  void beginFrame(const Scene& s, const FrameContext& c) override { inner_->beginFrame(s, c); }
+  void endFrame(FrameStats* st) override { inner_->endFrame(st); }
+  size_t memoryBytes() const override { return inner_->memoryBytes(); }
+  const char* name() const override { return "leaky"; }
+  bool crossings(const Ray& r, const RayDifferential& d, std::vector<SurfaceCrossing>* out) const override {
+    inner_->crossings(r, d, out);
+    std::erase_if(*out, [](const SurfaceCrossing& x) { return x.element % 10 == 3; });
+    return true;
+  }
+  bool intersect(const Ray& r, const RayDifferential& d, SurfaceHit* hit) const override {
+    std::vector<SurfaceCrossing> x;
+    crossings(r, d, &x);
+    if (x.empty()) return false;
+    hit->t = std::min_element(x.begin(), x.end(), [](auto& a, auto& b) { return a.t < b.t; })->t;
+    return true;
+  }
+  bool occluded(const Ray& r, const RayDifferential& d) const override {
+    SurfaceHit h;
+    return intersect(r, d, &h);
+  }
+
+ private:
+  std::unique_ptr<FrameEngine> inner_;
+};
+
+TEST(Probe, ALeakyEngineIsCaught) {
+  WatertightOptions o;
+  o.rays = 2000;
+  o.maxLevel = 6;
+  o.probe.makeEngine = [] { return std::make_unique<LeakyEngine>(); };
+  const WatertightResult w = verifyWatertight(uvSphere(16, 8, 1), o);
+  EXPECT_EQ(w.result.status, Status::Fail);
+  EXPECT_GT(w.result.counts.windingErrors + w.result.counts.misses, 20u) << explain(w.result);
 }
 
 // The user-facing check ----------------------------------------------------------------------
@@ -84,20 +158,28 @@ TEST(Watertight, ClosedMeshesAtTheScalesOfEmbreesSuiteLeakNoRay) {
     Mesh mesh;
     float scale;
     Vec3f offset;
+    float degrees;
   };
-  const Setup setups[] = {{uvSphere(50, 25, 2), 1, Vec3f(0.f)},
-                          {uvSphere(50, 25, 2), 1, {148376, 1234, -223423}},  // Embree's offset
-                          {pyramidMesh(), 1e-4f, Vec3f(0.f)},
-                          {boxMesh({-1, -1, -1}, {1, 1, 1}), 1e6f, Vec3f(0.f)}};
+  Mesh cube = boxMesh({-1, -1, -1}, {1, 1, 1});
+  cube.scheme = SubdivisionScheme::CatmullClark;
+  cube.finalize();
+  const Setup setups[] = {{uvSphere(50, 25, 2), 1, Vec3f(0.f), 0},
+                          {uvSphere(50, 25, 2), 1, Vec3f(0.f), 37},
+                          {pyramidMesh(), 1e-4f, Vec3f(0.f), 0},
+                          {boxMesh({-1, -1, -1}, {1, 1, 1}), 1e6f, Vec3f(0.f), 0},
+                          {boxMesh({-1, -1, -1e-2f}, {1, 1, 1e-2f}), 1, Vec3f(0.f), 20},  // thin
+                          {cube, 1, Vec3f(0.f), 0}};
   for (const Setup& s : setups) {
     WatertightOptions o;
     o.rays = 3000;
     o.scale = s.scale;
     o.offset = s.offset;
+    o.rotateDegrees = s.degrees;
+    o.rotateAxis = {1, 2, 3};
     const WatertightResult w = verifyWatertight(s.mesh, o);
     EXPECT_CASE_PASSES(w.result);
-    EXPECT_EQ(w.result.counts.misses, 0u) << explain(w.result);
-    EXPECT_GE(w.result.counts.rays, 2900u) << explain(w.result);  // nearly every point was found inside
+    EXPECT_LT(w.counts.insideNotPlaced, w.result.counts.rays / 50) << explain(w.result);
+    EXPECT_GE(w.result.counts.rays, 2 * 2500u) << explain(w.result);  // single rays and packets
   }
 }
 
@@ -110,14 +192,28 @@ TEST(Watertight, RefusesAnOpenMeshNamingTheEdge) {
   }
 }
 
-TEST(Watertight, SweepsEdgeTargetsFromOneCellToThousands) {
-  const Mesh sphere = uvSphere(24, 12, 1);
-  for (float edge : {2.f, 0.5f, 0.1f, 0.02f}) {
-    WatertightOptions o;
-    o.rays = 1500;
-    o.edge = edge;
-    const WatertightResult w = verifyWatertight(sphere, o);
-    EXPECT_CASE_PASSES(w.result);
+TEST(Watertight, EveryLevelPairIsShotSinglyAndInPackets) {
+  WatertightOptions o;
+  o.rays = 3000;
+  o.maxLevel = 9;
+  const WatertightResult w = verifyWatertight(uvSphere(24, 12, 1), o);
+  EXPECT_CASE_PASSES(w.result);
+  for (int level = 0; level <= 9; ++level) {
+    ASSERT_TRUE(w.counts.scalar.count(level)) << "no ray at level pair " << level << ": " << explain(w.result);
+    EXPECT_GT(w.counts.scalar.at(level).rays, 50u) << level;
+    EXPECT_EQ(w.counts.packets.at(level).rays, w.counts.scalar.at(level).rays) << level;
+  }
+}
+
+TEST(Watertight, RefusesAShapeSinglePrecisionCannotHold) {
+  Mesh far = boxMesh({1e6f, 1e6f, 1e6f}, {1e6f + 1, 1e6f + 1, 1e6f + 1});  // its own coordinates far out
+  WatertightOptions o;
+  o.maxLevel = 12;
+  try {
+    verifyWatertight(far, o);
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("single precision"), std::string::npos) << e.what();
   }
 }
 

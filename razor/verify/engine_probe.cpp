@@ -1,0 +1,725 @@
+#include "razor/verify/engine_probe.h"
+
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include <fmt/format.h>
+
+#include "razor/core/error.h"
+#include "razor/core/rng.h"
+#include "razor/geometry/levels.h"
+
+namespace razor::verify {
+
+// ---------------------------------------------------------------------------------------------
+// Counts
+
+void RayCounts::add(const RayCounts& o) {
+  rays += o.rays;
+  misses += o.misses;
+  doubleHits += o.doubleHits;
+  windingErrors += o.windingErrors;
+  occludedMisses += o.occludedMisses;
+  wrongClosest += o.wrongClosest;
+}
+
+nlohmann::json RayCounts::toJson() const {
+  return {{"rays", rays},
+          {"misses", misses},
+          {"double_hits", doubleHits},
+          {"winding_errors", windingErrors},
+          {"occluded_misses", occludedMisses},
+          {"wrong_closest", wrongClosest}};
+}
+
+void LevelCounts::add(const LevelCounts& o) {
+  for (const auto& [level, c] : o.scalar) scalar[level].add(c);
+  for (const auto& [level, c] : o.packets) packets[level].add(c);
+  insideNotPlaced += o.insideNotPlaced;
+  for (const auto& [why, n] : o.insideNotPlacedBecause) insideNotPlacedBecause[why] += n;
+}
+
+RayCounts LevelCounts::scalarTotal() const {
+  RayCounts t;
+  for (const auto& [level, c] : scalar) t.add(c);
+  return t;
+}
+
+RayCounts LevelCounts::packetTotal() const {
+  RayCounts t;
+  for (const auto& [level, c] : packets) t.add(c);
+  return t;
+}
+
+RayCounts LevelCounts::total() const {
+  RayCounts t = scalarTotal();
+  t.add(packetTotal());
+  return t;
+}
+
+nlohmann::json LevelCounts::toJson() const {
+  nlohmann::json levels = nlohmann::json::array();
+  for (const auto& [level, c] : scalar) {
+    nlohmann::json j = {{"fine_level", level}, {"single_rays", c.toJson()}};
+    if (auto p = packets.find(level); p != packets.end()) j["packets"] = p->second.toJson();
+    levels.push_back(j);
+  }
+  return {{"single_rays", scalarTotal().toJson()},
+          {"packets", packetTotal().toJson()},
+          {"not_shot", insideNotPlaced},
+          {"not_shot_because", insideNotPlacedBecause},
+          {"per_level_pair", levels}};
+}
+
+// ---------------------------------------------------------------------------------------------
+// The engine under test
+
+EngineProbe::EngineProbe(const Scene& scene, const ProbeOptions& options) : scene_(scene), options_(options) {
+  engine_ = options_.makeEngine ? options_.makeEngine() : makeFrameEngine();
+  const Bounds3f world = scene.bounds();
+  const float diagonal = world.empty() ? 0.f : length(world.diagonal());
+  e0_ = diagonal > 0 && std::isfinite(diagonal) ? diagonal : 1.f;
+  const float m = options_.micropolygonPixels;
+  const float eagerEdge = e0_ / (m * std::exp2(float(options_.eagerLevel)));
+  FrameContext context;
+  context.width = context.height = 64;
+  context.micropolygonPixels = m;
+  context.displacement = false;
+  context.threads = std::max(options_.threads, 1);
+  context.packetWidth = options_.packetWidth;
+  context.enumerateCrossings = true;
+  context.edgeTarget = [eagerEdge](const Bounds3f&) { return eagerEdge; };
+  // Uniform-LOD engines probe the frame's camera: a pinhole looking at the scene from outside.
+  const Vec3f centre = world.empty() ? Vec3f(0.f) : (world.lower + world.upper) * 0.5f;
+  const Vec3f eye = centre + Vec3f(0.3f, 0.4f, 1.f) * (2 * e0_);
+  context.cameraRay = [this, centre, eye](float px, float py, Ray* ray, RayDifferential* diff) {
+    Vec3f forward = normalize(centre - eye), right, up;
+    coordinateSystem(forward, &right, &up);
+    const float x = (px / 64.f - 0.5f), y = (py / 64.f - 0.5f);
+    ray->origin = eye;
+    ray->direction = normalize(forward + right * x + up * y);
+    ray->tMin = 0;
+    ray->tMax = kInfinity;
+    *diff = differentialFor(*ray, length(centre - eye), float(kMaxLevels - 1));
+  };
+  engine_->beginFrame(scene_, context);
+  std::vector<SurfaceCrossing> none;
+  const Ray test{centre + Vec3f(0, 0, 2 * e0_), {0, 0, -1}};
+  enumerates_ = engine_->crossings(test, differentialFor(test, 2 * e0_, 0), &none);  // level 0: cheap
+}
+
+EngineProbe::~EngineProbe() {
+  if (!finished_) finish();
+}
+
+FrameStats EngineProbe::finish() {
+  FrameStats stats;
+  if (!finished_) engine_->endFrame(&stats);
+  finished_ = true;
+  return stats;
+}
+
+RayDifferential EngineProbe::differentialFor(const Ray& ray, float t, float level) const {
+  // s(t) = k t with s = E_0 / (m 2^level) at t: lambda(t) = log2(E_0 / (m s(t))) = level there.
+  const double k = double(e0_) / (double(options_.micropolygonPixels) * std::exp2(double(level)) * std::max(double(t), 1e-30));
+  Vec3f u, v;
+  coordinateSystem(normalize(ray.direction), &u, &v);
+  RayDifferential diff;
+  diff.dDirectionX = u * float(k);
+  diff.dDirectionY = v * float(k);
+  return diff;
+}
+
+std::vector<SurfaceCrossing> EngineProbe::crossings(const Ray& ray, const RayDifferential& diff) const {
+  std::vector<SurfaceCrossing> x;
+  if (!engine_->crossings(ray, diff, &x)) throw Error("engine '{}' cannot enumerate its crossings", engine_->name());
+  std::sort(x.begin(), x.end(), [](const SurfaceCrossing& a, const SurfaceCrossing& b) {
+    return std::tie(a.t, a.segment, a.surface, a.element) < std::tie(b.t, b.segment, b.surface, b.element);
+  });
+  // A patch met in two kD leaves is tested once per ray, but a mailbox collision repeats the
+  // test: the same triangle in the same window is one crossing.
+  x.erase(std::unique(x.begin(), x.end(),
+                      [](const SurfaceCrossing& a, const SurfaceCrossing& b) {
+                        return a.t == b.t && a.segment == b.segment && a.surface == b.surface && a.element == b.element;
+                      }),
+          x.end());
+  return x;
+}
+
+int crossingSense(const SurfaceCrossing& x, Vec3f direction, int orientation) {
+  const float d = dot(x.normal, direction) * float(orientation);
+  return d < 0 ? 1 : d > 0 ? -1 : 0;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Judging rays
+
+namespace {
+
+bool sameT(float a, float b) { return std::abs(a - b) <= 1e-6f * std::max(std::abs(a), std::abs(b)); }
+
+// A ray to shoot and what the enumeration says its answers must be.
+struct Shot {
+  Ray ray;
+  RayDifferential diff;
+  int level = 0;
+  bool expected = false;  // the closest hit must exist and lie at expectedT (bit for bit)
+  float expectedT = 0;
+  bool mustHit = false;   // aimed at the surface: a hit must exist even where nothing was enumerated
+  RayCounts base;         // what the enumeration alone showed (double hits, winding errors)
+};
+
+struct Answer {
+  bool found = false;
+  float t = 0;
+  bool blocked = false;
+};
+
+void debugShot(const Shot& s, const Answer& a, const RayCounts& c, const char* kind) {
+  static const bool on = std::getenv("RAZOR_VERIFY_DEBUG") != nullptr;
+  if (!on || c.clean()) return;
+  std::fprintf(stderr, "[%s] o=(%.9g %.9g %.9g) d=(%.9g %.9g %.9g) tMin=%.9g k=%.9g ko=%.9g level=%d expected=%d t*=%.9g mustHit=%d | found=%d t=%.9g blocked=%d | m%llu d%llu w%llu o%llu c%llu\n",
+               kind, s.ray.origin.x, s.ray.origin.y, s.ray.origin.z, s.ray.direction.x, s.ray.direction.y, s.ray.direction.z,
+               s.ray.tMin, length(s.diff.dDirectionX), length(s.diff.dOriginX), s.level, int(s.expected), s.expectedT, int(s.mustHit), int(a.found), a.t, int(a.blocked),
+               (unsigned long long)c.misses, (unsigned long long)c.doubleHits, (unsigned long long)c.windingErrors,
+               (unsigned long long)c.occludedMisses, (unsigned long long)c.wrongClosest);
+}
+
+RayCounts judge(const Shot& s, const Answer& a) {
+  RayCounts c = s.base;
+  c.rays = 1;
+  const bool crosses = s.expected || s.mustHit;
+  if (s.expected) {
+    // The nearest enumerated crossing, to the triangle test's rounding: two crossings within an
+    // ulp or two of each other may swap (a narrower limit may reject the nearer by an ulp).
+    if (!a.found) c.misses = 1;
+    else if (!sameT(a.t, s.expectedT) || !std::isfinite(a.t)) c.wrongClosest = 1;
+  } else if (!s.mustHit && a.found) {
+    c.wrongClosest = 1;  // a hit where the enumeration has none
+  }
+  if (crosses && !a.blocked && !c.misses) c.occludedMisses = 1;
+  if (!crosses && a.blocked) c.wrongClosest = 1;
+  return c;
+}
+
+int levelOf(const SurfaceCrossing& x) { return x.level; }
+
+// Double hits within each window: clusters of crossings at the same t whose senses add up to
+// 2 or more in magnitude.
+bool hasDoubleHit(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
+  for (size_t i = 0; i < x.size(); ++i) {
+    int net = sense[i], members = 1;
+    for (size_t j = i + 1; j < x.size() && sameT(x[j - 1].t, x[j].t); ++j)
+      if (x[j].segment == x[i].segment) net += sense[j], ++members;
+    if (members > 1 && std::abs(net) >= 2) return true;
+  }
+  return false;
+}
+
+// The surface as the closest-hit query sees it along a line: the crossings in t order, where the
+// two windows of adjacent segments overlap (the band about their boundary, where both level
+// pairs' blends are intersected and the nearer wins) the later window's crossings are copies of
+// the earlier's when they cross the same number of times the same way (the same net sense), and
+// count once. Where the two blends disagree there, both count, and the line will not close.
+struct Seen {
+  size_t index;  // into the crossings
+  int sense;
+};
+std::vector<Seen> seenSurface(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
+  std::vector<char> dropped(x.size(), 0);
+  int lastSegment = -1;
+  for (const SurfaceCrossing& c : x) lastSegment = std::max(lastSegment, c.segment);
+  for (int k = 0; k < lastSegment; ++k) {
+    float lo = kInfinity, hi = -kInfinity;  // the band: window k + 1's start to window k's end
+    for (const SurfaceCrossing& c : x) {
+      if (c.segment == k) hi = c.windowHi;
+      if (c.segment == k + 1) lo = c.windowLo;
+    }
+    if (!(lo <= hi)) continue;  // one of them crossed nothing, or no overlap
+    int netEarlier = 0, netLater = 0;
+    for (size_t i = 0; i < x.size(); ++i) {
+      if (x[i].t < lo || x[i].t > hi) continue;
+      if (x[i].segment == k) netEarlier += sense[i];
+      if (x[i].segment == k + 1) netLater += sense[i];
+    }
+    if (netEarlier != netLater) continue;
+    for (size_t i = 0; i < x.size(); ++i)
+      if (x[i].segment == k + 1 && x[i].t >= lo && x[i].t <= hi) dropped[i] = 1;
+  }
+  std::vector<Seen> seen;
+  for (size_t i = 0; i < x.size(); ++i)
+    if (!dropped[i] && sense[i] != 0) seen.push_back({i, sense[i]});  // edge-on: no side
+  return seen;
+}
+
+// Whether the seen crossings of a line from outside are those of closed surfaces: the depth
+// (entries minus exits) never below 0 and back to 0 at the end, and the nearest crossing no exit.
+// Crossings at the same t count together: a line touching a convex corner or edge enters and
+// leaves there at once, in either order.
+bool closedAlongLine(const std::vector<SurfaceCrossing>& x, const std::vector<Seen>& seen) {
+  int depth = 0;
+  for (size_t i = 0; i < seen.size();) {
+    size_t j = i;
+    while (j < seen.size() && (j == i || sameT(x[seen[j - 1].index].t, x[seen[j].index].t))) depth += seen[j++].sense;
+    if (depth < 0) return false;
+    i = j;
+  }
+  return depth == 0;
+}
+
+// The rays along one line: the line itself (from outside) and, where it passed the checks, the
+// rays from inside it.
+void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineCheckOptions& o, std::vector<Shot>* shots,
+                    LevelCounts* counts) {
+  const std::vector<SurfaceCrossing> x = probe.crossings(line.ray, line.diff);
+  std::vector<int> sense(x.size());
+  for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], line.ray.direction, o.orientation);
+  Shot s;
+  s.ray = line.ray;
+  s.diff = line.diff;
+  s.level = x.empty() ? int(std::ceil(line.targetLevel)) : levelOf(x.front());
+  s.mustHit = line.mustCross;
+  if (!x.empty()) {
+    s.expected = true;
+    s.expectedT = x.front().t;
+  } else if (line.mustCross) {
+    s.base.misses = 1;  // the enumeration itself found no surface where the line was aimed
+  }
+  if (!o.doublesExpected && hasDoubleHit(x, sense)) s.base.doubleHits = 1;
+  const std::vector<Seen> seen = seenSurface(x, sense);
+  const bool consistent = closedAlongLine(x, seen);
+  if (!consistent) s.base.windingErrors = 1;
+  shots->push_back(s);
+  if (!o.insideRays || !consistent || seen.size() < 2) return;
+
+  // From inside: the midpoint between the first entry and the crossing after it (past any
+  // place where the line only touches the surface).
+  size_t first = 0;
+  while (first + 1 < seen.size() && (seen[first].sense != 1 || sameT(x[seen[first].index].t, x[seen[first + 1].index].t)))
+    ++first;
+  if (first + 1 >= seen.size()) first = 0;
+  const float tA = x[seen[first].index].t, tB = x[seen[first + 1].index].t;
+  const float tMid = 0.5f * (tA + tB);
+  // The ray from tMin = t has the line's windows of the segments that end after t (the one
+  // holding t starts there): a window of an earlier segment, reaching past t by its overlap, is
+  // not among them.
+  auto nextAfter = [&](float t) -> const SurfaceCrossing* {
+    for (const SurfaceCrossing& c : x)
+      if (c.t > t && c.segmentT1 > t) return &c;
+    return nullptr;
+  };
+  if (!(tMid > tA && tMid < tB) || sameT(tA, tB)) {
+    counts->insideNotPlaced += 2;
+    counts->insideNotPlacedBecause["the line touches the surface (entry and exit at the same t)"] += 2;
+    return;
+  }
+  // (a) The same ray from tMin = tMid: the same windows, clipped, so the same triangles.
+  Shot a;
+  a.ray = line.ray;
+  a.ray.tMin = tMid;
+  a.diff = line.diff;
+  const SurfaceCrossing* next = nextAfter(tMid);
+  a.expected = next != nullptr;
+  a.expectedT = next ? next->t : 0;
+  a.level = next ? levelOf(*next) : s.level;
+  if (!next) a.base.misses = 1;
+  shots->push_back(a);
+  // (b) A ray whose origin is the midpoint itself, rounded to float, with the line's beam there
+  // (its differentials shifted so that every point sees the same scale, so the same blend).
+  const Vec3f o0 = line.ray.origin, d = line.ray.direction;
+  const Vec3f p(float(double(o0.x) + double(tMid) * d.x), float(double(o0.y) + double(tMid) * d.y),
+                float(double(o0.z) + double(tMid) * d.z));
+  const double tp = (double(p.x) - o0.x) * d.x + (double(p.y) - o0.y) * d.y + (double(p.z) - o0.z) * d.z;
+  // The chord must leave room for the origin's rounding and the ulps by which this ray's blend
+  // may differ from the line's.
+  if (!(tp - tA > 1e-4 * tB && tB - tp > 1e-4 * tB)) {
+    counts->insideNotPlaced += 1;
+    counts->insideNotPlacedBecause["chord under 2e-4 of t: no origin well inside it"] += 1;
+    return;
+  }
+  Shot b;
+  b.ray = Ray{p, d};
+  b.diff = line.diff;
+  b.diff.dOriginX = line.diff.dDirectionX * float(tp);
+  b.diff.dOriginY = line.diff.dDirectionY * float(tp);
+  const std::vector<SurfaceCrossing> y = probe.crossings(b.ray, b.diff);
+  b.mustHit = true;
+  b.level = y.empty() ? a.level : levelOf(y.front());
+  if (y.empty()) {
+    b.base.misses = 1;  // nothing ahead of an origin inside
+  } else {
+    b.expected = true;
+    b.expectedT = y.front().t;
+    std::vector<int> ys(y.size());
+    int ahead = 0, lowest = 0;
+    for (size_t i = 0; i < y.size(); ++i) ys[i] = crossingSense(y[i], d, o.orientation);
+    for (const Seen& e : seenSurface(y, ys)) ahead += e.sense, lowest = std::min(lowest, ahead);
+    if (ahead != -1 || lowest < -1) b.base.windingErrors = 1;  // from depth 1 not exactly one way out
+    if (!o.doublesExpected && hasDoubleHit(y, ys)) b.base.doubleHits = 1;
+  }
+  shots->push_back(b);
+}
+
+Answer scalarAnswer(const FrameEngine& e, const Shot& s) {
+  Answer a;
+  SurfaceHit hit;
+  a.found = e.intersect(s.ray, s.diff, &hit);
+  a.t = a.found ? hit.t : 0;
+  if (a.found && !(std::isfinite(hit.t) && isFinite(hit.position))) a.t = std::numeric_limits<float>::quiet_NaN();
+  a.blocked = e.occluded(s.ray, s.diff);
+  return a;
+}
+
+// Judges every shot alone and in packets of `packetSize`.
+void judgeShots(const FrameEngine& e, const std::vector<Shot>& shots, int packetSize, LevelCounts* counts) {
+  std::vector<Answer> single(shots.size());
+  for (size_t i = 0; i < shots.size(); ++i) {
+    single[i] = scalarAnswer(e, shots[i]);
+    const RayCounts c = judge(shots[i], single[i]);
+    debugShot(shots[i], single[i], c, "single");
+    counts->scalar[shots[i].level].add(c);
+  }
+  const size_t w = size_t(std::max(packetSize, 1));
+  std::vector<Ray> rays(w);
+  std::vector<RayDifferential> diffs(w);
+  std::vector<SurfaceHit> hits(w);
+  std::unique_ptr<bool[]> found(new bool[w]), blocked(new bool[w]);
+  for (size_t first = 0; first < shots.size(); first += w) {
+    const size_t n = std::min(w, shots.size() - first);
+    for (size_t k = 0; k < n; ++k) rays[k] = shots[first + k].ray, diffs[k] = shots[first + k].diff;
+    e.intersectPacket(rays.data(), diffs.data(), int(n), hits.data(), found.get());
+    e.occludedPacket(rays.data(), diffs.data(), int(n), blocked.get());
+    for (size_t k = 0; k < n; ++k) {
+      const Shot& s = shots[first + k];
+      Answer a;
+      a.found = found[k];
+      a.t = found[k] ? hits[k].t : 0;
+      a.blocked = blocked[k];
+      RayCounts c = judge(s, a);
+      // The packet must answer as the single ray did (Razor: bit for bit; Embree's coherent
+      // packets may round t a few ulps).
+      const Answer& one = single[first + k];
+      if (a.found != one.found || (a.found && !sameT(a.t, one.t)) || a.blocked != one.blocked) c.wrongClosest = 1;
+      debugShot(s, a, c, "packet");
+      counts->packets[s.level].add(c);
+    }
+  }
+}
+
+}  // namespace
+
+LevelCounts checkLines(const EngineProbe& probe, const std::vector<LineRay>& lines, const LineCheckOptions& options) {
+  LevelCounts counts;
+  std::vector<Shot> shots;
+  for (const LineRay& line : lines) shotsAlongLine(probe, line, options, &shots, &counts);
+  judgeShots(probe.engine(), shots, options.packetSize, &counts);
+  return counts;
+}
+
+LevelCounts checkCrossedOnce(const EngineProbe& probe, const std::vector<LineRay>& lines, const LineCheckOptions& options) {
+  LevelCounts counts;
+  std::vector<Shot> shots;
+  for (const LineRay& line : lines) {
+    const std::vector<SurfaceCrossing> x = probe.crossings(line.ray, line.diff);
+    std::vector<int> sense(x.size());
+    for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], line.ray.direction, options.orientation);
+    Shot s;
+    s.ray = line.ray;
+    s.diff = line.diff;
+    s.mustHit = true;
+    s.level = x.empty() ? int(std::ceil(line.targetLevel)) : levelOf(x.front());
+    if (x.empty()) {
+      s.base.misses = 1;
+    } else {
+      s.expected = true;
+      s.expectedT = x.front().t;
+      if (seenSurface(x, sense).size() != 1) s.base.windingErrors = 1;
+      if (hasDoubleHit(x, sense)) s.base.doubleHits = 1;
+    }
+    shots.push_back(s);
+  }
+  judgeShots(probe.engine(), shots, options.packetSize, &counts);
+  return counts;
+}
+
+LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>& rays, int depth,
+                            const LineCheckOptions& options) {
+  LevelCounts counts;
+  std::vector<Shot> shots;
+  for (const LineRay& r : rays) {
+    const std::vector<SurfaceCrossing> x = probe.crossings(r.ray, r.diff);
+    std::vector<int> sense(x.size());
+    for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], r.ray.direction, options.orientation);
+    Shot s;
+    s.ray = r.ray;
+    s.diff = r.diff;
+    s.mustHit = true;
+    s.level = x.empty() ? int(std::ceil(r.targetLevel)) : levelOf(x.front());
+    if (x.empty()) {
+      s.base.misses = 1;
+    } else {
+      s.expected = true;
+      s.expectedT = x.front().t;
+      int ahead = 0, lowest = 0;
+      for (const Seen& e : seenSurface(x, sense)) ahead += e.sense, lowest = std::min(lowest, ahead);
+      if (ahead != -depth || lowest < -depth) s.base.windingErrors = 1;  // not exactly `depth` ways out
+      if (!options.doublesExpected && hasDoubleHit(x, sense)) s.base.doubleHits = 1;
+    }
+    shots.push_back(s);
+  }
+  judgeShots(probe.engine(), shots, options.packetSize, &counts);
+  return counts;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The closed-shape experiment
+
+namespace {
+
+class Uniforms {
+ public:
+  Uniforms(uint64_t seed, uint64_t stream) : state_(mix64(seed * 0x9e3779b97f4a7c15ULL ^ mix64(stream + 1))) {}
+  double next() { return double(mix64(state_ += 0x9e3779b97f4a7c15ULL) >> 11) * 0x1p-53; }
+  Vec3f direction() {
+    const double z = 2 * next() - 1, phi = 2 * M_PI * next(), r = std::sqrt(std::max(0.0, 1 - z * z));
+    return Vec3f(float(r * std::cos(phi)), float(r * std::sin(phi)), float(z));
+  }
+  // Uniform within the cone of half-angle `angle` about unit `axis`.
+  Vec3f cone(Vec3f axis, double angle) {
+    const double cosMax = std::cos(angle), z = 1 - next() * (1 - cosMax), phi = 2 * M_PI * next();
+    const double r = std::sqrt(std::max(0.0, 1 - z * z));
+    Vec3f u, v;
+    coordinateSystem(axis, &u, &v);
+    return normalize(u * float(r * std::cos(phi)) + v * float(r * std::sin(phi)) + axis * float(z));
+  }
+
+ private:
+  uint64_t state_;
+};
+
+// Area-weighted points of the scene's cages in world space (fan triangles of every face).
+class CageSampler {
+ public:
+  explicit CageSampler(const Scene& scene) {
+    double total = 0;
+    for (const SceneNode& node : scene.nodes) {
+      if (node.mesh < 0) continue;
+      const Mesh& mesh = scene.meshes[node.mesh];
+      size_t offset = 0;
+      for (int n : mesh.faceVertexCounts) {
+        const int* f = &mesh.faceVertexIndices[offset];
+        for (int k = 1; k + 1 < n; ++k) {
+          const Vec3f a = node.world.point(mesh.positions[f[0]]), b = node.world.point(mesh.positions[f[k]]),
+                      c = node.world.point(mesh.positions[f[k + 1]]);
+          const double area = 0.5 * double(length(cross(b - a, c - a)));
+          if (!(area > 0) || !std::isfinite(area)) continue;
+          total += area;
+          tris_.push_back({a, b, c});
+          cdf_.push_back(total);
+        }
+        offset += n;
+      }
+    }
+  }
+  bool empty() const { return tris_.empty(); }
+  // A point and its triangle's unit normal.
+  Vec3f sample(Uniforms& u, Vec3f* normal) const {
+    const double pick = u.next() * cdf_.back();
+    const size_t i = std::min(size_t(std::upper_bound(cdf_.begin(), cdf_.end(), pick) - cdf_.begin()), tris_.size() - 1);
+    const auto& t = tris_[i];
+    double s = u.next(), r = u.next();
+    if (s + r > 1) s = 1 - s, r = 1 - r;
+    *normal = normalize(cross(t[1] - t[0], t[2] - t[0]));
+    return t[0] + (t[1] - t[0]) * float(s) + (t[2] - t[0]) * float(r);
+  }
+
+ private:
+  std::vector<std::array<Vec3f, 3>> tris_;
+  std::vector<double> cdf_;
+};
+
+}  // namespace
+
+double estimatedCells(const Scene& scene, float e0, float m, int level) {
+  const double edge = double(e0) / (double(m) * std::exp2(double(level)));
+  double cells = 0;
+  for (const SceneNode& node : scene.nodes) {
+    if (node.mesh < 0) continue;
+    const Mesh& mesh = scene.meshes[node.mesh];
+    size_t offset = 0;
+    for (int n : mesh.faceVertexCounts) {
+      double longest = 0;
+      for (int k = 0; k < n; ++k) {
+        const Vec3f a = node.world.point(mesh.positions[mesh.faceVertexIndices[offset + k]]);
+        const Vec3f b = node.world.point(mesh.positions[mesh.faceVertexIndices[offset + (k + 1) % n]]);
+        longest = std::max(longest, double(length(b - a)));
+      }
+      const double side = std::clamp(longest / edge, 1.0, 1024.0);
+      cells += n == 4 ? side * side : n * std::max(1.0, side * side / 4);
+      offset += n;
+    }
+  }
+  return cells;
+}
+
+int finestAffordableLevel(const Scene& scene, float e0, float m, int maxCellsPerSide) {
+  double longest = 0;
+  for (const SceneNode& node : scene.nodes) {
+    if (node.mesh < 0) continue;
+    const Mesh& mesh = scene.meshes[node.mesh];
+    size_t offset = 0;
+    for (int n : mesh.faceVertexCounts) {
+      for (int k = 0; k < n; ++k) {
+        const Vec3f a = node.world.point(mesh.positions[mesh.faceVertexIndices[offset + k]]);
+        const Vec3f b = node.world.point(mesh.positions[mesh.faceVertexIndices[offset + (k + 1) % n]]);
+        longest = std::max(longest, double(length(b - a)));
+      }
+      offset += n;
+    }
+  }
+  if (!(longest > 0)) return kMaxLevels - 1;
+  // side = longest m 2^l / E_0 <= maxCellsPerSide.
+  const int l = int(std::floor(std::log2(double(maxCellsPerSide) * e0 / (m * longest))));
+  return std::clamp(l, 0, kMaxLevels - 1);
+}
+
+WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExperiment& ex) {
+  WatertightReport report;
+  const CageSampler cage(scene);
+  if (cage.empty()) throw Error("the scene has no surface with area to verify");
+  const Bounds3f world = scene.bounds();
+  const Vec3f centre = (world.lower + world.upper) * 0.5f;
+  const float radius = 0.5f * length(world.diagonal());
+  const int bands = std::clamp(ex.maxLevel, 0, kMaxLevels - 1) + 1;
+  // About 30 rays per bundle: 9 lines, up to 2 rays from inside along each, 8 from the scout's chord.
+  constexpr int kRaysPerBundle = 30;
+  for (int level = 0; level < bands; ++level) {
+    const int raysHere = ex.rays / bands + (level < ex.rays % bands ? 1 : 0);
+    const int bundles = std::max(1, (raysHere + kRaysPerBundle - 1) / kRaysPerBundle);
+    EngineProbe probe(scene, ex.probe);
+    if (!probe.enumerates()) throw Error("engine '{}' cannot enumerate its crossings", probe.engineName());
+    report.engine = probe.engineName();
+    // Finer levels aim into a smaller part of the surface, from a narrower cone about its
+    // inward normal there, so that the lattices the lines make (where they enter and leave)
+    // stay within the budget.
+    const double cells = estimatedCells(scene, probe.e0(), probe.micropolygonPixels(), level);
+    const double share = ex.cellBudget > 0 ? std::min(1.0, ex.cellBudget / std::max(cells, 1.0)) : 1.0;
+    Uniforms focusRng(ex.seed, 0xF0C05ull + uint64_t(level));
+    Vec3f focusNormal;
+    const Vec3f focus = cage.sample(focusRng, &focusNormal);
+    const float focusRadius = float(std::sqrt(share)) * 2 * radius;
+    const double coneAngle = share >= 1 ? M_PI : std::max(0.02, std::sqrt(share) * M_PI / 2);
+    tbb::combinable<LevelCounts> sums;
+    tbb::parallel_for(0, bundles, [&](int b) {
+      Uniforms u(ex.seed, uint64_t(level) << 40 | uint64_t(b));
+      // The level at the aim: within the band's pair, a tenth of them right at its ends (the
+      // windows' boundaries).
+      double frac = u.next();
+      if (b % 10 == 0) frac = (b / 10) % 2 ? 1 - 0x1p-16 : 0x1p-16;
+      const float lambda = level == 0 ? 0.f : float(level - 1 + std::max(frac, 0x1p-20));
+      Vec3f normal, aim = cage.sample(u, &normal);
+      Vec3f d = u.direction();
+      if (share < 1) {
+        for (int tries = 0; tries < 64 && length(aim - focus) > focusRadius; ++tries) aim = cage.sample(u, &normal);
+        if (length(aim - focus) > focusRadius) aim = focus, normal = focusNormal;
+        d = u.cone(-focusNormal, coneAngle);
+      }
+      const float distance = length(aim - centre) + 1.5f * radius;
+      LineRay scout;
+      scout.ray = Ray{aim - d * distance, d};
+      scout.diff = probe.differentialFor(scout.ray, distance, lambda);
+      scout.targetLevel = lambda;
+      std::vector<LineRay> lines = {scout};
+      // The bundle: from the scout's origin at the micro-triangle it entered, with its beam.
+      std::vector<SurfaceCrossing> x = probe.crossings(scout.ray, scout.diff);
+      const SurfaceCrossing* entry = nullptr;
+      for (const SurfaceCrossing& c : x)
+        if (crossingSense(c, d, ex.orientation) == 1) { entry = &c; break; }
+      // A line through a micro-vertex or micro-edge from outside may only touch a convex corner:
+      // it must cross where it aims into the triangle (not grazing it), and rays from inside
+      // (the scout's chord midpoint) aimed at the vertices and edges must get out there.
+      std::vector<LineRay> fromInside;
+      if (entry) {
+        const SurfaceCrossing* exit = nullptr;
+        for (const SurfaceCrossing& c : x)
+          if (c.t > entry->t) { exit = &c; break; }
+        std::vector<Vec3f> corners, interior;
+        if (entry->hasVertices) {
+          const Vec3f* v = entry->vertex;
+          double s = u.next(), r = u.next();
+          if (s + r > 1) s = 1 - s, r = 1 - r;
+          corners = {v[0], v[1], v[2], (v[0] + v[1]) * 0.5f, (v[1] + v[2]) * 0.5f, (v[2] + v[0]) * 0.5f};
+          interior = {(v[0] + v[1] + v[2]) / 3.f, v[0] + (v[1] - v[0]) * float(s) + (v[2] - v[0]) * float(r)};
+        } else {
+          // No vertices from this engine: points around the scout's entry.
+          const Vec3f hitPoint = scout.ray.origin + d * entry->t;
+          for (int k = 0; k < 6; ++k) corners.push_back(hitPoint + u.direction() * (1e-3f * radius));
+          interior = {hitPoint};
+        }
+        const float ln = length(entry->normal);
+        const Vec3f n = ln > 0 ? entry->normal / ln : Vec3f(0.f);
+        auto lineAt = [&](Vec3f target, bool mustCross) {
+          const Vec3f dir = target - scout.ray.origin;
+          if (!(length(dir) > 0)) return;
+          LineRay line;
+          line.ray = Ray{scout.ray.origin, normalize(dir)};
+          // The pinhole's beam: the same spread in every direction.
+          Vec3f du, dv;
+          coordinateSystem(line.ray.direction, &du, &dv);
+          line.diff.dDirectionX = du * length(scout.diff.dDirectionX);
+          line.diff.dDirectionY = dv * length(scout.diff.dDirectionY);
+          line.targetLevel = lambda;
+          line.mustCross = mustCross && std::abs(dot(n, line.ray.direction)) > 0.2f;
+          lines.push_back(line);
+        };
+        for (const Vec3f& t : interior) lineAt(t, true);
+        for (const Vec3f& t : corners) lineAt(t, false);
+        // From the chord's midpoint, with the scout's beam there; only where the chord is long
+        // enough for the midpoint to lie well inside (other rays' blends move the surface a little).
+        if (exit && exit->t - entry->t > 1e-2f * radius) {
+          const float tp = 0.5f * (entry->t + exit->t);
+          const Vec3f origin = scout.ray.origin + d * tp;
+          for (int k = 0; k < int(corners.size()) + 2; ++k) {
+            const Vec3f dir = k < int(corners.size()) ? corners[k] - origin : u.direction();
+            if (!(length(dir) > 0)) continue;
+            LineRay ray;
+            ray.ray = Ray{origin, normalize(dir)};
+            Vec3f du, dv;
+            coordinateSystem(ray.ray.direction, &du, &dv);
+            const float k0 = length(scout.diff.dDirectionX);
+            ray.diff.dDirectionX = du * k0;
+            ray.diff.dDirectionY = dv * k0;
+            ray.diff.dOriginX = du * (k0 * tp);
+            ray.diff.dOriginY = dv * (k0 * tp);
+            ray.targetLevel = lambda;
+            fromInside.push_back(ray);
+          }
+        }
+      }
+      LineCheckOptions o;
+      o.orientation = ex.orientation;
+      sums.local().add(checkLines(probe, lines, o));
+      sums.local().add(checkFromInside(probe, fromInside, 1, o));
+    });
+    LevelCounts band;
+    sums.combine_each([&](const LevelCounts& c) { band.add(c); });
+    report.counts.add(band);
+    const size_t bytes = probe.memoryBytes();
+    const FrameStats stats = probe.finish();
+    report.perLevel.push_back({{"band_fine_level", level},
+                               {"rays", band.scalarTotal().rays},
+                               {"estimated_cells_whole_surface", cells},
+                               {"surface_share_aimed_at", share},
+                               {"micropolygons_made", stats.micropolygons},
+                               {"memory_bytes", bytes}});
+  }
+  return report;
+}
+
+}  // namespace razor::verify
