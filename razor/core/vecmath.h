@@ -190,8 +190,12 @@ struct Transform {
             m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
             m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
   }
-  // Normals transform by the inverse transpose of the linear part.
+  // Normals transform by the inverse transpose of the linear part, times its determinant (the
+  // cofactor matrix): unnormalized, and flipped by a mirror as winding-derived normals are.
   Vec3f normal(Vec3f n) const;
+  // How far a unit vector can move along each world axis under the linear part: a per-axis
+  // bound for offsets of bounded length given in object space (displacement pads).
+  Vec3f axisReach() const;
   Bounds3f bounds(const Bounds3f& b) const;
   bool isIdentity() const;
   // Component-wise blend of two transforms (for keyframes that do not rotate much).

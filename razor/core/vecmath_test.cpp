@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <utility>
+#include <vector>
+
 #include "razor/core/rng.h"
 
 namespace razor {
@@ -35,6 +38,137 @@ TEST(VecMath, TransformComposesAndTransformsNormals) {
   Vec3f tangent = s.vector(normalize(Vec3f(1, -1, 0)));
   Vec3f normal = s.normal(normalize(Vec3f(1, 1, 0)));
   EXPECT_NEAR(dot(tangent, normal), 0, 1e-5);
+}
+
+// The inverse transpose of a transform's linear part by Gauss-Jordan elimination in double
+// precision with partial pivoting: an oracle that shares no formula with Transform::normal.
+struct Matrix3d {
+  double a[3][3];
+};
+
+Matrix3d inverseTransposeOf(const Transform& t) {
+  double m[3][6];
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 6; ++j) m[i][j] = j < 3 ? double(t.m[i][j]) : (j - 3 == i ? 1.0 : 0.0);
+  for (int c = 0; c < 3; ++c) {
+    int pivot = c;
+    for (int r = c + 1; r < 3; ++r)
+      if (std::abs(m[r][c]) > std::abs(m[pivot][c])) pivot = r;
+    for (int j = 0; j < 6; ++j) std::swap(m[c][j], m[pivot][j]);
+    const double p = m[c][c];
+    for (int j = 0; j < 6; ++j) m[c][j] /= p;
+    for (int r = 0; r < 3; ++r) {
+      if (r == c) continue;
+      const double f = m[r][c];
+      for (int j = 0; j < 6; ++j) m[r][j] -= f * m[c][j];
+    }
+  }
+  Matrix3d out;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) out.a[i][j] = m[j][i + 3];  // transposed
+  return out;
+}
+
+double determinantOf(const Transform& t) {
+  const auto& a = t.m;
+  return double(a[0][0]) * (double(a[1][1]) * a[2][2] - double(a[1][2]) * a[2][1]) -
+         double(a[0][1]) * (double(a[1][0]) * a[2][2] - double(a[1][2]) * a[2][0]) +
+         double(a[0][2]) * (double(a[1][0]) * a[2][1] - double(a[1][1]) * a[2][0]);
+}
+
+// sign(det) * A^-T n, normalized in double: the direction Transform::normal must give.
+Vec3f expectedNormal(const Transform& t, Vec3f n) {
+  const Matrix3d it = inverseTransposeOf(t);
+  const double s = determinantOf(t) < 0 ? -1 : 1;
+  double r[3];
+  for (int i = 0; i < 3; ++i) r[i] = s * (it.a[i][0] * n.x + it.a[i][1] * n.y + it.a[i][2] * n.z);
+  const double len = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+  return {float(r[0] / len), float(r[1] / len), float(r[2] / len)};
+}
+
+Transform shear(float xy, float xz, float yz) {
+  Transform t;
+  t.m[0][1] = xy;
+  t.m[0][2] = xz;
+  t.m[1][2] = yz;
+  return t;
+}
+
+// Rotations about arbitrary axes, shears, non-uniform scales, mirrors and their products.
+std::vector<std::pair<const char*, Transform>> linearCases() {
+  return {
+      {"rotate 40 about y", Transform::rotate(40, {0, 1, 0})},
+      {"rotate 73 about (1,2,3)", Transform::rotate(73, {1, 2, 3})},
+      {"rotate -121 about (-0.3,0.9,0.2)", Transform::rotate(-121, {-0.3f, 0.9f, 0.2f})},
+      {"shear xy", shear(0.8f, 0, 0)},
+      {"shear xy xz yz", shear(0.5f, -1.2f, 0.7f)},
+      {"scale (4,1,0.25)", Transform::scale({4, 1, 0.25f})},
+      {"mirror x", Transform::scale({-1, 1, 1})},
+      {"mirror xyz", Transform::scale({-2, -0.5f, -3})},
+      {"rotate * shear * scale",
+       Transform::rotate(33, {1, -1, 2}) * shear(0.3f, 0.4f, -0.6f) * Transform::scale({2, 0.5f, 1.5f})},
+      {"mirror * rotate * shear",
+       Transform::scale({1, -1, 1}) * Transform::rotate(57, {0.2f, 1, -0.4f}) * shear(-0.9f, 0, 0.35f)},
+      {"translated rotation", Transform::translate({1e3f, -5, 7}) * Transform::rotate(200, {0, 0, 1})},
+  };
+}
+
+TEST(VecMath, NormalsTransformByTheInverseTranspose) {
+  SampleStream stream(17, 0, 3);
+  uint32_t d = 0;
+  for (const auto& [name, t] : linearCases())
+    for (int k = 0; k < 50; ++k) {
+      const Vec3f n = normalize(Vec3f(stream.uniform(d++) - 0.5f, stream.uniform(d++) - 0.5f, stream.uniform(d++) - 0.5f));
+      const Vec3f got = normalize(t.normal(n)), want = expectedNormal(t, n);
+      EXPECT_NEAR(got.x, want.x, 2e-5) << name;
+      EXPECT_NEAR(got.y, want.y, 2e-5) << name;
+      EXPECT_NEAR(got.z, want.z, 2e-5) << name;
+    }
+}
+
+TEST(VecMath, TransformedNormalsStayPerpendicularToTransformedTangents) {
+  for (const auto& [name, t] : linearCases()) {
+    const Vec3f e1 = normalize(Vec3f(1, 0.3f, -0.2f)), e2 = normalize(Vec3f(-0.1f, 1, 0.5f));
+    const Vec3f n = t.normal(cross(e1, e2));
+    const Vec3f a = t.vector(e1), b = t.vector(e2);
+    EXPECT_NEAR(dot(normalize(n), normalize(a)), 0, 1e-5) << name;
+    EXPECT_NEAR(dot(normalize(n), normalize(b)), 0, 1e-5) << name;
+  }
+}
+
+TEST(VecMath, TransformedNormalsAgreeWithTheWindingOfTransformedEdges) {
+  // cross(A e1, A e2) = cofactor(A) cross(e1, e2): the geometric normal of a transformed
+  // triangle, which a mirror flips, is the transformed normal, length and side included.
+  for (const auto& [name, t] : linearCases()) {
+    const Vec3f e1(0.7f, -0.2f, 0.4f), e2(0.1f, 0.9f, -0.3f);
+    const Vec3f winding = cross(t.vector(e1), t.vector(e2));
+    const Vec3f n = t.normal(cross(e1, e2));
+    EXPECT_GT(dot(n, winding), 0) << name;
+    EXPECT_NEAR(length(n - winding), 0, 1e-5f * length(winding)) << name;
+  }
+  // Mirrored in x, the face with edges y, z (normal x) gets edges y, z still: its winding
+  // normal stays +x, where A^-T alone would give -x; a face with normal y (edges z, x) gets
+  // edges z, -x and normal -y.
+  const Transform mirror = Transform::scale({-1, 1, 1});
+  EXPECT_EQ(mirror.normal({1, 0, 0}), Vec3f(1, 0, 0));
+  EXPECT_EQ(mirror.normal({0, 1, 0}), Vec3f(0, -1, 0));
+}
+
+TEST(VecMath, AxisReachBoundsEveryUnitVector) {
+  SampleStream stream(5, 1, 9);
+  uint32_t d = 0;
+  for (const auto& [name, t] : linearCases()) {
+    const Vec3f reach = t.axisReach();
+    for (int k = 0; k < 200; ++k) {
+      const Vec3f v = normalize(Vec3f(stream.uniform(d++) - 0.5f, stream.uniform(d++) - 0.5f, stream.uniform(d++) - 0.5f));
+      const Vec3f w = abs(t.vector(v));
+      for (int a = 0; a < 3; ++a) EXPECT_LE(w[a], reach[a] * (1 + 1e-6f)) << name;
+    }
+  }
+  // x' = x + y + z: unit columns, yet (1,1,1)/sqrt(3) reaches sqrt(3) along x.
+  const Transform t = shear(1, 1, 0);
+  EXPECT_NEAR(t.vector(normalize(Vec3f(1, 1, 1))).x, std::sqrt(3.f), 1e-5);
+  EXPECT_NEAR(t.axisReach().x, std::sqrt(3.f), 1e-5);
 }
 
 TEST(VecMath, TransformedBoundsContainTransformedCorners) {

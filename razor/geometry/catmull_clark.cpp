@@ -959,14 +959,9 @@ Bounds3f catmullClarkWorldBounds(const CatmullClarkMesh& mesh, int patch, const 
                                  const Displacement* displacement) {
   Bounds3f b = mesh.patchBounds(patch, toWorld);
   if (displacement && displacement->kind != Displacement::Kind::None) {
-    float stretch = 0;
-    for (int a = 0; a < 3; ++a) {
-      Vec3f axis(0.f);
-      axis[a] = 1;
-      stretch = std::max(stretch, length(toWorld.vector(axis)));
-    }
-    const float pad = std::abs(displacement->amplitude) * stretch;
-    b = Bounds3f(b.lower - Vec3f(pad), b.upper + Vec3f(pad));
+    // Per axis, as PlanarPatch::worldBounds: a shear reaches further than any axis stretches.
+    const Vec3f pad = toWorld.axisReach() * std::abs(displacement->amplitude);
+    b = Bounds3f(b.lower - pad, b.upper + pad);
   }
   return b.conservative();
 }

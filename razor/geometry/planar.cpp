@@ -47,16 +47,10 @@ Bounds3f PlanarPatch::worldBounds() const {
   Bounds3f b;
   for (Vec3f w : world) b.extend(w);
   if (displacement) {
-    // |height| <= amplitude along a unit object normal; scale it into world units by the
-    // transform's largest axis stretch.
-    float stretch = 0;
-    for (int a = 0; a < 3; ++a) {
-      Vec3f axis(0.f);
-      axis[a] = 1;
-      stretch = std::max(stretch, length(toWorld->vector(axis)));
-    }
-    float pad = std::abs(displacement->amplitude) * stretch;
-    b = Bounds3f(b.lower - Vec3f(pad), b.upper + Vec3f(pad));
+    // |height| <= amplitude along a unit object normal, moved into world space per axis by
+    // the transform's reach (a shear reaches further than any one axis stretches).
+    const Vec3f pad = toWorld->axisReach() * std::abs(displacement->amplitude);
+    b = Bounds3f(b.lower - pad, b.upper + pad);
   }
   return b.conservative();
 }
