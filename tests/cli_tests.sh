@@ -35,5 +35,47 @@ expect 1 "truncated.json" "$razor" render "$tmp/truncated.json" --out "$tmp/x.ex
 expect 0 "" "$razor" generate shadow_wall --size 1 --out "$tmp/exported"
 expect 0 "base_patches" "$razor" info "$tmp/exported/scene.json"
 
+
+# Issue 14, bad input: sizes a user sets are checked before anything is allocated.
+expect 1 "film 32768x32768 has 1073741824 pixels, over the limit of 268435456" \
+  "$razor" render courtyard --size 1 --width 32768 --height 32768 --quiet --out "$tmp/huge.exr"
+[ ! -e "$tmp/huge.exr" ] || { echo "FAIL: a refused film left its --out file"; failures=$((failures + 1)); }
+mkdir -p "$tmp/hugeface"
+python3 -c 'import sys; sys.stdout.write("v 0 0 0\nv 1 0 0\nv 0 1 0\nf" + " 1 2 3" * 3333334 + "\n")' > "$tmp/hugeface/face.obj"
+cat > "$tmp/hugeface/scene.json" <<'JSON'
+{"nodes": [{"name": "fan", "mesh": {"file": "face.obj"}}], "lights": [{"type": "point", "position": [0, 0, 3]}]}
+JSON
+expect 1 "face.obj:4: a face of 10000002 vertices is over the limit of 65535" \
+  "$razor" render "$tmp/hugeface/scene.json" --width 8 --height 8 --quiet --out "$tmp/face.exr"
+[ ! -e "$tmp/face.exr" ] || { echo "FAIL: a refused face left its --out file"; failures=$((failures + 1)); }
+
+# Outputs appear only when the whole run succeeded: a --stats path that cannot be written
+# leaves no --out or --png file (and no temporaries) behind.
+expect 1 "--stats '$tmp/no/such/dir/s.json': the directory '$tmp/no/such/dir' does not exist" \
+  "$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --quiet --out "$tmp/kept.exr" \
+  --png "$tmp/kept.png" --stats "$tmp/no/such/dir/s.json"
+expect 1 "is a directory" "$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --quiet \
+  --out "$tmp/kept.exr" --stats "$tmp"
+[ ! -e "$tmp/kept.exr" ] && [ ! -e "$tmp/kept.png" ] || { echo "FAIL: a failed --stats left --out/--png behind"; failures=$((failures + 1)); }
+! ls -A "$tmp" | grep -q razor- || { echo "FAIL: temporaries left: $(ls -A "$tmp")"; failures=$((failures + 1)); }
+expect 0 "" "$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --quiet --frames 0:1 \
+  --out "$tmp/staged.exr" --stats "$tmp/staged.json"
+[ -s "$tmp/staged.0000.exr" ] && [ -s "$tmp/staged.0001.exr" ] && [ -s "$tmp/staged.json" ] &&
+  ! ls -A "$tmp" | grep -q razor- || { echo "FAIL: staged outputs not moved into place"; failures=$((failures + 1)); }
+
+# Issue 14, effects: counts of 0 mean no rays (the effect off), not a floor of one.
+expect 0 "0: none, ambient occlusion off" "$razor" render --help
+expect 0 "" "$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --quiet --ao-rays 0 \
+  --shadow-rays 0 --stats "$tmp/zero.json"
+python3 - "$tmp/zero.json" <<'PY' || { echo "FAIL: --ao-rays 0 / --shadow-rays 0 cast rays"; failures=$((failures + 1)); }
+import json, sys
+run = json.load(open(sys.argv[1]))
+assert run["ao_rays"] == 0 and run["shadow_rays"] == 0, (run["ao_rays"], run["shadow_rays"])
+assert "ambient_occlusion" not in run["effects"] and "soft_shadows" not in run["effects"], run["effects"]
+rays = run["frames"][0]["rays"]
+assert rays["camera"] > 0 and rays["ambient_occlusion"] == 0 and rays["area_shadow"] == 0, rays
+PY
+expect 105 "--ao-rays" "$razor" render courtyard --ao-rays -1 --out "$tmp/x.exr"
+
 if [ "$failures" -ne 0 ]; then echo "$failures CLI checks failed"; exit 1; fi
 echo "all CLI checks passed"

@@ -1,7 +1,9 @@
 // The `razor` command line: render a scene (one frame or an animation in one process), print
 // facts about a scene, export a generated scene, print the version and switches.
 #include <CLI/CLI.hpp>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <regex>
@@ -10,6 +12,7 @@
 #include "razor/core/error.h"
 #include "razor/render/report.h"
 #include "razor/render/renderer.h"
+#include "razor/render/staged_outputs.h"
 #include "razor/scene/generators.h"
 #include "razor/scene/scene_file.h"
 
@@ -59,6 +62,16 @@ std::string framePath(const std::string& path, int frame, bool many) {
   return path.substr(0, dot) + "." + number + path.substr(dot);
 }
 
+// Writes the stats JSON to `path`, checking the stream after the last byte (a full disk fails
+// at the flush, not the open).
+void writeStats(const nlohmann::json& json, const std::string& path, const std::string& finalPath) {
+  std::ofstream stats(path);
+  if (!stats) throw Error("--stats '{}': cannot write the file ({})", finalPath, std::strerror(errno));
+  stats << json.dump(2) << "\n";
+  stats.close();
+  if (!stats) throw Error("--stats '{}': writing the file failed ({})", finalPath, std::strerror(errno));
+}
+
 int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::string& out,
               const std::string& png, const std::string& statsPath, const std::string& frames,
               int frame, bool quiet) {
@@ -67,13 +80,22 @@ int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::stri
   if (!frames.empty()) std::tie(first, last) = parseFrames(frames, scene.frameCount);
   else if (frame >= 0) std::tie(first, last) = parseFrames(std::to_string(frame), scene.frameCount);
   options.progress = !quiet;
+  // Every output is staged: written under a temporary name, renamed into place only when the
+  // whole run has succeeded (StagedOutputs). Their directories are checked before rendering.
+  StagedOutputs outputs;
+  const bool many = last > first;
+  std::vector<std::string> outFiles, pngFiles;
+  for (int f = first; f <= last; ++f) {
+    if (!out.empty()) outFiles.push_back(outputs.stage(framePath(out, f, many), "--out"));
+    if (!png.empty()) pngFiles.push_back(outputs.stage(framePath(png, f, many), "--png"));
+  }
+  const std::string statsFile = statsPath.empty() ? "" : outputs.stage(statsPath, "--stats");
   Renderer renderer(scene, options);
   std::vector<FrameStats> records;
   for (int f = first; f <= last; ++f) {
     FrameResult result = renderer.render(f);
-    const bool many = last > first;
-    if (!out.empty()) writeImage(result.image, framePath(out, f, many));
-    if (!png.empty()) writeImage(result.image, framePath(png, f, many));
+    if (!out.empty()) writeImage(result.image, outFiles[size_t(f - first)], framePath(out, f, many));
+    if (!png.empty()) writeImage(result.image, pngFiles[size_t(f - first)], framePath(png, f, many));
     if (result.stats.nanPixels > 0)
       std::fprintf(stderr, "razor: warning: frame %d had %llu non-finite pixels (written as black)\n", f,
                    (unsigned long long)result.stats.nanPixels);
@@ -83,12 +105,11 @@ int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::stri
                    (unsigned long long)result.stats.counters.totalRays(), (unsigned long long)result.stats.micropolygons);
     records.push_back(result.stats);
   }
-  if (!statsPath.empty()) {
-    std::ofstream stats(statsPath);
-    if (!stats) throw Error("cannot write stats file '{}'", statsPath);
-    stats << runJson(scene.name.empty() ? sceneArgs.scene : scene.name, sceneArgs.size, sceneArgs.seed,
-                     renderer.settings(), records).dump(2) << "\n";
-  }
+  if (!statsPath.empty())
+    writeStats(runJson(scene.name.empty() ? sceneArgs.scene : scene.name, sceneArgs.size, sceneArgs.seed,
+                       renderer.settings(), records),
+               statsFile, statsPath);
+  outputs.commit();
   return 0;
 }
 
@@ -147,10 +168,13 @@ int main(int argc, char** argv) {
   render->add_option("--micropolygon-pixels", options.micropolygonPixels,
                      "micropolygon edge target in pixels (default: the scene's, else the quality's)")
       ->check(CLI::Range(0.01, 10000.0));
-  render->add_option("--shadow-rays", options.shadowRays, "shadow rays per sample per area light (default: scene, else quality)")
-      ->check(CLI::Range(1, 4096));
-  render->add_option("--ao-rays", options.aoRays, "ambient occlusion rays per sample (default: scene, else quality)")
-      ->check(CLI::Range(1, 4096));
+  int shadowRays = -1, aoRays = -1;  // -1: not given
+  render->add_option("--shadow-rays", shadowRays,
+                     "shadow rays per sample per area light, 0..4096; 0: none, soft shadows off (default: scene, else quality)")
+      ->check(CLI::Range(0, 4096));
+  render->add_option("--ao-rays", aoRays,
+                     "ambient occlusion rays per sample, 0..4096; 0: none, ambient occlusion off (default: scene, else quality)")
+      ->check(CLI::Range(0, 4096));
   render->add_option("--geometric-error-probes", options.geometricErrorProbes,
                      "measure geometric error against a finer tessellation with N x N probe rays (stats JSON)")
       ->check(CLI::Range(1, 4096));
@@ -187,6 +211,8 @@ int main(int argc, char** argv) {
         if (crop.size() != 4) throw Error("--crop: expected X,Y,W,H (four integers), got {} values", crop.size());
         std::copy(crop.begin(), crop.end(), options.crop.begin());
       }
+      if (shadowRays >= 0) options.shadowRays = shadowRays;
+      if (aoRays >= 0) options.aoRays = aoRays;
       return runRender(renderScene, options, out, png, stats, frames, frame, quiet);
     }
     if (*info) return runInfo(infoScene);

@@ -116,6 +116,8 @@ struct FrameStats {
 
 // The process's peak resident set size, in bytes (getrusage).
 uint64_t peakResidentBytes();
+// Memory the process can still allocate without swapping, in bytes (/proc/meminfo MemAvailable).
+uint64_t availableMemoryBytes();
 // CPU model name and logical core count of this machine.
 std::string cpuModelName();
 int logicalCores();

@@ -17,15 +17,34 @@ bool* effectFlag(EffectSet& e, const std::string& name) {
   if (name == "depth_of_field") return &e.depthOfField;
   return nullptr;
 }
+
+// Materials of meshes that some node instances: only these can reach a shading point.
+std::vector<bool> materialsInUse(const Scene& scene) {
+  std::vector<bool> used(scene.materials.size(), false);
+  for (const SceneNode& n : scene.nodes) {
+    if (n.mesh < 0 || n.mesh >= int(scene.meshes.size())) continue;
+    const int m = scene.meshes[size_t(n.mesh)].material;
+    if (m >= 0 && m < int(used.size())) used[size_t(m)] = true;
+  }
+  return used;
+}
 }  // namespace
+
+bool lightEmits(const QuadLight& light) { return maxComponent(light.radiance) > 0 && light.area() > 0; }
+bool lightEmits(const PointLight& light) { return maxComponent(light.intensity) > 0; }
 
 EffectSet EffectSet::fromScene(const Scene& scene) {
   EffectSet e;
-  e.softShadows = !scene.quadLights.empty();
-  e.hardShadows = !scene.pointLights.empty();
+  // A light that emits nothing (zero radiance, or a quad of zero area) adds nothing to any
+  // pixel: it is no effect and casts no rays.
+  for (const QuadLight& l : scene.quadLights) e.softShadows |= lightEmits(l);
+  for (const PointLight& l : scene.pointLights) e.hardShadows |= lightEmits(l);
   e.ambientOcclusion = maxComponent(scene.settings.background) > 0;
   e.depthOfField = scene.camera.aperture > 0;
-  for (const Material& m : scene.materials) {
+  const std::vector<bool> used = materialsInUse(scene);
+  for (size_t i = 0; i < scene.materials.size(); ++i) {
+    if (!used[i]) continue;  // a material no instanced mesh uses turns nothing on
+    const Material& m = scene.materials[i];
     e.mirror |= m.type == MaterialType::Mirror;
     e.glossy |= m.type == MaterialType::Schlick;
     e.textures |= !m.texture.empty();

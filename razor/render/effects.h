@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "razor/scene/scene.h"
 
@@ -24,6 +25,11 @@ struct EffectSet {
   bool anyShadows() const { return softShadows || hardShadows; }
   std::string describe() const;  // "soft_shadows mirror ..."
 };
+
+// Whether a light adds anything: positive radiance over a positive area, positive intensity.
+// Lights that do not are skipped (no shadow rays) and turn no effect on.
+bool lightEmits(const QuadLight& light);
+bool lightEmits(const PointLight& light);
 
 // The effect names the scene file's render.effects may switch.
 inline constexpr const char* kEffectNames[] = {"soft_shadows", "hard_shadows", "ambient_occlusion",

@@ -14,6 +14,22 @@ Vec3f Image::mean() const {
   return {float(r / n), float(g / n), float(b / n)};
 }
 
+uint64_t filmBytes(int width, int height, int images) {
+  return uint64_t(std::max(0, width)) * uint64_t(std::max(0, height)) * uint64_t(std::max(0, images)) * sizeof(Vec3f);
+}
+
+void checkFilmSize(int width, int height, int images, const std::string& source, uint64_t availableBytes) {
+  const uint64_t pixels = uint64_t(std::max(0, width)) * uint64_t(std::max(0, height));
+  const uint64_t bytes = filmBytes(width, height, images);
+  constexpr double kGiB = 1024.0 * 1024 * 1024;
+  if (pixels > kMaxFilmPixels)
+    throw Error("{}: film {}x{} has {} pixels, over the limit of {} (16384 x 16384); its images would need {:.1f} GiB",
+                source, width, height, pixels, kMaxFilmPixels, bytes / kGiB);
+  if (bytes > availableBytes)
+    throw Error("{}: film {}x{} needs {:.1f} GiB for its images ({} RGB float buffers), more than the {:.1f} GiB of "
+                "memory available", source, width, height, bytes / kGiB, images, availableBytes / kGiB);
+}
+
 static bool isLinearFormat(const std::string& path) {
   auto dot = path.rfind('.');
   std::string ext = dot == std::string::npos ? "" : path.substr(dot + 1);
@@ -21,7 +37,7 @@ static bool isLinearFormat(const std::string& path) {
   return ext == "exr" || ext == "hdr" || ext == "tif" || ext == "tiff";
 }
 
-void writeImage(const Image& image, const std::string& path) {
+void writeImage(const Image& image, const std::string& path, const std::string& shownPath) {
   namespace oiio = OIIO;
   oiio::ImageSpec spec(image.width, image.height, 3, oiio::TypeDesc::FLOAT);
   oiio::ImageBuf buf(spec, const_cast<Vec3f*>(image.pixels.data()));
@@ -32,7 +48,7 @@ void writeImage(const Image& image, const std::string& path) {
     out = oiio::ImageBufAlgo::colorconvert(buf, "linear", "sRGB");
     out.set_write_format(oiio::TypeDesc::UINT8);
   }
-  if (!out.write(path)) throw Error("cannot write image '{}': {}", path, out.geterror());
+  if (!out.write(path)) throw Error("cannot write image '{}': {}", shownPath.empty() ? path : shownPath, out.geterror());
 }
 
 Image readImage(const std::string& path) {

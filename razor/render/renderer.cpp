@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <optional>
 #include <thread>
+#include <utility>
 
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
@@ -183,17 +184,24 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
                   settings_.width, settings_.height);
     settings_.cropX = cx, settings_.cropY = cy, settings_.cropWidth = cw, settings_.cropHeight = ch;
   }
+  // Memory before allocation: the frame's image, a second one for --repeat-trace, and the two
+  // the image writer makes (its copy, and the sRGB conversion of a PNG).
+  const std::string filmSource = options.width > 0 || options.height > 0 ? std::string("--width/--height")
+                                 : scene.sourcePath.empty()             ? std::string("the scene's film")
+                                                                        : "film of " + scene.sourcePath;
+  checkFilmSize(settings_.cropWidth, settings_.cropHeight, options.repeatTrace ? 4 : 3, filmSource,
+                availableMemoryBytes());
   settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
                               : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
                                                                : q.samplesPerPixel;
   if (settings_.samplesPerPixel > 65536) throw Error("samples per pixel {} is out of range (1..65536)", settings_.samplesPerPixel);
-  settings_.shadowRays = options.shadowRays > 0           ? options.shadowRays
+  // An explicit count wins, 0 included (that effect off); the scene file's 0 means "the preset".
+  settings_.shadowRays = options.shadowRays        ? *options.shadowRays
                          : scene.settings.shadowRays > 0 ? scene.settings.shadowRays
                                                          : q.shadowRaysPerLight;
-  settings_.aoRays = options.aoRays > 0 ? options.aoRays : scene.settings.aoRays > 0 ? scene.settings.aoRays : q.aoRays;
-  if (options.shadowRays < 0 || options.shadowRays > 4096 || options.aoRays < 0 || options.aoRays > 4096)
-    throw Error("shadow rays {} / ambient occlusion rays {} per sample are out of range (1..4096)", options.shadowRays,
-                options.aoRays);
+  settings_.aoRays = options.aoRays ? *options.aoRays : scene.settings.aoRays > 0 ? scene.settings.aoRays : q.aoRays;
+  for (auto [count, name] : {std::pair{options.shadowRays, "--shadow-rays"}, std::pair{options.aoRays, "--ao-rays"}})
+    if (count && (*count < 0 || *count > 4096)) throw Error("{} {} is out of range (0..4096)", name, *count);
   settings_.micropolygonPixels = options.micropolygonPixels > 0      ? options.micropolygonPixels
                                  : scene.settings.micropolygonPixels > 0 ? scene.settings.micropolygonPixels
                                                                          : q.micropolygonPixels;
@@ -207,6 +215,8 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   settings_.threads = options.threads > 0 ? options.threads : logicalCores();
   if (options.threads < 0 || options.threads > 1024) throw Error("--threads {} is out of range (1..1024)", options.threads);
   settings_.effects = EffectSet::fromScene(scene);
+  if (settings_.shadowRays == 0) settings_.effects.softShadows = false;
+  if (settings_.aoRays == 0) settings_.effects.ambientOcclusion = false;
   settings_.cameraPackets = options.cameraPackets.value_or(variantRayPackets());
   engine_ = makeFrameEngine();
   settings_.engine = engine_->name();
@@ -263,7 +273,7 @@ FrameResult Renderer::render(int frame) {
   stats.timeShade = renderSeconds - stats.timeTrace;
   if (options_.repeatTrace) {
     // The same pixels again over what the first pass built (nothing is discarded in between).
-    Image again(settings_.width, settings_.height);
+    Image again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
     ThreadCounters counters;
     Stopwatch retraceClock;
     arena.execute([&] { renderTiles(integrator, camera, frame, &again, &counters); });

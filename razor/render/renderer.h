@@ -28,7 +28,9 @@ struct RenderOptions {
   uint64_t seed = 0;
   bool progress = false;    // a progress bar on stderr for renders over a second
   float micropolygonPixels = 0;  // > 0: the micropolygon edge target, over the scene and preset
-  int shadowRays = 0, aoRays = 0;  // > 0: per sample (per area light), over the scene and preset
+  // Set: rays per sample (per area light) over the scene and preset; 0 casts none, switching
+  // soft shadows (area lights) or ambient occlusion off.
+  std::optional<int> shadowRays, aoRays;
   int geometricErrorProbes = 0;  // > 0: measure geometric error with N x N probes (lod_accuracy)
   // Render each frame's pixels a second time before its engine discards what the first pass
   // built; the second pass's time is FrameStats::timeRetrace (build ablation, paper 5.3).
@@ -50,7 +52,7 @@ struct ResolvedSettings {
   const QualityPreset* quality = nullptr;
   int width = 0, height = 0, samplesPerPixel = 1, threads = 1;
   int cropX = 0, cropY = 0, cropWidth = 0, cropHeight = 0;  // the pixels rendered
-  int shadowRays = 1, aoRays = 1;
+  int shadowRays = 1, aoRays = 1;  // 0: that effect is off
   float micropolygonPixels = 4;
   EffectSet effects;
   std::string engine;  // the visibility engine of this variant

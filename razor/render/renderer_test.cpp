@@ -7,7 +7,9 @@
 
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <utility>
 
 namespace razor {
 
@@ -129,6 +131,217 @@ TEST(Effects, ASceneWithoutLightsCastsNoShadowRays) {
   EXPECT_EQ(r.stats.counters.rays[size_t(RayType::PointShadow)], 0u);
   EXPECT_EQ(r.stats.counters.rays[size_t(RayType::Reflection)], 0u);
   EXPECT_EQ(r.stats.counters.rays[size_t(RayType::Camera)], 32u * 32);
+}
+
+// A Lambertian quad (albedo rho, side 4, in object z = 0 facing +z) placed by `place` on a
+// node, or the same quad with its corners already in world space (placeInWorld: the node is the
+// identity), lit by a point light of intensity I; the camera looks at the quad's centre along
+// its world normal through a narrow field, so the image is the radiance near that one point.
+struct PlacedPlane {
+  Scene scene;
+  Vec3f centre, normal, light;
+};
+
+PlacedPlane placedPlane(const Transform& place, bool placeInWorld, SubdivisionScheme scheme, float rho, float I) {
+  PlacedPlane p;
+  Scene& scene = p.scene;
+  Material m;
+  m.albedo = Vec3f(rho);
+  scene.addMaterial(m);
+  std::array<Vec3f, 4> corners{{{-2, -2, 0}, {2, -2, 0}, {2, 2, 0}, {-2, 2, 0}}};
+  if (placeInWorld)
+    for (Vec3f& c : corners) c = place.point(c);
+  Mesh mesh = quadMesh("plane", corners);
+  mesh.scheme = scheme;
+  scene.addNode(Scene::kRoot, "plane", placeInWorld ? Transform() : place, scene.addMesh(mesh));
+  // The world normal from the placed corners' winding, not from Transform::normal.
+  const Vec3f origin = place.point({-2, -2, 0});
+  p.centre = place.point({0, 0, 0});
+  p.normal = normalize(cross(place.point({2, -2, 0}) - origin, place.point({-2, 2, 0}) - origin));
+  // The light off to one side: a normal turned the wrong way by the rotation sees it at another
+  // angle (or not at all).
+  Vec3f side, up;
+  coordinateSystem(p.normal, &side, &up);
+  p.light = p.centre + p.normal * 1.5f + side * 1.2f + up * 0.4f;
+  scene.pointLights.push_back({p.light, Vec3f(I)});
+  scene.camera.eye = p.centre + p.normal * 3.f;
+  scene.camera.target = p.centre;
+  scene.camera.up = std::abs(p.normal.y) < 0.9f ? Vec3f(0, 1, 0) : Vec3f(1, 0, 0);
+  scene.camera.fovYDegrees = 1;  // +-0.026 around the centre
+  scene.film = {16, 16, 4};
+  scene.updateWorld();
+  return p;
+}
+
+// Lambert under a point light: rho / pi * I * cos / r^2 at the centre.
+double pointLitRadiance(const PlacedPlane& p, double rho, double I) {
+  const Vec3f toLight = p.light - p.centre;
+  const double r2 = dot(toLight, toLight);
+  return rho / kPi * I * std::max(0.f, dot(p.normal, normalize(toLight))) / r2;
+}
+
+// Issue 14: Transform::normal turned rotated normals the wrong way (adj(A) n instead of the
+// cofactor matrix times n): a wall rotated 40 degrees about y rendered black. A plane under a
+// node rotation, about y and about a skewed axis, with a shear and a mirror, renders the
+// closed form and the image of the same plane given in world coordinates, for both schemes.
+TEST(AnalyticRender, APlaneUnderANodeTransformMatchesTheClosedFormAndWorldCoordinates) {
+  Transform shear;
+  shear.m[0][1] = 0.6f;
+  shear.m[1][2] = -0.3f;
+  const std::pair<const char*, Transform> places[] = {
+      {"rotate 40 about y", Transform::translate({0.5f, 1, -2}) * Transform::rotate(40, {0, 1, 0})},
+      {"rotate 65 about (1,2,-0.5)", Transform::translate({-1, 0.3f, 0.7f}) * Transform::rotate(65, {1, 2, -0.5f})},
+      {"rotate * shear * scale", Transform::rotate(-50, {0.3f, 1, 0.2f}) * shear * Transform::scale({1.5f, 0.7f, 2})},
+      {"mirror * rotate", Transform::scale({-1, 1, 1}) * Transform::rotate(30, {1, 0, 1})},
+  };
+  const float rho = 0.6f, I = 5;
+  for (const auto& [name, place] : places)
+    for (SubdivisionScheme scheme : {SubdivisionScheme::Bilinear, SubdivisionScheme::CatmullClark}) {
+      SCOPED_TRACE(testing::Message() << name << ", " << schemeName(scheme));
+      RenderOptions options;
+      options.threads = 2;
+      PlacedPlane node = placedPlane(place, false, scheme, rho, I);
+      PlacedPlane world = placedPlane(place, true, scheme, rho, I);
+      const double expected = pointLitRadiance(node, rho, I);
+      ASSERT_GT(expected, 0.05);
+      const float rendered = Renderer(node.scene, options).render(0).image.mean().x;
+      const float reference = Renderer(world.scene, options).render(0).image.mean().x;
+      // Across the +-0.026 window cos / r^2 varies linearly to well under 0.1%.
+      EXPECT_NEAR(rendered, expected, 2e-3 * expected);
+      EXPECT_NEAR(reference, expected, 2e-3 * expected);
+      EXPECT_NEAR(rendered, reference, 1e-3 * expected);
+      std::printf("[ radiometry ] %s %s: node transform %.6f, world coordinates %.6f, closed form %.6f\n", name,
+                  schemeName(scheme), rendered, reference, expected);
+    }
+}
+
+// Issue 14: lights that emit nothing still cast all their shadow rays.
+TEST(Effects, LightsThatEmitNothingCastNoRaysAndAreNoEffect) {
+  RenderOptions options;
+  options.threads = 1;
+  options.samplesPerPixel = 1;
+  Scene dark = planeUnderLight(0.5f, 0, 1, 1);  // radiance 0
+  dark.pointLights.push_back({{0, 0, 2}, Vec3f(0.f)});
+  EXPECT_FALSE(EffectSet::fromScene(dark).softShadows);
+  EXPECT_FALSE(EffectSet::fromScene(dark).hardShadows);
+  FrameResult r = Renderer(dark, options).render(0);
+  EXPECT_EQ(r.stats.counters.rays[size_t(RayType::AreaShadow)], 0u);
+  EXPECT_EQ(r.stats.counters.rays[size_t(RayType::PointShadow)], 0u);
+  EXPECT_EQ(r.image.mean().x, 0.f);
+  // A quad of zero area (parallel edges) beside a real light: only the real one's rays.
+  Scene mixed = planeUnderLight(0.5f, 10, 1, 1);
+  const FrameResult alone = Renderer(mixed, options).render(0);
+  mixed.quadLights.push_back({{0, 0, 1}, {1, 0, 0}, {2, 0, 0}, Vec3f(10.f)});
+  ASSERT_EQ(mixed.quadLights.back().area(), 0.f);
+  const FrameResult both = Renderer(mixed, options).render(0);
+  EXPECT_EQ(both.stats.counters.rays[size_t(RayType::AreaShadow)], 32u * 32 * 64);
+  EXPECT_EQ(both.stats.counters.rays[size_t(RayType::AreaShadow)], alone.stats.counters.rays[size_t(RayType::AreaShadow)]);
+  EXPECT_EQ(both.image.mean().x, alone.image.mean().x);
+}
+
+// Issue 14: a material no mesh uses turned its effect on.
+TEST(Effects, MaterialsNoInstancedMeshUsesTurnNothingOn) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  Material mirror, glossy, displaced;
+  mirror.type = MaterialType::Mirror;
+  glossy.type = MaterialType::Schlick;
+  displaced.displacement = {Displacement::Kind::Waves, 0.1f, 2, ""};
+  scene.addMaterial(mirror);
+  const int glossyId = scene.addMaterial(glossy);
+  scene.addMaterial(displaced);
+  EffectSet e = EffectSet::fromScene(scene);
+  EXPECT_FALSE(e.mirror);
+  EXPECT_FALSE(e.glossy);
+  EXPECT_FALSE(e.displacement);
+  // A mesh uses the glossy material, but no node instances the mesh: still nothing.
+  Mesh unplaced = quadMesh("unplaced", {{{-1, -1, 0.2f}, {1, -1, 0.2f}, {1, 1, 0.2f}, {-1, 1, 0.2f}}});
+  unplaced.material = glossyId;
+  const int mesh = scene.addMesh(unplaced);
+  EXPECT_FALSE(EffectSet::fromScene(scene).glossy);
+  scene.addNode(Scene::kRoot, "placed", {}, mesh);
+  e = EffectSet::fromScene(scene);
+  EXPECT_TRUE(e.glossy);
+  EXPECT_FALSE(e.mirror);
+  EXPECT_EQ(e.describe(), "soft_shadows glossy");
+}
+
+// Issue 14: with glossy off, the Schlick diffuse kept its (1 - F). Glossy off means the
+// material is its diffuse base alone: the image of the plain Lambertian material, bit for bit.
+TEST(Effects, GlossyOffLeavesThePlainLambertTerm) {
+  auto render = [](MaterialType type, bool glossy) {
+    Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+    scene.materials[0].type = type;
+    scene.materials[0].reflectance = Vec3f(0.3f);  // Schlick's R0
+    scene.settings.effects = {{"glossy", glossy}};
+    RenderOptions options;
+    options.threads = 1;
+    options.samplesPerPixel = 1;
+    return Renderer(scene, options).render(0);
+  };
+  const FrameResult lambert = render(MaterialType::Diffuse, true);
+  const FrameResult off = render(MaterialType::Schlick, false);
+  const FrameResult on = render(MaterialType::Schlick, true);
+  ASSERT_EQ(off.image.pixels.size(), lambert.image.pixels.size());
+  EXPECT_EQ(std::memcmp(off.image.pixels.data(), lambert.image.pixels.data(), off.image.pixels.size() * sizeof(Vec3f)), 0);
+  EXPECT_EQ(off.stats.counters.rays[size_t(RayType::Reflection)], 0u);
+  // On, the coat takes (1 - F) >= 0.7 of the diffuse and reflects the black background.
+  EXPECT_GT(on.stats.counters.rays[size_t(RayType::Reflection)], 0u);
+  EXPECT_LT(on.image.mean().x, 0.71f * lambert.image.mean().x);
+  EXPECT_GT(on.image.mean().x, 0.5f * lambert.image.mean().x);
+}
+
+// Issue 14: --ao-rays 0 was floored to one ray. An explicit 0 casts none and switches the
+// effect off (--shadow-rays 0: soft shadows); the scene file's 0 still means "the preset".
+TEST(Effects, ZeroRayCountsCastNoRays) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  scene.settings.background = Vec3f(0.2f);  // a sky: ambient occlusion on
+  scene.settings.shadowRays = 0;
+  RenderOptions options;
+  options.threads = 1;
+  options.samplesPerPixel = 1;
+  options.quality = "fast";
+  auto rays = [](const FrameResult& r, RayType t) { return r.stats.counters.rays[size_t(t)]; };
+  const FrameResult preset = Renderer(scene, options).render(0);
+  EXPECT_EQ(rays(preset, RayType::AmbientOcclusion), 32u * 32 * 2);  // fast: 2 AO rays
+  EXPECT_EQ(rays(preset, RayType::AreaShadow), 32u * 32 * 1);
+  options.aoRays = 0;
+  Renderer noAo(scene, options);
+  EXPECT_FALSE(noAo.settings().effects.ambientOcclusion);
+  const FrameResult a = noAo.render(0);
+  EXPECT_EQ(rays(a, RayType::AmbientOcclusion), 0u);
+  EXPECT_EQ(rays(a, RayType::AreaShadow), 32u * 32);
+  options.shadowRays = 0;
+  Renderer none(scene, options);
+  EXPECT_FALSE(none.settings().effects.softShadows);
+  const FrameResult b = none.render(0);
+  EXPECT_EQ(rays(b, RayType::AreaShadow), 0u);
+  EXPECT_EQ(b.image.mean().x, 0.f);
+  options.aoRays = -1;
+  EXPECT_THROW(Renderer(scene, options), Error);
+  options.aoRays = 4097;
+  EXPECT_THROW(Renderer(scene, options), Error);
+}
+
+// Issue 14: a 32768 x 32768 film ended in std::bad_alloc. It is refused before anything is
+// allocated, naming where the size came from and the limit.
+TEST(Renderer, AFilmOverTheLimitIsRefusedBeforeAllocating) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  RenderOptions options;
+  options.width = options.height = 32768;
+  try {
+    Renderer renderer(scene, options);
+    ADD_FAILURE() << "a 32768 x 32768 film was accepted";
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("--width/--height: film 32768x32768 has 1073741824 pixels, over the limit of 268435456"),
+              std::string::npos) << message;
+  }
+  // The memory check, with the memory available given.
+  EXPECT_NO_THROW(checkFilmSize(1000, 1000, 3, "f", 36'000'000));
+  EXPECT_THROW(checkFilmSize(1000, 1000, 3, "f", 35'999'999), Error);
+  EXPECT_EQ(filmBytes(16384, 16384, 3), 16384ull * 16384 * 36);
+  options.width = options.height = 64;
+  EXPECT_NO_THROW(Renderer(scene, options));
 }
 
 TEST(Renderer, AnimationRebuildsEachFrameFromTheSceneGraph) {

@@ -184,7 +184,9 @@ class ObjScanner {
   void scanFace(const std::vector<std::string_view>& tokens) {
     const size_t size = tokens.size() - 1;
     if (size < 3) failAt(path_, line_, "a face needs at least 3 vertices, this one has {}", size);
-    if (size > size_t(std::numeric_limits<int>::max() / 2)) failAt(path_, line_, "the face is too large");
+    if (size > size_t(kMaxFaceVertices))
+      failAt(path_, line_, "a face of {} vertices is over the limit of {} (OpenSubdiv's largest face)", size,
+             kMaxFaceVertices);
     for (size_t k = 1; k < tokens.size(); ++k) {
       std::string_view parts[3];
       splitCorner(tokens[k], parts);

@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -36,6 +37,44 @@ const char* kCube =
     "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\nf 2 3 7 6\n";
 
 // Faces ---------------------------------------------------------------------------------------
+
+// Issue 14: a face of 1e7 vertices ended in "internal error: std::bad_alloc". Faces over
+// OpenSubdiv's limit are refused with their line; one at the limit still loads.
+TEST(ObjReader, RefusesAFaceOverTheFaceSizeLimitNamingItsLine) {
+  TempDir dir;
+  auto ngon = [](int n) {
+    std::string text = "# a fan\n";
+    for (int k = 0; k < n; ++k)
+      text += fmt::format("v {} {} 0\n", std::cos(2 * kPi * k / n), std::sin(2 * kPi * k / n));
+    text += "f";
+    for (int k = 1; k <= n; ++k) text += fmt::format(" {}", k);
+    return text + "\n";
+  };
+  const int over = kMaxFaceVertices + 1;
+  const std::string message = errorOf(dir, ngon(over));
+  EXPECT_NE(message.find(fmt::format("bad.obj:{}:", over + 2)), std::string::npos) << message;
+  EXPECT_NE(message.find(fmt::format("a face of {} vertices is over the limit of {}", over, kMaxFaceVertices)),
+            std::string::npos) << message;
+  const std::string path = dir.write("limit.obj", ngon(kMaxFaceVertices));
+  const Mesh mesh = readObj(path, SubdivisionScheme::Bilinear, "limit");
+  EXPECT_EQ(mesh.patches.size(), size_t(kMaxFaceVertices - 2));
+}
+
+TEST(Mesh, RefusesAFaceOverTheFaceSizeLimit) {
+  Mesh mesh;
+  mesh.name = "huge";
+  const int n = kMaxFaceVertices + 1;
+  for (int k = 0; k < n; ++k) mesh.restPositions.push_back({std::cos(2 * kPi * k / n), std::sin(2 * kPi * k / n), 0});
+  mesh.faceVertexCounts = {n};
+  for (int k = 0; k < n; ++k) mesh.faceVertexIndices.push_back(k);
+  try {
+    mesh.finalize();
+    ADD_FAILURE() << "a face of " << n << " vertices loaded";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(fmt::format("face 0 has {} vertices, over the limit of {}", n, kMaxFaceVertices)),
+              std::string::npos) << e.what();
+  }
+}
 
 TEST(ObjReader, KeepsQuadsTrianglesAndNgons) {
   TempDir dir;

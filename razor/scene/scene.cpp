@@ -40,6 +40,9 @@ void Mesh::finalize() {
   for (size_t f = 0; f < faceVertexCounts.size(); ++f) {
     const int n = faceVertexCounts[f];
     if (n < 3) throw Error("mesh '{}' ({}): face {} has {} vertices (at least 3 needed)", name, sourceFile, f, n);
+    if (n > kMaxFaceVertices)
+      throw Error("mesh '{}' ({}): face {} has {} vertices, over the limit of {} (OpenSubdiv's largest face)", name,
+                  sourceFile, f, n, kMaxFaceVertices);
     if (offset + n > faceVertexIndices.size())
       throw Error("mesh '{}': face {} runs past the index list", name, f);
     const int* idx = &faceVertexIndices[offset];

@@ -35,6 +35,12 @@ struct QuadPatch {
   int face;    // the source face
 };
 
+// The most vertices a face may have: OpenSubdiv's limit on face size and valence
+// (Bfr::Limits::MaxFaceSize(), 2^16 - 1; a Catmull-Clark n-gon's first refinement puts a vertex
+// of valence n at its centre). A bilinear n-gon fans into n - 2 base patches; a larger face is
+// far more likely a corrupt file than a model, and would otherwise end in bad_alloc.
+inline constexpr int kMaxFaceVertices = (1 << 16) - 1;
+
 struct Mesh {
   std::string name;
   std::string sourceFile;

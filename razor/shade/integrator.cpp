@@ -48,7 +48,8 @@ Integrator::Integrator(const Scene& scene, const Accelerator& accel, const Effec
     : scene_(scene), accel_(accel), effects_(effects), settings_(settings), maps_(scene, effects), phaseOne_(maps_) {
   shaded_.resize(scene.materials.size());
   for (size_t m = 0; m < shaded_.size(); ++m) shaded_[m] = maps_.hasAlbedo(int(m)) || maps_.hasBump(int(m));
-  // Strata as square as the count allows: n = x * y with x the largest divisor <= sqrt(n).
+  // Strata as square as the count allows: n = x * y with x the largest divisor <= sqrt(n)
+  // (0 rays: no strata; direct() then casts none).
   const int n = std::max(1, settings_.shadowRaysPerLight);
   shadowGridX_ = int(std::sqrt(float(n)));
   while (n % shadowGridX_) --shadowGridX_;
@@ -118,7 +119,9 @@ Vec3f Integrator::shade(const Ray& ray, const RayDifferential& diff, const Surfa
   if (m.type == MaterialType::Mirror) {
     diffuseWeight = Vec3f(0.f);
     specularWeight = m.reflectance;
-  } else if (m.type == MaterialType::Schlick) {
+  } else if (m.type == MaterialType::Schlick && effects_.glossy) {
+    // Glossy off leaves the diffuse base alone, the plain Lambertian albedo: the coat's
+    // reflection and the (1 - F) it takes from the base are one term, removed together.
     Vec3f f = schlickFresnel(m.reflectance, std::max(0.f, dot(n, wo)));
     diffuseWeight = sp.albedo * (Vec3f(1.f) - f);
     specularWeight = f;
@@ -163,10 +166,11 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f 
                          SampleStream& stream, ThreadCounters& counters) const {
   const Vec3f f = albedo * (1 / kPi);  // Lambertian BRDF
   Vec3f sum(0.f);
-  if (effects_.softShadows) {
+  if (effects_.softShadows && settings_.shadowRaysPerLight > 0) {
     const uint64_t start = cycleCount();
     const int count = shadowGridX_ * shadowGridY_;
     for (const QuadLight& light : scene_.quadLights) {
+      if (!lightEmits(light)) continue;  // adds nothing: no rays
       const Vec3f ln = light.normal();
       const float area = light.area();
       // The area-light pair: neighbouring samples one stratum apart on the light.
@@ -210,6 +214,7 @@ Vec3f Integrator::direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f 
     RayDifferential shadowDiff;  // towards a point: the footprint alone
     shadowDiff.originScale = footprint;
     for (const PointLight& light : scene_.pointLights) {
+      if (!lightEmits(light)) continue;
       Vec3f toLight = light.position - hit.position;
       const float dist2 = dot(toLight, toLight);
       if (!(dist2 > 0)) continue;
@@ -232,7 +237,8 @@ Vec3f Integrator::ambient(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f
                           SampleStream& stream, ThreadCounters& counters) const {
   // Diffuse reflection of a uniform sky of radiance B: albedo * B * (visible fraction, cosine
   // weighted), estimated with cosine-distributed rays.
-  const int count = std::max(1, settings_.aoRays);
+  const int count = settings_.aoRays;
+  if (count <= 0) return Vec3f(0.f);  // 0 rays: no ambient occlusion term
   int visible = 0;
   for (int first = 0; first < count; first += ShadowBatch::kSize) {
     ShadowBatch batch;  // one point's rays, as packets
