@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <set>
 #include <random>
@@ -27,6 +29,12 @@ Mesh stripMesh(int quads) {
   }
   m.finalize();
   return m;
+}
+
+// The undisplaced point (u, v) of a one-quad mesh's bilinear patch, in object space.
+Vec3f bilerpCorner(const Mesh& m, float u, float v) {
+  const auto& p = m.restPositions;
+  return (p[0] * (1 - u) + p[1] * u) * (1 - v) + (p[3] * (1 - u) + p[2] * u) * v;
 }
 
 struct Tessellated {
@@ -69,6 +77,40 @@ struct Key {
 };
 
 }  // namespace
+
+// A displaced patch's bounds hold every displaced vertex under a shear: x' = x + y + z moves
+// the unit normal (1,1,1)/sqrt(3) by sqrt(3) along x, past the largest column length (sqrt(2))
+// that padded the bounds before (issue 14's transform audit).
+TEST(PlanarPatch, DisplacedBoundsHoldEveryVertexUnderAShear) {
+  const Vec3f n = normalize(Vec3f(1, 1, 1));
+  Vec3f s, t;
+  coordinateSystem(n, &s, &t);
+  Mesh mesh;
+  mesh.name = "tilted";
+  mesh.restPositions = {s * -1.f + t * -1.f, s - t, s + t, t - s};
+  mesh.faceVertexCounts = {4};
+  mesh.faceVertexIndices = {0, 1, 2, 3};
+  mesh.finalize();
+  Material material;
+  material.displacement = {Displacement::Kind::Texture, 0.5f, 4, ""};  // a checker: height 0 or 0.5
+  Transform shear;
+  shear.m[0][1] = shear.m[0][2] = 1;
+  const PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[0], shear, material);
+  const Bounds3f bounds = patch.worldBounds();
+  PatchRates rates;
+  rates.nu = rates.nv = 16;
+  for (int& e : rates.edge) e = 16;
+  float reach = 0;
+  for (int j = 0; j <= 16; ++j)
+    for (int i = 0; i <= 16; ++i) {
+      Vec3f p, normal;
+      Vec2f uv;
+      planarVertex(patch, rates, i, j, &p, &normal, &uv);
+      EXPECT_TRUE(bounds.contains(p)) << i << "," << j;
+      reach = std::max(reach, std::abs(p.x - shear.point(bilerpCorner(mesh, i / 16.f, j / 16.f)).x));
+    }
+  EXPECT_GT(reach, 0.5f * std::sqrt(2.f));  // the shear reaches past the old pad
+}
 
 TEST(PlanarTessellation, EdgeRatesArePowersOfTwoThatMeetTheTarget) {
   for (float len : {0.01f, 0.9f, 1.f, 1.1f, 3.f, 17.f, 1000.f}) {

@@ -71,7 +71,7 @@ struct Mesh {
 
 struct Displacement {
   enum class Kind { None, Waves, Noise, Texture } kind = Kind::None;
-  float amplitude = 0;   // world units along the normal
+  float amplitude = 0;   // object units along the unit object normal (the node's transform scales it)
   float frequency = 1;   // cycles per unit of texture coordinate or world distance
   std::string texture;   // for Kind::Texture
 };
@@ -154,7 +154,7 @@ struct Deformation {
   enum class Kind { Wave, Bend } kind = Kind::Wave;
   int mesh = -1;
   Vec3f axis{0, 1, 0};     // Wave: displacement direction; Bend: the bend direction
-  float amplitude = 0;     // world units
+  float amplitude = 0;     // object units (the cage is deformed before the node's transform)
   float wavelength = 1;    // Wave: along x/z; Bend: height over which the bend grows
   float speed = 0.05f;     // phase (cycles) per frame
   Vec3f deform(Vec3f rest, float frame) const;

@@ -56,8 +56,10 @@ def render_razor(scene: Path, out_dir: Path, *, spp: int, seed: int, width: int 
     return np.array(mi.Bitmap(str(image)), dtype=np.float64)[..., :3]
 
 
-def render_mitsuba(scene: Path, *, spp: int, seed: int, width: int = SIZE, height: int = SIZE) -> np.ndarray:
-    loaded = mi.load_dict(mitsuba_scene.convert(scene, width=width, height=height, spp=spp))
+def render_mitsuba(scene: Path, *, spp: int, seed: int, width: int = SIZE, height: int = SIZE,
+                   shading_normals: str = "razor") -> np.ndarray:
+    loaded = mi.load_dict(mitsuba_scene.convert(scene, width=width, height=height, spp=spp,
+                                                shading_normals=shading_normals))
     return np.array(mi.render(loaded, seed=seed), dtype=np.float64)[..., :3]
 
 
@@ -324,6 +326,94 @@ def test_camera_orientation_matches_mitsuba(tmp_path):
     flipped = write_orientation_scene(tmp_path / "flipped", flip_light=True)
     assert render_razor(flipped, tmp_path / "out_flipped", spp=4, seed=1, **size).max() == 0
     assert render_mitsuba(flipped, spp=16, seed=1, **size).max() == 0
+
+
+# 4. a box under rotated, sheared and mirrored node transforms ------------------------------------
+
+# Issue 14: Transform::normal turned the normals of rotated meshes the wrong way (a rotated box
+# was 4% darker than Mitsuba, a wall rotated 40 degrees about y black). Each transform here is
+# a scene node's; the converter maps normals by its own M^-T (numpy), independently of Razor.
+def _rotation(degrees: float, axis) -> np.ndarray:
+    return mitsuba_scene._rotate(degrees, axis)[:3, :3]
+
+
+_SHEAR = np.array([[1, 0.5, -0.3], [0, 1, 0.4], [0, 0, 1]])
+BOX_PLACEMENTS = {
+    # transform: translate * rotate * scale, the scene file's pose
+    "rotated": {"transform": {"rotate": {"axis": [1, 2, -0.5], "degrees": 40}}},
+    "rotated_y40_scaled": {"transform": {"rotate": {"axis": [0, 1, 0], "degrees": 40}, "scale": [1.3, 0.7, 1]}},
+    # matrix: a shear between two rotations (3x4, row by row)
+    "sheared": {"matrix": np.hstack([_rotation(25, [0.3, 1, 0.2]) @ _SHEAR @ _rotation(-35, [1, 0, 1]),
+                                     np.zeros((3, 1))]).ravel().tolist()},
+    # a mirror (determinant < 0): winding flips, normals must follow
+    "mirrored": {"transform": {"rotate": {"axis": [0.2, 1, 0.3], "degrees": -30}, "scale": [-1, 1, 1]}},
+    "mirrored_sheared": {"matrix": np.hstack([np.diag([1, -1, 1]) @ _SHEAR @ _rotation(50, [1, 1, 0]),
+                                              np.zeros((3, 1))]).ravel().tolist()},
+}
+
+
+def write_box_scene(folder: Path, placement: dict) -> Path:
+    """A unit box (six quads wound outward) placed by `placement` on a node, over a floor, lit by
+    a quad light above and a point light beside it; the camera sees three of its faces, each at
+    its own angle to each light, so a normal turned the wrong way changes their radiance."""
+    folder.mkdir(parents=True, exist_ok=True)
+    corners = [(x, y, z) for z in (-0.5, 0.5) for y in (-0.5, 0.5) for x in (-0.5, 0.5)]
+    faces = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    write_obj(folder / "box.obj", corners, faces)
+    write_obj(folder / "floor.obj", [(-6, 0, -6), (-6, 0, 6), (6, 0, 6), (6, 0, -6)], [(0, 1, 2, 3)])
+    scene = {
+        "name": "transformed_box",
+        "camera": {"eye": [2.4, 1.9, 2.9], "target": [0, -0.1, 0], "up": [0, 1, 0], "fov": 38},
+        "film": {"width": SIZE, "height": SIZE},
+        "render": {"quality": "balanced", "shadow_rays": 4},
+        "materials": {"box": {"type": "diffuse", "albedo": [0.8, 0.7, 0.6]},
+                      "floor": {"type": "diffuse", "albedo": [0.4, 0.4, 0.4]}},
+        "lights": [
+            {"type": "quad", "corner": [-1.5, 3.5, -0.5], "edge0": [1, 0, 0], "edge1": [0, 0, 1],
+             "radiance": [12, 12, 12]},
+            {"type": "point", "position": [2.5, 1.2, -0.8], "intensity": [6, 6, 6]},
+        ],
+        "nodes": [
+            {"name": "floor", "transform": {"translate": [0, -1.2, 0]}, "mesh": {"file": "floor.obj", "material": "floor"}},
+            {"name": "box", **placement, "mesh": {"file": "box.obj", "material": "box"}},
+        ],
+    }
+    (folder / "scene.json").write_text(json.dumps(scene, indent=2))
+    return folder / "scene.json"
+
+
+@pytest.mark.parametrize("placement", list(BOX_PLACEMENTS), ids=list(BOX_PLACEMENTS))
+def test_transformed_box_matches_mitsuba(tmp_path, placement):
+    scene = write_box_scene(tmp_path / placement, BOX_PLACEMENTS[placement])
+    # Razor shades a flat quad with its own surface normal: Mitsuba gets the face normals.
+    razor = [render_razor(scene, tmp_path / "out", spp=64, seed=s) for s in (1, 2)]
+    mitsuba = [render_mitsuba(scene, spp=256, seed=s, shading_normals="flat") for s in (1, 2)]
+    r, m = luminance(sum(razor) / 2), luminance(sum(mitsuba) / 2)
+    # The box's own pixels: where the box is in front (Mitsuba's render without the floor).
+    open_scene = json.loads(scene.read_text())
+    open_scene["nodes"] = open_scene["nodes"][1:]
+    (scene.parent / "box_only.json").write_text(json.dumps(open_scene))
+    box = luminance(render_mitsuba(scene.parent / "box_only.json", spp=16, seed=3, shading_normals="flat")) > 0
+    assert box.sum() > 300, box.sum()
+    box_error = r[box].mean() / m[box].mean() - 1
+    mean_error = r.mean() / m.mean() - 1
+    # Per 4 x 4 block wholly on the box (its faces, each at its own angle to the lights): the
+    # relative RMSE, and what the measured noise explains of it.
+    blocks = downsample(box.astype(np.float64)) == 1
+    assert blocks.sum() >= 15, blocks.sum()
+
+    def on_box(a, b):
+        return relative_rmse(downsample(a)[blocks], downsample(b)[blocks])
+
+    rel = on_box(r, m)
+    floor = noise_expected([luminance(x) for x in razor], [luminance(x) for x in mitsuba], on_box) / math.sqrt(2)
+    print(f"\nbox {placement}: mean razor {r.mean():.6f} mitsuba {m.mean():.6f} ({mean_error:+.4%}); box "
+          f"pixels ({box.sum()}) razor {r[box].mean():.6f} mitsuba {m[box].mean():.6f} ({box_error:+.4%}); "
+          f"relative RMSE of {blocks.sum()} 4x4 blocks on the box {rel:.4%} (noise explains {floor:.4%})")
+    assert abs(box_error) < 0.015, box_error
+    assert abs(mean_error) < 0.015, mean_error
+    # 1% allowance beside the noise (float geometry), a ceiling of 4%.
+    assert rel < min(0.04, 1.3 * floor + 0.01), (rel, floor)
 
 
 # The converter's refusals ----------------------------------------------------------------------
