@@ -17,6 +17,7 @@ FUZZ_SECONDS ?= 60
 ASAN_DIR ?= build-asan
 CORPUS ?= ../shared/corpus
 ROBUSTNESS_RAYS ?= 4000
+ROBUSTNESS_SWEEP_RAYS ?= 1000000
 ROBUSTNESS_FUZZ_SECONDS ?= 20
 
 .PHONY: all deps debian-deps fuzz-deps venv build test test-cpp test-python bench reproduce-figures clean \
@@ -88,15 +89,21 @@ test-sanitize: debian-deps
 	  UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	  ctest --output-on-failure -j $(JOBS) --output-junit sanitize.xml
 
-# `razor verify all` (every hard case; the corpus when $(CORPUS) exists) and a short fuzz run,
-# into results/robustness.json and paper_figures/ROBUSTNESS.md; fails when a case failed or a
-# fuzzer crashed, after writing both.
+# `razor verify all` (every hard case; the corpus when $(CORPUS) exists), the watertightness
+# sweep of every closed shape through the renderer's engine and through Embree's subdivision
+# surfaces (the same verifier in the embree_subdiv binary), and a short fuzz run, into
+# results/robustness.json and paper_figures/ROBUSTNESS.md; fails when a case failed, a shape
+# leaked or a fuzzer crashed, after writing both.
 robustness: build
 	@status=0; \
 	corpus=$$([ -d "$(CORPUS)" ] && echo "--corpus $(CORPUS)"); \
 	$(BUILD_DIR)/razor verify all $$corpus --rays $(ROBUSTNESS_RAYS) --json results/verify.json || status=1; \
+	$(BUILD_DIR)/razor verify sweep $$corpus --rays $(ROBUSTNESS_SWEEP_RAYS) --json results/watertight_sweep.json || status=1; \
+	$(BUILD_DIR)/razor-embree_subdiv verify sweep $$corpus --rays $(ROBUSTNESS_SWEEP_RAYS) \
+	  --json results/watertight_sweep_embree_subdiv.json; \
 	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=$(ROBUSTNESS_FUZZ_SECONDS) || status=1; \
-	python3 scripts/robustness_report.py report --verify results/verify.json --fuzz results/fuzz.json \
+	python3 scripts/robustness_report.py report --verify results/verify.json \
+	  --sweep results/watertight_sweep.json --sweep results/watertight_sweep_embree_subdiv.json --fuzz results/fuzz.json \
 	  --sanitize $(ASAN_DIR)/sanitize.xml --json results/robustness.json --md paper_figures/ROBUSTNESS.md; \
 	exit $$status
 

@@ -1,5 +1,6 @@
 #include "razor/app/verify_command.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,7 @@
 
 #include <fmt/format.h>
 
+#include "razor/accel/frame_engine.h"
 #include "razor/core/error.h"
 #include "razor/render/report.h"
 #include "razor/scene/obj_reader.h"
@@ -30,6 +32,16 @@ struct WatertightArgs {
   int threads = 2;
   uint64_t seed = 1;
   std::string json;
+};
+
+struct SweepArgs {
+  std::string corpus;
+  int rays = 100000;
+  int maxLevel = -1;
+  int threads = 2;
+  std::string json = "results/watertight_sweep.json";
+  std::vector<std::string> shapes;
+  bool quiet = false;
 };
 
 struct AllArgs {
@@ -59,15 +71,28 @@ std::vector<float> parseNumbers(const std::string& option, const std::string& te
   return values;
 }
 
+// Written under a temporary name and renamed: a failed write leaves no partial file.
 void writeJson(const std::string& path, const nlohmann::json& j) {
   if (path.empty()) return;
   const std::filesystem::path p(path);
   std::error_code ec;
   if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path(), ec);
-  std::ofstream out(path);
-  if (!out) throw Error("cannot write '{}'", path);
-  out << j.dump(2) << "\n";
-  if (!out) throw Error("cannot write '{}'", path);
+  const std::filesystem::path temporary = p.string() + ".partial";
+  {
+    std::ofstream out(temporary);
+    if (!out) throw Error("cannot write '{}'", path);
+    out << j.dump(2) << "\n";
+    out.close();
+    if (!out) {
+      std::filesystem::remove(temporary, ec);
+      throw Error("cannot write '{}'", path);
+    }
+  }
+  std::filesystem::rename(temporary, p, ec);
+  if (ec) {
+    std::filesystem::remove(temporary, ec);
+    throw Error("cannot write '{}': {}", path, ec.message());
+  }
 }
 
 void printCounts(const char* label, const verify::RayCounts& c) {
@@ -132,6 +157,61 @@ int runWatertight(const WatertightArgs& a) {
   return pass ? 0 : 3;
 }
 
+int runSweep(const SweepArgs& a) {
+  std::vector<verify::ClosedShape> shapes = verify::closedShapes();
+  std::vector<std::string> skipped;
+  if (!a.corpus.empty()) {
+    if (!std::filesystem::is_directory(a.corpus)) throw Error("--corpus '{}' is not a directory", a.corpus);
+    for (verify::ClosedShape& s : verify::corpusClosedShapes(a.corpus, &skipped)) shapes.push_back(std::move(s));
+  }
+  if (!a.shapes.empty()) {
+    std::vector<verify::ClosedShape> chosen;
+    for (const std::string& name : a.shapes) {
+      auto it = std::find_if(shapes.begin(), shapes.end(), [&](const verify::ClosedShape& s) { return s.name == name; });
+      if (it == shapes.end()) {
+        std::string names;
+        for (const verify::ClosedShape& s : shapes) names += (names.empty() ? "" : ", ") + s.name;
+        throw Error("--shape '{}': no such closed shape (the shapes: {})", name, names);
+      }
+      chosen.push_back(std::move(*it));
+    }
+    shapes = std::move(chosen);
+  }
+  verify::SweepOptions o;
+  o.rays = a.rays;
+  o.maxLevel = a.maxLevel;
+  o.threads = a.threads;
+  const std::vector<verify::SweepRow> rows = verify::watertightSweep(shapes, o, [&](const std::string& what) {
+    if (!a.quiet) std::fprintf(stderr, "sweep: %s\n", what.c_str());
+  });
+  std::printf("%-40s %-13s %-10s %6s %10s %7s %7s %7s %7s %7s %10s %7s %7s %7s %7s %7s %8s\n", "shape", "scheme",
+              "placement", "levels", "rays", "miss", "double", "winding", "occl", "wrong", "pk rays", "pk miss",
+              "pk dbl", "pk wind", "pk occl", "pk wrong", "no room");
+  bool pass = true;
+  for (const verify::SweepRow& r : rows) {
+    const verify::RayCounts s = r.counts.scalarTotal(), p = r.counts.packetTotal();
+    if (r.status == verify::Status::Fail) pass = false;
+    if (!r.refused.empty()) {
+      std::printf("%-40s %-13s %-10s not verified: %s\n", r.shape.c_str(), r.scheme.c_str(), r.placement.c_str(), r.refused.c_str());
+      continue;
+    }
+    std::printf("%-40s %-13s %-10s %6s %10llu %7llu %7llu %7llu %7llu %7llu %10llu %7llu %7llu %7llu %7llu %7llu %8llu\n",
+                r.shape.c_str(), r.scheme.c_str(), r.placement.c_str(), fmt::format("0..{}", r.maxLevel).c_str(),
+                (unsigned long long)s.rays, (unsigned long long)s.misses, (unsigned long long)s.doubleHits,
+                (unsigned long long)s.windingErrors, (unsigned long long)s.occludedMisses, (unsigned long long)s.wrongClosest,
+                (unsigned long long)p.rays, (unsigned long long)p.misses, (unsigned long long)p.doubleHits,
+                (unsigned long long)p.windingErrors, (unsigned long long)p.occludedMisses, (unsigned long long)p.wrongClosest,
+                (unsigned long long)r.counts.insideNotPlaced);
+  }
+  for (const std::string& s : skipped) std::printf("not closed, not swept: %s\n", s.c_str());
+  std::unique_ptr<FrameEngine> engine = makeFrameEngine();
+  writeJson(a.json, {{"version", versionLine()}, {"engine", engine->name()}, {"rays_per_shape_and_placement", a.rays},
+                     {"corpus", a.corpus}, {"rows", verify::sweepJson(rows)}, {"not_swept", skipped}, {"pass", pass}});
+  std::printf("%zu rows, %s%s\n", rows.size(), pass ? "all watertight" : "NOT all watertight",
+              a.json.empty() ? "" : fmt::format("; wrote {}", a.json).c_str());
+  return pass ? 0 : 3;
+}
+
 int runAll(const AllArgs& a) {
   verify::SuiteOptions o;
   o.rays = a.rays;
@@ -143,6 +223,7 @@ int runAll(const AllArgs& a) {
   std::printf("%s", verify::suiteTable(results).c_str());
   nlohmann::json j = verify::suiteJson(results);
   j["version"] = versionLine();
+  j["engine"] = makeFrameEngine()->name();
   j["rays_per_experiment"] = a.rays;
   j["corpus"] = a.corpus;
   writeJson(a.json, j);
@@ -177,6 +258,21 @@ void addVerifyCommands(CLI::App& app, std::function<int()>* run) {
   watertight->add_option("--seed", w->seed, "random seed of the rays");
   watertight->add_option("--json", w->json, "also write the counts as JSON");
   watertight->callback([w, run] { *run = [w] { return runWatertight(*w); }; });
+
+  auto sw = std::make_shared<SweepArgs>();
+  CLI::App* sweep = verify->add_subcommand(
+      "sweep", "`verify watertight` over every procedural closed shape (and the corpus's closed cages) at the origin and "
+               "1.5e5 from it; a table and JSON; exit 0 when all are watertight");
+  sweep->add_option("--corpus", sw->corpus, "corpus directory with opensubdiv/ and meshes/ (e.g. ../shared/corpus)");
+  sweep->add_option("--rays", sw->rays, "single rays per shape and placement (as many again in packets)")
+      ->check(CLI::Range(10, 100000000));
+  sweep->add_option("--max-level", sw->maxLevel, "the finest level pair's fine level (default: per shape, the finest affordable)")
+      ->check(CLI::Range(0, 13));
+  sweep->add_option("--threads", sw->threads, "threads")->check(CLI::Range(1, 1024));
+  sweep->add_option("--shape", sw->shapes, "sweep only this shape (repeatable; corpus shapes are DIR/NAME)");
+  sweep->add_option("--json", sw->json, "JSON file to write ('' for none)");
+  sweep->add_flag("--quiet", sw->quiet, "no progress lines on stderr");
+  sweep->callback([sw, run] { *run = [sw] { return runSweep(*sw); }; });
 
   auto a = std::make_shared<AllArgs>();
   CLI::App* all = verify->add_subcommand("all", "run every hard case; print a table and write JSON; exit 0 when all pass");

@@ -72,8 +72,8 @@ nlohmann::json LevelCounts::toJson() const {
   }
   return {{"single_rays", scalarTotal().toJson()},
           {"packets", packetTotal().toJson()},
-          {"not_shot", insideNotPlaced},
-          {"not_shot_because", insideNotPlacedBecause},
+          {"inside_not_placed", insideNotPlaced},
+          {"inside_not_placed_because", insideNotPlacedBecause},
           {"per_level_pair", levels}};
 }
 

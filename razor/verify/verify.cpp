@@ -1490,9 +1490,14 @@ CaseResult caseTemporalStability() {
   return r;
 }
 
+namespace {
+
+// The corpus's own scheme for a cage: OpenSubdiv's catmark_* regression cages are Catmull-Clark.
 SubdivisionScheme corpusScheme(const std::filesystem::path& file) {
   return file.stem().string().rfind("catmark_", 0) == 0 ? SubdivisionScheme::CatmullClark : SubdivisionScheme::Bilinear;
 }
+
+}  // namespace
 
 CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<std::string>& subdirectories) {
   CaseResult r;
@@ -1587,6 +1592,199 @@ CaseResult caseCorpus(const std::string& corpusDir, int rays, const std::vector<
   if (r.crashes > 0) r.fail(fmt::format("{} files threw something other than razor::Error", r.crashes));
   if (!r.counts.clean()) r.fail("a closed cage leaked or a trace went wrong");
   return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Closed shapes and the watertightness sweep
+
+namespace {
+
+// A torus of `major` x `minor` quads (radii 2 and 0.6), each minor ring turned by `twist` radians
+// more than the last one around the major circle; wound outward.
+Mesh twistedTorus(int major, int minor, double twist, const std::string& name) {
+  std::vector<Vec3f> p;
+  std::vector<std::vector<int>> faces;
+  for (int i = 0; i < major; ++i) {
+    const double u = 2 * M_PI * i / major;
+    for (int j = 0; j < minor; ++j) {
+      const double v = 2 * M_PI * j / minor + twist * i;
+      const double r = 2 + 0.6 * std::cos(v);
+      p.push_back(Vec3d(r * std::cos(u), 0.6 * std::sin(v), r * std::sin(u)).toFloat());
+    }
+  }
+  auto at = [&](int i, int j) { return (i % major) * minor + (j % minor); };
+  for (int i = 0; i < major; ++i)
+    for (int j = 0; j < minor; ++j) faces.push_back({at(i, j), at(i, j + 1), at(i + 1, j + 1), at(i + 1, j)});
+  Mesh m = meshFrom(name, std::move(p), std::move(faces));
+  return orientedOutward(m);
+}
+
+// A prism over a regular n-gon (two n-sided caps and n quads).
+Mesh prism(int n, const std::string& name) {
+  std::vector<Vec3f> p;
+  for (int z = 0; z < 2; ++z)
+    for (int k = 0; k < n; ++k) {
+      const double a = 2 * M_PI * k / n;
+      p.push_back(Vec3d(std::cos(a), std::sin(a), z ? 0.7 : -0.7).toFloat());
+    }
+  std::vector<std::vector<int>> faces;
+  std::vector<int> bottom, top;
+  for (int k = 0; k < n; ++k) bottom.push_back(n - 1 - k), top.push_back(n + k);
+  faces.push_back(bottom);
+  faces.push_back(top);
+  for (int k = 0; k < n; ++k) faces.push_back({k, (k + 1) % n, n + (k + 1) % n, n + k});
+  return orientedOutward(meshFrom(name, std::move(p), std::move(faces)));
+}
+
+// Two concentric spheres in one mesh, both wound outward: inside the inner one the depth is 2.
+Mesh nestedSpheres() {
+  const Mesh outer = uvSphere(32, 16, 2), inner = uvSphere(24, 12, 1);
+  std::vector<Vec3f> p = outer.restPositions;
+  std::vector<std::vector<int>> faces;
+  size_t offset = 0;
+  for (int n : outer.faceVertexCounts) {
+    faces.emplace_back(outer.faceVertexIndices.begin() + offset, outer.faceVertexIndices.begin() + offset + n);
+    offset += n;
+  }
+  const int base = int(p.size());
+  p.insert(p.end(), inner.restPositions.begin(), inner.restPositions.end());
+  offset = 0;
+  for (int n : inner.faceVertexCounts) {
+    std::vector<int> f;
+    for (int k = 0; k < n; ++k) f.push_back(base + inner.faceVertexIndices[offset + k]);
+    faces.push_back(f);
+    offset += n;
+  }
+  return meshFrom("nested_spheres", std::move(p), std::move(faces));
+}
+
+Mesh withCreases(Mesh m, SubdivisionScheme scheme, const std::vector<int>& pairs, float sharpness) {
+  m.scheme = scheme;
+  if (!pairs.empty()) {
+    MeshTag crease;
+    crease.name = "crease";
+    crease.ints = pairs;
+    crease.floats = {sharpness};
+    m.tags.push_back(crease);
+  }
+  m.finalize();
+  return m;
+}
+
+}  // namespace
+
+std::vector<ClosedShape> closedShapes() {
+  std::vector<ClosedShape> shapes;
+  shapes.push_back({"sphere_pole64", uvSphere(64, 32, 2), 1});
+  shapes.push_back({"box", boxMesh({-1, -1, -1}, {1, 1, 1}), 1});
+  shapes.push_back({"thin_box_1e-2", boxMesh({-1, -1, -5e-3f}, {1, 1, 5e-3f}, "thin_box"), 1});
+  shapes.push_back({"tiny_sphere_1e-4", uvSphere(32, 16, 1, "tiny_sphere"), 1e-4f});
+  shapes.push_back({"nested_spheres", nestedSpheres(), 1});
+  shapes.push_back({"heptagon_prism", prism(7, "heptagon_prism"), 1});
+  shapes.push_back({"pyramid", pyramidMesh(), 1});
+  // Catmull-Clark limit surfaces: a creased cube (four edges of its top, sharpness 2 and
+  // infinitely sharp), and a twisted torus with one ring of creases.
+  shapes.push_back({"cc_cube_creased", withCreases(boxMesh({-1, -1, -1}, {1, 1, 1}, "cc_cube_creased"),
+                                                    SubdivisionScheme::CatmullClark, {2, 6, 6, 7, 7, 3, 3, 2}, 2), 1});
+  shapes.push_back({"cc_cube_sharp", withCreases(boxMesh({-1, -1, -1}, {1, 1, 1}, "cc_cube_sharp"),
+                                                  SubdivisionScheme::CatmullClark, {2, 6, 6, 7, 7, 3, 3, 2}, 10), 1});
+  {
+    Mesh torus = twistedTorus(16, 8, 0.15, "cc_twisted_torus_creased");
+    std::vector<int> ring;
+    for (int i = 0; i < 16; ++i) ring.push_back(i * 8), ring.push_back(((i + 1) % 16) * 8);
+    shapes.push_back({"cc_twisted_torus_creased", withCreases(torus, SubdivisionScheme::CatmullClark, ring, 3), 1});
+  }
+  shapes.push_back({"cc_heptagon_prism", withCreases(prism(7, "cc_heptagon_prism"), SubdivisionScheme::CatmullClark, {}, 0), 1});
+  shapes.push_back({"cc_sphere_pole64", withCreases(uvSphere(64, 32, 2, "cc_sphere_pole64"), SubdivisionScheme::CatmullClark, {}, 0), 1});
+  return shapes;
+}
+
+std::vector<ClosedShape> corpusClosedShapes(const std::string& corpusDir, std::vector<std::string>* skipped) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> files;
+  for (const char* sub : {"opensubdiv", "meshes"}) {
+    std::error_code ec;
+    for (const auto& entry : fs::directory_iterator(fs::path(corpusDir) / sub, ec))
+      if (entry.path().extension() == ".obj") files.push_back(entry.path());
+  }
+  std::sort(files.begin(), files.end());
+  std::vector<ClosedShape> out;
+  for (const fs::path& file : files) {
+    const std::string name = file.parent_path().filename().string() + "/" + file.stem().string();
+    try {
+      const SubdivisionScheme scheme = corpusScheme(file);
+      Mesh mesh = readObj(file.string(), scheme, file.stem().string());
+      if (auto problem = openEdgeProblem(mesh)) {
+        if (skipped) skipped->push_back(name + ": " + *problem);
+        continue;
+      }
+      bool holes = false;
+      for (const MeshTag& t : mesh.tags) holes = holes || t.name == "hole";
+      if (holes && scheme == SubdivisionScheme::CatmullClark) {
+        if (skipped) skipped->push_back(name + ": its limit surface has holes (`t hole` faces)");
+        continue;
+      }
+      outwardFaceSense(mesh);  // throws when not orientable or enclosing no volume
+      out.push_back({name, std::move(mesh), 1});
+    } catch (const Error& e) {
+      if (skipped) skipped->push_back(name + ": " + e.what());
+    }
+  }
+  return out;
+}
+
+std::vector<SweepRow> watertightSweep(const std::vector<ClosedShape>& shapes, const SweepOptions& o,
+                                      const std::function<void(const std::string&)>& progress) {
+  std::vector<SweepRow> rows;
+  for (const ClosedShape& shape : shapes) {
+    for (const auto& [placement, offset] : {std::pair<std::string, Vec3f>{"origin", Vec3f(0.f)},
+                                            std::pair<std::string, Vec3f>{"far_1.5e5", Vec3f(o.farOffset)}}) {
+      if (progress) progress(shape.name + " " + placement);
+      SweepRow row;
+      row.shape = shape.name;
+      row.scheme = schemeName(shape.mesh.scheme);
+      row.placement = placement;
+      Stopwatch clock;
+      try {
+        WatertightOptions w;
+        w.rays = o.rays;
+        w.scale = shape.scale;
+        w.offset = offset;
+        w.rotateDegrees = 23;  // a rotation, so that no face is axis-aligned by accident
+        w.rotateAxis = {1, 2, 3};
+        w.maxLevel = o.maxLevel;
+        w.seed = o.seed;
+        w.threads = o.threads;
+        const WatertightResult result = verifyWatertight(shape.mesh, w);
+        row.engine = result.engine;
+        row.maxLevel = result.maxLevel;
+        row.counts = result.counts;
+        row.status = result.result.status;
+      } catch (const Error& e) {
+        row.status = Status::Skip;
+        row.refused = e.what();
+      } catch (const std::exception& e) {
+        row.status = Status::Fail;
+        row.refused = std::string("threw: ") + e.what();
+      }
+      row.seconds = clock.seconds();
+      rows.push_back(std::move(row));
+    }
+  }
+  return rows;
+}
+
+nlohmann::json sweepJson(const std::vector<SweepRow>& rows) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const SweepRow& r : rows) {
+    nlohmann::json j = {{"shape", r.shape},       {"scheme", r.scheme},   {"placement", r.placement},
+                        {"engine", r.engine},     {"status", statusName(r.status)},
+                        {"max_level", r.maxLevel}, {"seconds", r.seconds}};
+    if (!r.refused.empty()) j["refused"] = r.refused;
+    j.update(r.counts.toJson());
+    out.push_back(j);
+  }
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -153,6 +153,43 @@ CaseResult caseTemporalStability();
 CaseResult caseCorpus(const std::string& corpusDir, int rays,
                       const std::vector<std::string>& subdirectories = {"opensubdiv", "meshes"});
 
+// ---------------------------------------------------------------------------------------------
+// The watertightness sweep (`razor verify sweep`, `make robustness`)
+
+// A closed shape to sweep: its mesh (with its scheme) and the scale it is placed at.
+struct ClosedShape {
+  std::string name;
+  Mesh mesh;
+  float scale = 1;
+};
+// Procedural closed shapes that break tracers: a 64-valent pole, thin, tiny, nested, n-gon
+// faces, and Catmull-Clark limit surfaces with creases (a creased cube, a twisted torus).
+std::vector<ClosedShape> closedShapes();
+// Every closed, orientable cage of the corpus with its own scheme (catmark_*: Catmull-Clark);
+// the others are named in `skipped` with the reason (open, holes, not orientable).
+std::vector<ClosedShape> corpusClosedShapes(const std::string& corpusDir, std::vector<std::string>* skipped);
+
+struct SweepOptions {
+  int rays = 100000;      // per shape and placement, single rays (as many again in packets)
+  int maxLevel = -1;      // -1: each shape's finest affordable level
+  float farOffset = 1.5e5f;
+  uint64_t seed = 1;
+  int threads = 2;
+};
+struct SweepRow {
+  std::string shape, scheme, placement, engine;
+  int maxLevel = 0;
+  LevelCounts counts;
+  Status status = Status::Pass;
+  std::string refused;  // why the shape was not verified (Skip), e.g. float cannot hold it
+  double seconds = 0;
+};
+// verifyWatertight of every shape at the origin and `farOffset` from it along (1, 1, 1), rotated
+// 23 degrees about (1, 2, 3).
+std::vector<SweepRow> watertightSweep(const std::vector<ClosedShape>& shapes, const SweepOptions& options,
+                                      const std::function<void(const std::string&)>& progress = {});
+nlohmann::json sweepJson(const std::vector<SweepRow>& rows);
+
 struct SuiteOptions {
   int rays = 4000;          // per ray experiment (per closed shape and placement)
   std::string corpusDir;    // empty: the corpus case is skipped

@@ -169,9 +169,20 @@ def robustness_section(path: Path) -> str:
                                   "fuzzing, and the sanitizer run when `make test-sanitize` has run).", ""])
     import json
 
-    totals = json.loads(path.read_text()).get("totals", {})
-    parts += [f"From `{path.name}` (details: ROBUSTNESS.md).", "", "| what | count |", "|---|---:|"]
+    data = json.loads(path.read_text())
+    totals = data.get("totals", {})
+    verify = data.get("verify") or {}
+    engine = verify.get("engine", "an engine it does not name (a report from before issue 14: regenerate it)")
+    parts += [f"From `{path.name}` at commit `{data.get('commit', 'unknown')}`, hard cases through engine `{engine}` "
+              f"({verify.get('version', 'version unknown')}); details: ROBUSTNESS.md.", "",
+              "| what | count |", "|---|---:|"]
     parts += [f"| {label} | {totals[key]:,} |" for key, label in ROBUSTNESS_TOTALS if key in totals]
+    for sweep in data.get("sweeps", []):
+        key = f"sweep_{sweep['engine']}"
+        for what in ("rays", "misses", "double_hits", "winding_errors"):
+            if f"{key}_{what}" in totals:
+                parts.append(f"| watertightness sweep, engine `{sweep['engine']}`: {what.replace('_', ' ')} | "
+                             f"{totals[f'{key}_{what}']:,} |")
     return "\n".join(parts + [""])
 
 

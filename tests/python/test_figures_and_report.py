@@ -162,3 +162,11 @@ def test_the_report_summarises_robustness_counts(tmp_path):
     text = report.robustness_section(tmp_path / "robustness.json")
     assert "| rays tried | 1,234,567 |" in text and "| misses | 0 |" in text
     assert "| inputs fuzzed | 480,031 |" in text
+    assert "regenerate it" in text  # a report that does not name its engine says so
+    (tmp_path / "robustness.json").write_text(
+        '{"commit": "abc123", "verify": {"engine": "multires_adaptive", "version": "razor 0.1.0 variant=full"}, '
+        '"sweeps": [{"engine": "multires_adaptive"}], '
+        '"totals": {"rays": 10, "sweep_multires_adaptive_rays": 2000000, "sweep_multires_adaptive_misses": 0}}')
+    text = report.robustness_section(tmp_path / "robustness.json")
+    assert "commit `abc123`" in text and "engine `multires_adaptive`" in text and "variant=full" in text
+    assert "| watertightness sweep, engine `multires_adaptive`: rays | 2,000,000 |" in text
