@@ -13,8 +13,8 @@ bool usable(const Bounds3f& b) { return !b.empty() && isFinite(b.lower) && isFin
 
 // A world box padded by `pad` and a rounding margin generous enough for the difference
 // between transforming a box and transforming the points inside it.
-Bounds3f padded(const Bounds3f& b, float pad) {
-  const Bounds3f p{b.lower - Vec3f(pad), b.upper + Vec3f(pad)};
+Bounds3f padded(const Bounds3f& b, Vec3f pad) {
+  const Bounds3f p{b.lower - pad, b.upper + pad};
   const Vec3f margin = (max(abs(p.lower), abs(p.upper)) + p.diagonal()) * 4e-6f;  // ~64 ulps
   return {p.lower - margin, p.upper + margin};
 }
@@ -150,7 +150,7 @@ PatchHierarchy::PatchHierarchy(const Scene& scene, const PatchSource& source,
   cache->update(scene, surfaces, used);
 
   // World boxes and patch counts bottom-up (post order from the root).
-  displacementPad_.assign(n, 0.f);
+  displacementPad_.assign(n, Vec3f(0.f));
   nodeBox_.assign(n, Bounds3f());
   nodePatches_.assign(n, 0);
   std::vector<char> reached(n, 0);
@@ -175,13 +175,10 @@ PatchHierarchy::PatchHierarchy(const Scene& scene, const PatchSource& source,
     if (node.mesh >= 0) {
       const Material& material = scene.materials[scene.meshes[node.mesh].material];
       if (displacement && material.displacement.kind != Displacement::Kind::None) {
-        float stretch = 0;
-        for (int a = 0; a < 3; ++a) {
-          Vec3f axis(0.f);
-          axis[a] = 1;
-          stretch = std::max(stretch, length(node.world.vector(axis)));
-        }
-        displacementPad_[i] = std::abs(material.displacement.amplitude) * stretch;
+        // An offset of length <= |amplitude| along a unit object normal reaches, along world axis a,
+        // at most the length of row a of the linear part (Transform::axisReach); the largest column
+        // length (one axis's stretch) falls short under shear.
+        displacementPad_[i] = node.world.axisReach() * std::abs(material.displacement.amplitude);
       }
       const MeshClusterCache::Mesh& mc = cache->mesh(node.mesh);
       if (!mc.clusters.empty()) {
@@ -202,13 +199,10 @@ PatchHierarchy::PatchHierarchy(const Scene& scene, const PatchSource& source,
       const SceneNode& node = scene.nodes[i];
       const Material& material = scene.materials[scene.meshes[node.mesh].material];
       if (displacement && material.displacement.kind != Displacement::Kind::None) {
-        float stretch = 0;
-        for (int a = 0; a < 3; ++a) {
-          Vec3f axis(0.f);
-          axis[a] = 1;
-          stretch = std::max(stretch, length(node.world.vector(axis)));
-        }
-        displacementPad_[i] = std::abs(material.displacement.amplitude) * stretch;
+        // An offset of length <= |amplitude| along a unit object normal reaches, along world axis a,
+        // at most the length of row a of the linear part (Transform::axisReach); the largest column
+        // length (one axis's stretch) falls short under shear.
+        displacementPad_[i] = node.world.axisReach() * std::abs(material.displacement.amplitude);
       }
       nodeBox_[i] = clusterBox(uint32_t(i), mc.clusters[0]);
       nodePatches_[i] = mc.clusters[0].count;
@@ -331,7 +325,7 @@ PatchHierarchy::Stats PatchHierarchy::stats() const {
 
 size_t PatchHierarchy::memoryBytes() const {
   size_t bytes = bounds_.capacity() * sizeof(Bounds3f) + nodeBox_.capacity() * sizeof(Bounds3f);
-  bytes += patchBase_.capacity() * 4 + nodePatches_.capacity() * 4 + displacementPad_.capacity() * 4;
+  bytes += patchBase_.capacity() * 4 + nodePatches_.capacity() * 4 + displacementPad_.capacity() * sizeof(Vec3f);
   return bytes;
 }
 

@@ -86,7 +86,7 @@ class PatchHierarchy final : public BuildHierarchy {
   BuildItem root_;
   mutable std::vector<Bounds3f> bounds_;  // per patch, written once when its cluster opens
   std::vector<uint32_t> patchBase_;       // per scene node: its first patch id
-  std::vector<float> displacementPad_;    // per scene node: world-space displacement bound
+  std::vector<Vec3f> displacementPad_;    // per scene node: world-space displacement bound, per axis
   std::vector<Bounds3f> nodeBox_;
   std::vector<uint32_t> nodePatches_;
   std::vector<std::vector<uint32_t>> extraRootChildren_;  // [0]: mesh nodes the root misses

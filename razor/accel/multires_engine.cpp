@@ -188,8 +188,16 @@ void MultiresEngine::build(const Scene& scene, const MultiresSettings& settings)
     surfaces[m] = catmullClark_[m].get();
   }
   const Vec3f d = scene.bounds().diagonal();
-  start(std::make_shared<ScenePatchSource>(scene, settings.displacement, surfaces), settings,
-        scene.bounds().empty() ? 0.f : length(d), &scene, surfaces);
+  const float diagonal = scene.bounds().empty() ? 0.f : length(d);
+  // Local origins (ScenePatchSource): a node gets its own where float world coordinates would
+  // be coarser than 1/256 of the finest level's edge E_0 2^-(L-1), i.e. beyond E_0 2^(16-L)
+  // (spacing |x| 2^-23). A scene at the origin with E_0 its diagonal never gets there (4 E_0 at
+  // 14 levels), so its lattices, hits and images keep their world-space bits.
+  const float e0 = settings.e0 > 0 ? settings.e0 : (diagonal > 0 && std::isfinite(diagonal)) ? diagonal : 1.f;
+  const int levels = std::clamp(settings.levels, 1, kMaxLevels);
+  const float rebaseBeyond = std::ldexp(e0, 16 - levels);
+  start(std::make_shared<ScenePatchSource>(scene, settings.displacement, surfaces, rebaseBeyond), settings, diagonal,
+        &scene, surfaces);
 }
 
 void MultiresEngine::build(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings,
@@ -272,7 +280,7 @@ void MultiresEngine::refine(const uint32_t* patches, uint32_t count, int level, 
     while (top > 0) {
       const uint32_t i = stack[--top];
       const LatticeNode& node = L.nodes[i];
-      if (!node.box.overlaps(box)) continue;
+      if (!(L.origin == Vec3f(0.f) ? node.box : boundsInWorld(node.box, L.origin).conservative()).overlaps(box)) continue;
       const int64_t cells = int64_t(node.u1 - node.u0) * int64_t(node.v1 - node.v0);
       if (node.right >= 0 && cells > settings_.gridCells) {
         stack[top++] = uint32_t(node.right);
@@ -283,7 +291,9 @@ void MultiresEngine::refine(const uint32_t* patches, uint32_t count, int level, 
       const uint32_t id = grids_.allocate(1);
       grids_[id] = Grid{patch, i, level};
       BuildItem item;
-      item.box = node.box;
+      // The kD-tree is world space; the lattice's boxes are in its frame (the conservative
+      // margin at world scale as ScenePatchSource::bounds gives patch boxes).
+      item.box = L.origin == Vec3f(0.f) ? node.box : boundsInWorld(node.box, L.origin).conservative();
       item.id = id;
       items->push_back(item);
     }
@@ -453,10 +463,16 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
   else { v[0] = v00; v[1] = v11; v[2] = v01; }
   SurfaceHit s;
   s.t = h.t;
+  // The triangle in the lattice's frame: interpolated there, then moved to world space.
   const Vec3f p0 = h.vertex[0], p1 = h.vertex[1], p2 = h.vertex[2];
   s.position = p0 * h.b0 + p1 * h.b1 + p2 * h.b2;
   // Error of the barycentric interpolation (pbrt-v4, 6.8.5), as GridKdTree::surfaceHit.
   s.positionError = (abs(p0 * h.b0) + abs(p1 * h.b1) + abs(p2 * h.b2)) * gamma(7);
+  if (!(L.origin == Vec3f(0.f))) {
+    // Adding the origin rounds once more (half an ulp of the world position).
+    s.position = s.position + L.origin;
+    s.positionError = s.positionError * (1 + gamma(1)) + abs(s.position) * gamma(1);
+  }
   const Vec3f ng = cross(p1 - p0, p2 - p0);
   const float len = length(ng);
   s.geometricNormal = len > 0 ? ng / len : Vec3f(0, 0, 1);

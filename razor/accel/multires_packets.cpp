@@ -38,7 +38,8 @@ struct MultiresEngine::PacketQuery {
   Mask blocked = 0;  // any hit: lanes found blocked
   bool geomorph = false;
   // Lane-wise copies of what the kernels read beyond the packet's rays: their shear (triangle
-  // test) and their RayLod (blend weights).
+  // test; its origins are set per lattice, in the lattice's frame) and their RayLod (blend
+  // weights).
   WatertightRays<W> wray;
   F invDirectionLength2{}, ax[3]{}, bx[3]{}, ay[3]{}, by[3]{}, originScale2{};
 
@@ -70,11 +71,16 @@ struct MultiresEngine::PacketQuery {
 
   F limit() const { return L::load(packet.limit); }
 
-  // intersectBox (grid.h) for every lane in `m` within [t0, t1]: the lanes that meet the box,
-  // with their entry and exit distances.
-  Mask boxTest(const Bounds3f& b, F t0, F t1, Mask m, F* enter, F* exit) const {
+  // The lanes' origins moved into the frame at `frame` (Query::originIn, lane-wise).
+  void originsIn(Vec3f frame, F* out) const {
+    for (int a = 0; a < 3; ++a) out[a] = L::load(packet.origin[a]) - frame[a];
+  }
+
+  // intersectBox (grid.h) for every lane in `m` within [t0, t1], the box and the lanes' origins
+  // `o` in one frame: the lanes that meet the box, with their entry and exit distances.
+  Mask boxTest(const Bounds3f& b, const F* o, F t0, F t1, Mask m, F* enter, F* exit) const {
     for (int a = 0; a < 3; ++a) {
-      const F origin = L::load(packet.origin[a]), inverse = L::load(packet.inverse[a]);
+      const F origin = o[a], inverse = L::load(packet.inverse[a]);
       const F tLower = (b.lower[a] - origin) * inverse;
       const F tUpper = (b.upper[a] - origin) * inverse;
       const I positive = inverse >= 0.f;
@@ -88,10 +94,11 @@ struct MultiresEngine::PacketQuery {
     return m & L::mask(t0 <= t1);
   }
 
-  // RayLod::project and RayLod::weight, lane-wise.
-  F project(Vec3f p) const {
-    F o[3], dir[3];
-    for (int a = 0; a < 3; ++a) o[a] = L::load(packet.origin[a]), dir[a] = L::load(packet.direction[a]);
+  // RayLod::project (in a lattice's frame: `o` the lanes' origins there) and RayLod::weight,
+  // lane-wise.
+  F project(Vec3f p, const F* o) const {
+    F dir[3];
+    for (int a = 0; a < 3; ++a) dir[a] = L::load(packet.direction[a]);
     const F d = (p.x - o[0]) * dir[0] + (p.y - o[1]) * dir[1] + (p.z - o[2]) * dir[2];
     return L::max(L::splat(0.f), d * invDirectionLength2);
   }
@@ -124,7 +131,7 @@ struct MultiresEngine::PacketQuery {
   void testPatch(uint32_t patch, Mask m, int lastLevel) {
     m = firstVisits(Q::patchKey(patch, lastLevel), m);
     if (!m) return;
-    testSegments(engine.hierarchy_->patchBounds(patch), m, [&](int fine) { return fine <= lastLevel; },
+    testSegments(engine.hierarchy_->patchBounds(patch), Vec3f(0.f), m, [&](int fine) { return fine <= lastLevel; },
                  [&](int fine) -> const Slot& { return engine.slot(patch, fine); }, 0);
   }
 
@@ -133,7 +140,7 @@ struct MultiresEngine::PacketQuery {
     m = firstVisits(Q::gridKey(g), m);
     if (!m) return;
     const Slot& s = engine.slot(g.patch, g.level);
-    testSegments(s.lattice->nodes[g.node].box, m, [&](int fine) { return fine == g.level; },
+    testSegments(s.lattice->nodes[g.node].box, s.lattice->origin, m, [&](int fine) { return fine == g.level; },
                  [&](int) -> const Slot& { return s; }, g.node);
   }
 
@@ -141,9 +148,10 @@ struct MultiresEngine::PacketQuery {
   // overlap its part of `box`, in order, each against the lattice `slotOf(level)` (its BVH's
   // subtree at `start`); lanes whose next segment has the same level are tested together.
   template <typename Serves, typename SlotOf>
-  void testSegments(const Bounds3f& box, Mask m, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
-    F enter, exit;
-    const Mask live = boxTest(box, L::load(packet.tMin), kAnyHit ? L::load(packet.tMax) : limit(), m, &enter, &exit);
+  void testSegments(const Bounds3f& box, Vec3f frame, Mask m, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
+    F enter, exit, o[3];
+    originsIn(frame, o);
+    const Mask live = boxTest(box, o, L::load(packet.tMin), kAnyHit ? L::load(packet.tMax) : limit(), m, &enter, &exit);
     int next[W];
     // The lane's first segment from k on whose window overlaps [enter, exit], if any.
     auto advance = [&](int i, int k) {
@@ -183,8 +191,12 @@ struct MultiresEngine::PacketQuery {
     const float invCoarseScale2 = blend ? 1 / engine.levelScale2_[coarseLevel] : 0.f;
     const int row = lattice.row();
     F closest = hi;  // per lane: the window's end, then the closest hit in it
+    // The lanes in the lattice's frame (Query::testLattice): boxes, projections, triangles.
+    F o[3];
+    originsIn(lattice.origin, o);
+    for (int a = 0; a < 3; ++a) wray.origin[a] = o[a];
     F enter, exit;
-    m = boxTest(lattice.nodes[start].box, lo, closest, m, &enter, &exit);
+    m = boxTest(lattice.nodes[start].box, o, lo, closest, m, &enter, &exit);
     if (!m) return;
     struct Entry {
       int node;
@@ -202,8 +214,8 @@ struct MultiresEngine::PacketQuery {
       if (node.right >= 0) {
         const int left = entry.node + 1, right = node.right;
         F l0, l1, r0, r1;
-        const Mask hitLeft = boxTest(lattice.nodes[left].box, lo, closest, active, &l0, &l1);
-        const Mask hitRight = boxTest(lattice.nodes[right].box, lo, closest, active, &r0, &r1);
+        const Mask hitLeft = boxTest(lattice.nodes[left].box, o, lo, closest, active, &l0, &l1);
+        const Mask hitRight = boxTest(lattice.nodes[right].box, o, lo, closest, active, &r0, &r1);
         // The child nearer for most lanes is walked first (the scalar rule for one lane).
         const Mask both = hitLeft & hitRight;
         const bool leftFirst = 2 * std::popcount(both & L::mask(l0 <= r0)) >= std::popcount(both);
@@ -226,7 +238,7 @@ struct MultiresEngine::PacketQuery {
           w[dst] = L::splat(1.f);
           for (int a = 0; a < 3; ++a) v[dst][a] = L::splat(fine[a]);
           if (!blend) continue;
-          w[dst] = weight(project(fine), invCoarseScale2);
+          w[dst] = weight(project(fine, o), invCoarseScale2);
           const Vec3f coarse = lattice.coarsePosition[src];
           if (fine == coarse) continue;  // blendVertex: v itself
           for (int a = 0; a < 3; ++a) {

@@ -66,7 +66,11 @@ struct MultiresEngine::RayLod {
     return std::isnan(w) ? 1.f : std::clamp(w, 0.f, 1.f);
   }
   // Where point p projects onto the ray (never behind the origin).
-  float project(Vec3f p) const { return std::max(0.f, dot(p - origin, direction) * invDirectionLength2); }
+  float project(Vec3f p) const { return project(p, origin); }
+  // The same in a lattice's frame: p and the ray's origin both relative to the lattice's origin.
+  float project(Vec3f p, Vec3f rayOrigin) const {
+    return std::max(0.f, dot(p - rayOrigin, direction) * invDirectionLength2);
+  }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -201,7 +205,8 @@ struct MultiresEngine::Query {
   // walk per segment, front to back.)
   bool testPatch(uint32_t patch, float tMax, int lastLevel) {
     if (!firstVisit(patchKey(patch, lastLevel))) return false;
-    return testSegments(engine.hierarchy_->patchBounds(patch), tMax, [&](int fine) { return fine <= lastLevel; },
+    return testSegments(engine.hierarchy_->patchBounds(patch), Vec3f(0.f), tMax,
+                        [&](int fine) { return fine <= lastLevel; },
                         [&](int fine) -> const Slot& { return engine.slot(patch, fine); }, 0);
   }
 
@@ -210,16 +215,27 @@ struct MultiresEngine::Query {
   bool testGrid(const Grid& g, float tMax) {
     if (!firstVisit(gridKey(g))) return false;
     const Slot& s = engine.slot(g.patch, g.level);
-    return testSegments(s.lattice->nodes[g.node].box, tMax, [&](int fine) { return fine == g.level; },
+    // The grid's box is in its lattice's frame: tested with the ray moved there, as its triangles.
+    return testSegments(s.lattice->nodes[g.node].box, s.lattice->origin, tMax, [&](int fine) { return fine == g.level; },
                         [&](int) -> const Slot& { return s; }, g.node);
   }
 
-  // The segments of the levels `serves` accepts whose windows overlap the ray's part in `box`,
-  // each against the lattice `slotOf(level)` (its BVH's subtree at `start`).
+  // The ray moved into the frame at `frame` (a lattice's origin): only the origin changes, by one
+  // subtraction per coordinate, the same for every lattice of a scene node (they share the
+  // origin), so the node's triangles all meet the same line and stay watertight. Exact (Sterbenz)
+  // where the ray starts within a factor 2 of the frame's coordinates, and x - 0 = x: rays keep
+  // their bits in world-space lattices.
+  static Vec3f originIn(Vec3f rayOrigin, Vec3f frame) { return rayOrigin - frame; }
+
+  // The segments of the levels `serves` accepts whose windows overlap the ray's part in `box`
+  // (given in the frame at `frame`), each against the lattice `slotOf(level)` (its BVH's subtree
+  // at `start`).
   template <typename Serves, typename SlotOf>
-  bool testSegments(const Bounds3f& box, float tMax, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
+  bool testSegments(const Bounds3f& box, Vec3f frame, float tMax, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
     float e0, e1;
-    if (!intersectBox(box, ray, invDir, tMax, &e0, &e1)) return false;
+    Ray inFrame = ray;
+    inFrame.origin = originIn(ray.origin, frame);
+    if (!intersectBox(box, inFrame, invDir, tMax, &e0, &e1)) return false;
     bool hitHere = false;
     for (int k = 0; k < n; ++k) {
       if (hi[k] < e0 || !serves(segs[k].fine)) continue;
@@ -247,8 +263,14 @@ struct MultiresEngine::Query {
     const int row = L.row();
     float limit = window.tMax;
     bool hitHere = false;
+    // The ray in the lattice's frame: boxes, blend projections and triangles all see this origin.
+    const Vec3f localOrigin = originIn(window.origin, L.origin);
+    Ray local = window;
+    local.origin = localOrigin;
+    WatertightRay lray = wray;  // the shear depends on the direction alone
+    lray.origin = localOrigin;
     float e0, e1;
-    if (!intersectBox(L.nodes[start].box, window, invDir, limit, &e0, &e1)) return false;
+    if (!intersectBox(L.nodes[start].box, local, invDir, limit, &e0, &e1)) return false;
     // Both children are tested at their parent and pushed far first, so boxes are tested once
     // and the nearer child is walked first; an entry behind the closest hit is skipped.
     struct Entry {
@@ -265,8 +287,8 @@ struct MultiresEngine::Query {
       if (node.right >= 0) {
         const int left = entry.node + 1;
         float l0, l1, r0, r1;
-        const bool hitLeft = intersectBox(L.nodes[left].box, window, invDir, limit, &l0, &l1);
-        const bool hitRight = intersectBox(L.nodes[node.right].box, window, invDir, limit, &r0, &r1);
+        const bool hitLeft = intersectBox(L.nodes[left].box, local, invDir, limit, &l0, &l1);
+        const bool hitRight = intersectBox(L.nodes[node.right].box, local, invDir, limit, &r0, &r1);
         if (hitLeft && hitRight) {
           if (l0 <= r0) { stack[top++] = {node.right, r0}; stack[top++] = {left, l0}; }
           else { stack[top++] = {left, l0}; stack[top++] = {node.right, r0}; }
@@ -290,7 +312,7 @@ struct MultiresEngine::Query {
             w[dst] = 1;
             continue;
           }
-          w[dst] = lod.weight(lod.project(fineV), invCoarseScale2);
+          w[dst] = lod.weight(lod.project(fineV, localOrigin), invCoarseScale2);
           v[dst] = blendVertex(fineV, L.coarsePosition[src], w[dst]);
         }
       for (int cv = node.v0; cv < node.v1; ++cv)
@@ -300,7 +322,7 @@ struct MultiresEngine::Query {
           for (int tri = 0; tri < 2; ++tri) {
             const int* c = corner[tri];
             TriangleHit th;
-            if (!intersectTriangle(wray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &th)) continue;
+            if (!intersectTriangle(lray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &th)) continue;
             if constexpr (kAll) {
               recordCrossing(L, th.t, uint32_t(cv * row + cu) * 2 + uint32_t(tri), v[c[0]], v[c[1]], v[c[2]]);
               continue;
@@ -336,8 +358,9 @@ struct MultiresEngine::Query {
     x.segmentT1 = segs[segment].t1;
     x.windowLo = lo[segment];
     x.windowHi = hi[segment];
+    // World space for the verifier (the normal above is the frame's: more precise, same winding).
     x.hasVertices = true;
-    x.vertex[0] = a, x.vertex[1] = b, x.vertex[2] = c;
+    x.vertex[0] = a + L.origin, x.vertex[1] = b + L.origin, x.vertex[2] = c + L.origin;
     record->push_back(x);
   }
 };

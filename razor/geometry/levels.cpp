@@ -16,12 +16,43 @@ PatchRates CatmullClarkLevelPatch::rates(float edgeThreshold) const {
   return catmullClarkRates(mesh_, patch_, toWorld_, [edgeThreshold](const Bounds3f&) { return edgeThreshold; });
 }
 
+Bounds3f boundsInWorld(const Bounds3f& local, Vec3f origin) {
+  if (local.empty() || origin == Vec3f(0.f)) return local;
+  // Each sum rounds by at most half an ulp; one step outward holds the exact sum.
+  Bounds3f b;
+  for (int a = 0; a < 3; ++a) {
+    b.lower[a] = std::nextafter(local.lower[a] + origin[a], -kInfinity);
+    b.upper[a] = std::nextafter(local.upper[a] + origin[a], kInfinity);
+  }
+  return b;
+}
+
 ScenePatchSource::ScenePatchSource(const Scene& scene, bool displacement,
-                                   std::vector<const CatmullClarkMesh*> surfaces)
+                                   std::vector<const CatmullClarkMesh*> surfaces, float rebaseBeyond)
     : scene_(scene), displacement_(displacement) {
+  frames_.resize(scene.nodes.size());
   for (uint32_t n = 0; n < scene.nodes.size(); ++n) {
     const int mesh = scene.nodes[n].mesh;
     if (mesh < 0) continue;
+    const SceneNode& node = scene.nodes[n];
+    Frame& frame = frames_[n];
+    frame.toFrame = node.world;
+    const Bounds3f object = scene.meshes[mesh].objectBounds;
+    const Bounds3f world = node.world.bounds(object);
+    const float reach = world.empty() ? 0.f : std::max(maxComponent(abs(world.lower)), maxComponent(abs(world.upper)));
+    if (reach > rebaseBeyond && std::isfinite(reach)) {
+      // The world image of the object-bounds centre, in double, rounded once: one origin for the
+      // whole node. The frame's translation (t - origin) is exact in double (both are floats
+      // of nearby magnitude) and rounds once to float, at the object's magnitude.
+      const Vec3f c = object.center();
+      for (int r = 0; r < 3; ++r) {
+        const double t = double(node.world.m[r][3]);
+        const double w = double(node.world.m[r][0]) * c.x + double(node.world.m[r][1]) * c.y +
+                         double(node.world.m[r][2]) * c.z + t;
+        frame.origin[r] = float(w);
+        frame.toFrame.m[r][3] = float(t - double(frame.origin[r]));
+      }
+    }
     const CatmullClarkMesh* surface = size_t(mesh) < surfaces.size() ? surfaces[mesh] : nullptr;
     const uint32_t count = surface ? uint32_t(surface->patchCount()) : uint32_t(scene.meshes[mesh].patches.size());
     for (uint32_t p = 0; p < count; ++p) refs_.push_back({n, p, surface});
@@ -38,7 +69,8 @@ PlanarPatch ScenePatchSource::planarPatch(size_t i) const {
   const Ref& r = refs_[i];
   const SceneNode& node = scene_.nodes[r.node];
   const Mesh& mesh = scene_.meshes[node.mesh];
-  PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], node.world, scene_.materials[mesh.material]);
+  PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], frames_[r.node].toFrame,
+                                            scene_.materials[mesh.material]);
   patch.displacement = displacementOf(r);
   return patch;
 }
@@ -46,22 +78,28 @@ PlanarPatch ScenePatchSource::planarPatch(size_t i) const {
 Bounds3f ScenePatchSource::bounds(size_t i) const {
   // Planar: the bilinear surface, every lattice on it and every point interpolated from lattice
   // vertices lie in the corners' convex hull; Catmull-Clark: in the hull of the face's patch
-  // points. Displacement moves them at most its amplitude.
+  // points. Displacement moves them at most its amplitude. Both are bounded in the node's frame
+  // (conservative there) and moved to world space rounded outward; world-scale rounding margin on
+  // top, for rays whose origins round when moved into the frame (MultiresEngine's query).
   const Ref& r = refs_[i];
-  if (r.surface) return catmullClarkWorldBounds(*r.surface, int(r.patch), scene_.nodes[r.node].world, displacementOf(r));
-  return planarPatch(i).worldBounds();
+  const Frame& f = frames_[r.node];
+  const Bounds3f local = r.surface ? catmullClarkWorldBounds(*r.surface, int(r.patch), f.toFrame, displacementOf(r))
+                                   : planarPatch(i).worldBounds();
+  if (f.origin == Vec3f(0.f)) return local;
+  return boundsInWorld(local, f.origin).conservative();
 }
 
 void ScenePatchSource::visit(size_t i, const std::function<void(const LevelPatch&)>& use) const {
   const Ref& r = refs_[i];
   if (r.surface) {
     const SceneNode& node = scene_.nodes[r.node];
-    const CatmullClarkLevelPatch patch(*r.surface, int(r.patch), node.world, displacementOf(r),
-                                       scene_.meshes[node.mesh].material);
+    const Frame& f = frames_[r.node];
+    const CatmullClarkLevelPatch patch(*r.surface, int(r.patch), f.toFrame, displacementOf(r),
+                                       scene_.meshes[node.mesh].material, f.origin);
     use(patch);
     return;
   }
-  const PlanarLevelPatch patch(planarPatch(i));
+  const PlanarLevelPatch patch(planarPatch(i), frames_[r.node].origin);
   use(patch);
 }
 
@@ -278,6 +316,7 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
   L->bytes = sizeof(LevelLattice);
   L->level = level;
   L->material = patch.material();
+  L->origin = patch.origin();
   L->rates = rates;
   L->coarseRates = coarseRates;
   const PatchRates& fr = L->rates;

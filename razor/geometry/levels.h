@@ -43,8 +43,8 @@ struct LevelSet {
 //  * rates(E) gives power-of-two edge rates that depend on each edge alone (and E), interior
 //    rates nu >= the rates of edges 0 and 2, nv >= those of edges 1 and 3, and halving E at most
 //    doubles each rate;
-//  * vertex(rates, i, j) evaluates lattice vertex (i, j), 0 <= i <= nu, 0 <= j <= nv, in world
-//    space; a boundary vertex on edge e at index `along` lies at the edge's own lattice index
+//  * vertex(rates, i, j) evaluates lattice vertex (i, j), 0 <= i <= nu, 0 <= j <= nv, in the
+//    patch's frame (world space relative to origin(), see below); a boundary vertex on edge e at index `along` lies at the edge's own lattice index
 //    along * rates.edge[e] / n (n the interior rate along that edge), evaluated from the edge
 //    alone in its canonical orientation, so both patches that share an edge compute the same
 //    bits. The edge a lattice vertex belongs to is decided as planarVertex does: j == 0 edge 0,
@@ -60,9 +60,19 @@ struct CanonicalEdge {
   uint8_t start = 0;  // in halves of the curve: 0, 1 or 2
 };
 
+//  * origin() is the patch's local origin, a world point: positions are world - origin. Every
+//    patch of one mesh instance (scene node) has the SAME origin, so that the vertices they
+//    share on their seams keep the same bits (watertightness across patches rests on it).
+//
+// Why a local origin: a float world coordinate at 1.5e5 has a spacing of 2^-6, coarser than the
+// finest micropolygons of a shape of size 1 there, so world-space lattices collapse vertices and
+// leak. Relative to an origin near the shape, the lattice keeps the precision the shape has in
+// object space; rays are moved into the lattice's frame once per lattice test (MultiresEngine).
 class LevelPatch {
  public:
   virtual ~LevelPatch() = default;
+  // The world point lattice positions are relative to (0: world space).
+  virtual Vec3f origin() const { return Vec3f(0.f); }
   virtual PatchRates rates(float edgeThreshold) const = 0;
   virtual void vertex(const PatchRates& rates, int i, int j, Vec3f* position, Vec3f* normal,
                       Vec2f* uv) const = 0;
@@ -85,9 +95,12 @@ class PatchSource {
 };
 
 // The planar system's patches.
+// `patch` is given in its frame (PlanarPatch::fromMesh with the frame's transform, see
+// ScenePatchSource), `origin` the frame's world origin.
 class PlanarLevelPatch final : public LevelPatch {
  public:
-  explicit PlanarLevelPatch(const PlanarPatch& patch) : patch_(patch) {}
+  explicit PlanarLevelPatch(const PlanarPatch& patch, Vec3f origin = Vec3f(0.f)) : patch_(patch), origin_(origin) {}
+  Vec3f origin() const override { return origin_; }
   PatchRates rates(float edgeThreshold) const override;
   void vertex(const PatchRates& rates, int i, int j, Vec3f* position, Vec3f* normal,
               Vec2f* uv) const override {
@@ -104,14 +117,18 @@ class PlanarLevelPatch final : public LevelPatch {
 
  private:
   PlanarPatch patch_;
+  Vec3f origin_;
 };
 
-// The Catmull-Clark system's patches (catmull_clark.h).
+// The Catmull-Clark system's patches (catmull_clark.h). `toWorld` maps object space into the
+// patch's frame (the node's world transform less `origin`; see ScenePatchSource).
 class CatmullClarkLevelPatch final : public LevelPatch {
  public:
   CatmullClarkLevelPatch(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld,
-                         const Displacement* displacement, int material)
-      : mesh_(mesh), patch_(patch), toWorld_(toWorld), displacement_(displacement), material_(material) {}
+                         const Displacement* displacement, int material, Vec3f origin = Vec3f(0.f))
+      : mesh_(mesh), patch_(patch), toWorld_(toWorld), displacement_(displacement), material_(material),
+        origin_(origin) {}
+  Vec3f origin() const override { return origin_; }
   PatchRates rates(float edgeThreshold) const override;
   void vertex(const PatchRates& rates, int i, int j, Vec3f* position, Vec3f* normal,
               Vec2f* uv) const override {
@@ -130,31 +147,55 @@ class CatmullClarkLevelPatch final : public LevelPatch {
   const Transform& toWorld_;
   const Displacement* displacement_;
   int material_;
+  Vec3f origin_;
 };
+
+// A box given relative to `origin`, in world space: rounded outward, so that it holds every
+// point (local + origin) of the local box exactly.
+Bounds3f boundsInWorld(const Bounds3f& local, Vec3f origin);
 
 // Every mesh instance of a scene, as GridKdTree tessellates it: Catmull-Clark meshes through
 // their surfaces (`surfaces[mesh]`, built by the caller and kept across frames), every other
 // mesh (and every mesh when `surfaces` is empty) as planar patches. Reads the scene lazily: it
 // must stay unchanged while the source is in use.
+//
+// Local origins (LevelPatch::origin): a node whose world bounds reach beyond `rebaseBeyond` (in
+// any coordinate) gets its own origin, the world image of its mesh's object-bounds centre
+// rounded to float, and its patches are evaluated through the frame transform: the world
+// transform's linear part with translation (worldTranslation - origin) computed in double and
+// rounded once, so local coordinates carry the rounding of the object-space magnitude, never
+// of the world position. Nodes within `rebaseBeyond` keep world space (origin 0): there float
+// world coordinates already resolve the finest micropolygons, and their bits (and images) stay
+// as they were. MultiresEngine passes the magnitude at which the float spacing reaches 1/256 of
+// its finest level's edge; the default keeps every node in world space.
 class ScenePatchSource final : public PatchSource {
  public:
   ScenePatchSource(const Scene& scene, bool displacement,
-                   std::vector<const CatmullClarkMesh*> surfaces = {});
+                   std::vector<const CatmullClarkMesh*> surfaces = {}, float rebaseBeyond = kInfinity);
   size_t size() const override { return refs_.size(); }
   Bounds3f bounds(size_t patch) const override;
   void visit(size_t patch, const std::function<void(const LevelPatch&)>& use) const override;
-  // Patch `patch` as a planar patch (a planar mesh's patches only).
+  // Patch `patch` as a planar patch (a planar mesh's patches only), in its node's frame (corners
+  // relative to origin(patch)).
   PlanarPatch planarPatch(size_t patch) const;
+  // The local origin of patch `patch` (its node's; 0 where the node keeps world space).
+  Vec3f origin(size_t patch) const { return frames_[refs_[patch].node].origin; }
 
  private:
   struct Ref {
     uint32_t node, patch;
     const CatmullClarkMesh* surface;  // null: planar
   };
+  // Per scene node: its local origin and the transform from object space into that frame.
+  struct Frame {
+    Vec3f origin{0.f};
+    Transform toFrame;
+  };
   const Displacement* displacementOf(const Ref& r) const;
   const Scene& scene_;
   bool displacement_;
   std::vector<Ref> refs_;
+  std::vector<Frame> frames_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -207,7 +248,11 @@ struct LevelLattice {
   int level = 0;
   int material = 0;
   uint32_t nodeCount = 0;
-  Vec3f* position = nullptr;  // world space
+  // Positions, coarse positions and BVH boxes are relative to this world point (the patch's
+  // LevelPatch::origin; 0: world space). Rays are moved into this frame (origin - this) to be
+  // tested; differences of positions (normals, shading derivatives) need no conversion.
+  Vec3f origin{0.f};
+  Vec3f* position = nullptr;  // relative to `origin`
   Vec3f* normal = nullptr;    // unit shading normals
   Vec2f* uv = nullptr;
   // The corresponding points on level - 1 (at level 0: the vertices' own arrays).
@@ -220,7 +265,8 @@ struct LevelLattice {
   int row() const { return rates.nu + 1; }
   size_t vertexCount() const { return size_t(rates.nu + 1) * size_t(rates.nv + 1); }
   size_t cellCount() const { return size_t(rates.nu) * size_t(rates.nv); }
-  const Bounds3f& bounds() const { return nodes[0].box; }
+  const Bounds3f& bounds() const { return nodes[0].box; }  // in the lattice's frame
+  Vec3f worldPosition(uint32_t v) const { return position[v] + origin; }
 };
 
 // Memory for one frame's lattices: a bump allocator (one per thread), freed all at once.

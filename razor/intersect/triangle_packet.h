@@ -10,7 +10,9 @@
 
 namespace razor {
 
-// The per-ray part of the test for W rays: each lane's axis permutation and shear.
+// The per-ray part of the test for W rays: each lane's axis permutation and shear, and origin
+// (which a caller may replace, e.g. by the origin in a lattice's frame: `lane[i].origin` is then
+// stale, and the scalar fallback takes the origin from `origin`).
 template <int W>
 struct WatertightRays {
   using L = Lanes<W>;
@@ -120,7 +122,11 @@ template <int W>
     const int i = std::countr_zero(m);
     auto vertex = [&](const F* p) { return Vec3f(p[0][i], p[1][i], p[2][i]); };
     TriangleHit h;
-    if (!intersectTriangle(r.lane[i], vertex(p0), vertex(p1), vertex(p2), tMin[i], tMax[i], &h)) continue;
+    // The lane's ray with the origin the packet holds now (callers may move the lanes' origins
+    // into a lattice's frame; the shear depends on the direction alone).
+    WatertightRay lane = r.lane[i];
+    lane.origin = Vec3f(r.origin[0][i], r.origin[1][i], r.origin[2][i]);
+    if (!intersectTriangle(lane, vertex(p0), vertex(p1), vertex(p2), tMin[i], tMax[i], &h)) continue;
     hits |= Mask(1) << i;
     (*tOut)[i] = h.t, (*b0)[i] = h.b0, (*b1)[i] = h.b1, (*b2)[i] = h.b2;
   }

@@ -528,8 +528,11 @@ WatertightResult verifyWatertight(const Mesh& input, const WatertightOptions& op
   ex.probe.threads = options.threads;
   const float m = ex.probe.micropolygonPixels;
   ex.maxLevel = options.maxLevel >= 0 ? options.maxLevel : finestAffordableLevel(scene, diagonal, m);
-  // Single precision must hold the shape in its own frame: its object-space coordinates (times
-  // the scale) need a spacing well below the finest micropolygon edge asked for.
+  // Single precision must hold the shape in its own frame: the engine keeps a mesh far from the
+  // origin relative to a local origin (ScenePatchSource: the world image of its object-bounds
+  // centre, positions A p + (t - origin) in float), so its lattices carry the rounding of the
+  // object-space coordinates (times the scale), never that of the offset. Those need a spacing
+  // well below the finest micropolygon edge asked for; the offset itself costs nothing.
   float objectMagnitude = 0;
   for (const Vec3f& p : mesh.positions) objectMagnitude = std::max(objectMagnitude, maxComponent(abs(p)) * options.scale);
   const float spacing = objectMagnitude * 0x1p-23f, finestEdge = diagonal / (m * std::exp2(float(ex.maxLevel)));
