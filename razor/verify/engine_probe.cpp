@@ -258,6 +258,23 @@ std::vector<Seen> seenSurface(const std::vector<SurfaceCrossing>& x, const std::
   return seen;
 }
 
+// The depth change along a ray's seen crossings: -1 for one way out of a closed surface, 0 where
+// it enters as often as it leaves (or meets nothing).
+int depthAhead(const std::vector<SurfaceCrossing>& c, Vec3f dir, int orientation) {
+  std::vector<int> senses(c.size());
+  for (size_t i = 0; i < c.size(); ++i) senses[i] = crossingSense(c[i], dir, orientation);
+  int ahead = 0;
+  for (const Seen& e : seenSurface(c, senses)) ahead += e.sense;
+  return ahead;
+}
+
+// Whether an origin meant to lie inside the shape rounded out of it: the rays from it backward
+// along -d sees balanced crossings (the caller has seen the forward ray balanced, or checks it).
+bool roundedOutside(const EngineProbe& probe, Vec3f p, Vec3f d, const RayDifferential& diff, int orientation) {
+  const std::vector<SurfaceCrossing> z = probe.crossings(Ray{p, -d}, diff);
+  return depthAhead(z, -d, orientation) == 0;
+}
+
 // Whether the seen crossings of a line from outside are those of closed surfaces: the depth
 // (entries minus exits) never below 0 and back to 0 at the end, and the nearest crossing no exit.
 // Crossings at the same t count together: a line touching a convex corner or edge enters and
@@ -349,6 +366,21 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   b.diff.dOriginX = line.diff.dDirectionX * float(tp);
   b.diff.dOriginY = line.diff.dDirectionY * float(tp);
   const std::vector<SurfaceCrossing> y = probe.crossings(b.ray, b.diff);
+  // Rounding p to float moves it off the line as well as along it (far from the origin by up to
+  // half the float spacing there, e.g. 2^-7 at 1.5e5), which the chord test above cannot see: p
+  // may lie outside a thin or grazed part of the shape. Where the ray forward does not leave
+  // exactly once, the ray backward from the same p decides: a closed surface seen from one point
+  // says inside (one way out) or outside (balanced) in both directions; both saying outside is
+  // an origin that rounded out of the shape, counted as not placed, and any disagreement is the
+  // surface's fault and stays counted. (Only two leaks at once, forward and backward, could hide
+  // behind this.)
+  if (depthAhead(y, d, o.orientation) == 0) {
+    if (roundedOutside(probe, p, d, b.diff, o.orientation)) {
+      counts->insideNotPlaced += 1;
+      counts->insideNotPlacedBecause["the origin rounded to float lies outside the shape (both ways out balanced)"] += 1;
+      return;
+    }
+  }
   b.mustHit = true;
   b.level = y.empty() ? a.level : levelOf(y.front());
   if (y.empty()) {
@@ -685,6 +717,19 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
         if (exit && exit->t - entry->t > 1e-2f * radius) {
           const float tp = 0.5f * (entry->t + exit->t);
           const Vec3f origin = scout.ray.origin + d * tp;
+          // Rounded to float the midpoint may leave the shape (far from the origin the spacing
+          // is a large part of a short chord): confirmed inside along the scout's line both ways,
+          // as shotsAlongLine confirms its origins, or left out and counted.
+          RayDifferential beamHere = scout.diff;  // the scout's beam there: the same blend
+          beamHere.dOriginX = scout.diff.dDirectionX * tp;
+          beamHere.dOriginY = scout.diff.dDirectionY * tp;
+          if (depthAhead(probe.crossings(Ray{origin, d}, beamHere), d, ex.orientation) == 0 &&
+              roundedOutside(probe, origin, d, beamHere, ex.orientation)) {
+            LevelCounts skipped;
+            skipped.insideNotPlaced = 1;
+            skipped.insideNotPlacedBecause["a chord midpoint rounded to float lies outside the shape (edge sweep)"] = 1;
+            sums.local().add(skipped);
+          } else
           for (int k = 0; k < int(corners.size()) + 2; ++k) {
             const Vec3f dir = k < int(corners.size()) ? corners[k] - origin : u.direction();
             if (!(length(dir) > 0)) continue;
