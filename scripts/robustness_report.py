@@ -189,7 +189,7 @@ def markdown(m: dict, json_path: Path) -> str:
         lines += ["", f"## Watertightness sweep: engine `{sw['engine']}` (`razor verify sweep`)", "",
                   f"{sw.get('version', '')}; {sw.get('rays_per_shape_and_placement', '?')} rays per shape and placement "
                   "(lines from outside, rays from inside along them and from each bundle's chord), every level pair "
-                  "from 0 to the finest affordable (at most 1024 cells per patch side), the same rays again in packets; "
+                  "from 0 to the finest affordable (at most 256 cells per patch side), the same rays again in packets; "
                   "far: offset 1.5e5 along (1, 1, 1); all rotated 23 degrees about (1, 2, 3).", "",
                   "| shape | scheme | placement | levels | rays | misses | double hits | winding errors | wrong closest "
                   "| packet rays | packet misses | packet double hits | packet winding | packet wrong | inside rays not placed |",

@@ -252,7 +252,7 @@ void addVerifyCommands(CLI::App& app, std::function<int()>* run) {
   watertight->add_option("--scale", w->scale, "scale the mesh by S")->check(CLI::PositiveNumber);
   watertight->add_option("--rotate", w->rotate, "rotate the mesh by DEGREES about the axis AX,AY,AZ (before the offset)");
   watertight->add_option("--max-level", w->maxLevel,
-                         "the finest level pair's fine level (default: the finest at which no patch exceeds 1024 cells per side)")
+                         "the finest level pair's fine level (default: the finest at which no patch exceeds 256 cells per side)")
       ->check(CLI::Range(0, 13));
   watertight->add_option("--threads", w->threads, "threads")->check(CLI::Range(1, 1024));
   watertight->add_option("--seed", w->seed, "random seed of the rays");

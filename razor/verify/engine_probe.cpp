@@ -125,7 +125,7 @@ FrameStats EngineProbe::finish() {
   return stats;
 }
 
-RayDifferential EngineProbe::differentialFor(const Ray& ray, float t, float level) const {
+RayDifferential EngineProbe::differentialFor(const Ray& ray, float t, float level, int finestLevel) const {
   // s(t) = k t with s = E_0 / (m 2^level) at t: lambda(t) = log2(E_0 / (m s(t))) = level there.
   const double k = double(e0_) / (double(options_.micropolygonPixels) * std::exp2(double(level)) * std::max(double(t), 1e-30));
   Vec3f u, v;
@@ -133,6 +133,8 @@ RayDifferential EngineProbe::differentialFor(const Ray& ray, float t, float leve
   RayDifferential diff;
   diff.dDirectionX = u * float(k);
   diff.dDirectionY = v * float(k);
+  if (finestLevel >= 0)
+    diff.originScale = float(double(e0_) / (double(options_.micropolygonPixels) * std::exp2(double(finestLevel))));
   return diff;
 }
 
@@ -222,39 +224,41 @@ bool hasDoubleHit(const std::vector<SurfaceCrossing>& x, const std::vector<int>&
   return false;
 }
 
-// The surface as the closest-hit query sees it along a line: the crossings in t order, where the
-// two windows of adjacent segments overlap (the band about their boundary, where both level
-// pairs' blends are intersected and the nearer wins) the later window's crossings are copies of
-// the earlier's when they cross the same number of times the same way (the same net sense), and
-// count once. Where the two blends disagree there, both count, and the line will not close.
+// The surface the ray sees along its length: in each of its level-of-detail segments the blend
+// of that segment's level pair, with the weights its own level gives each vertex; the segments
+// tile the ray, so the seen crossings are each window's crossings inside its own segment. (The
+// closest-hit query also accepts a window's crossings in the overlap beyond its segment, where
+// the neighbouring pair's blend takes over: near a boundary two blends of the same surface, one
+// of which the nearer wins. Those count for the closest hit, not for the surface's topology: on a
+// coarse curved level the two can lie a percent of t apart, one entering where the other has
+// not yet.)
 struct Seen {
   size_t index;  // into the crossings
   int sense;
 };
+// A crossing within the triangle test's rounding (1e-6 of t) of a boundary belongs to both
+// segments there: where the two blends meet (they are one surface at the boundary) each window
+// may put it an ulp on the other side, and it counts once.
 std::vector<Seen> seenSurface(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
-  std::vector<char> dropped(x.size(), 0);
-  int lastSegment = -1;
-  for (const SurfaceCrossing& c : x) lastSegment = std::max(lastSegment, c.segment);
-  for (int k = 0; k < lastSegment; ++k) {
-    float lo = kInfinity, hi = -kInfinity;  // the band: window k + 1's start to window k's end
-    for (const SurfaceCrossing& c : x) {
-      if (c.segment == k) hi = c.windowHi;
-      if (c.segment == k + 1) lo = c.windowLo;
-    }
-    if (!(lo <= hi)) continue;  // one of them crossed nothing, or no overlap
-    int netEarlier = 0, netLater = 0;
-    for (size_t i = 0; i < x.size(); ++i) {
-      if (x[i].t < lo || x[i].t > hi) continue;
-      if (x[i].segment == k) netEarlier += sense[i];
-      if (x[i].segment == k + 1) netLater += sense[i];
-    }
-    if (netEarlier != netLater) continue;
-    for (size_t i = 0; i < x.size(); ++i)
-      if (x[i].segment == k + 1 && x[i].t >= lo && x[i].t <= hi) dropped[i] = 1;
-  }
+  constexpr float kRounding = 1e-6f;
+  auto near = [&](float t, float b) { return std::isfinite(b) && std::abs(t - b) <= kRounding * std::abs(b); };
   std::vector<Seen> seen;
-  for (size_t i = 0; i < x.size(); ++i)
-    if (!dropped[i] && sense[i] != 0) seen.push_back({i, sense[i]});  // edge-on: no side
+  for (size_t i = 0; i < x.size(); ++i) {
+    const SurfaceCrossing& c = x[i];
+    if (sense[i] == 0) continue;  // edge-on: no side
+    const bool lastSegment = !std::isfinite(c.segmentT1) || c.windowHi <= c.segmentT1;
+    const bool inSegment = (c.t >= c.segmentT0 || near(c.t, c.segmentT0)) &&
+                           (c.t < c.segmentT1 || lastSegment || near(c.t, c.segmentT1));
+    if (!inSegment) continue;
+    if (!seen.empty()) {
+      const SurfaceCrossing& last = x[seen.back().index];
+      const float boundary = c.segment > last.segment ? c.segmentT0 : last.segmentT0;
+      if (seen.back().sense == sense[i] && std::abs(c.segment - last.segment) == 1 && near(c.t, boundary) &&
+          near(last.t, boundary))
+        continue;  // the same crossing, seen from both sides of the boundary
+    }
+    seen.push_back({i, sense[i]});
+  }
   return seen;
 }
 
@@ -279,15 +283,36 @@ bool roundedOutside(const EngineProbe& probe, Vec3f p, Vec3f d, const RayDiffere
 // (entries minus exits) never below 0 and back to 0 at the end, and the nearest crossing no exit.
 // Crossings at the same t count together: a line touching a convex corner or edge enters and
 // leaves there at once, in either order.
-bool closedAlongLine(const std::vector<SurfaceCrossing>& x, const std::vector<Seen>& seen) {
-  int depth = 0;
+// The rounding of a crossing's t: the triangle test's relative error grows as the ray grazes the
+// triangle (1 / |cos| of its angle to the normal), so two crossings of a line grazing an edge may
+// come out an ulp-scaled distance apart in either order.
+float tRounding(const SurfaceCrossing& c, Vec3f direction) {
+  const float n = length(c.normal), cosine = n > 0 ? std::abs(dot(c.normal, direction)) / (n * length(direction)) : 0.f;
+  return 1e-6f * std::abs(c.t) / std::max(cosine, 1e-3f);
+}
+
+// The depth change along the seen crossings (`ahead`) and its lowest point, crossings within
+// each other's rounding counted together.
+void depthWalk(const std::vector<SurfaceCrossing>& x, const std::vector<Seen>& seen, Vec3f direction, int* ahead,
+               int* lowest) {
+  auto together = [&](const SurfaceCrossing& a, const SurfaceCrossing& b) {
+    return std::abs(a.t - b.t) <= std::max(tRounding(a, direction), tRounding(b, direction));
+  };
+  int depth = 0, low = 0;
   for (size_t i = 0; i < seen.size();) {
     size_t j = i;
-    while (j < seen.size() && (j == i || sameT(x[seen[j - 1].index].t, x[seen[j].index].t))) depth += seen[j++].sense;
-    if (depth < 0) return false;
+    while (j < seen.size() && (j == i || together(x[seen[j - 1].index], x[seen[j].index]))) depth += seen[j++].sense;
+    low = std::min(low, depth);
     i = j;
   }
-  return depth == 0;
+  *ahead = depth;
+  *lowest = low;
+}
+
+bool closedAlongLine(const std::vector<SurfaceCrossing>& x, const std::vector<Seen>& seen, Vec3f direction) {
+  int ahead, lowest;
+  depthWalk(x, seen, direction, &ahead, &lowest);
+  return ahead == 0 && lowest >= 0;
 }
 
 // The rays along one line: the line itself (from outside) and, where it passed the checks, the
@@ -310,8 +335,12 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   }
   if (!o.doublesExpected && hasDoubleHit(x, sense)) s.base.doubleHits = 1;
   const std::vector<Seen> seen = seenSurface(x, sense);
-  const bool consistent = closedAlongLine(x, seen);
+  const bool consistent = closedAlongLine(x, seen, line.ray.direction);
   if (!consistent) s.base.windingErrors = 1;
+  if (!consistent && std::getenv("RAZOR_VERIFY_DEBUG"))
+    for (size_t i = 0; i < x.size(); ++i)
+      std::fprintf(stderr, "    t=%.9g sense=%d segment %d [%.9g, %.9g) window [%.9g, %.9g] level %d\n", x[i].t, sense[i],
+                   x[i].segment, x[i].segmentT0, x[i].segmentT1, x[i].windowLo, x[i].windowHi, x[i].level);
   shots->push_back(s);
   if (!o.insideRays || !consistent || seen.size() < 2) return;
 
@@ -389,9 +418,9 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
     b.expected = true;
     b.expectedT = y.front().t;
     std::vector<int> ys(y.size());
-    int ahead = 0, lowest = 0;
+    int ahead, lowest;
     for (size_t i = 0; i < y.size(); ++i) ys[i] = crossingSense(y[i], d, o.orientation);
-    for (const Seen& e : seenSurface(y, ys)) ahead += e.sense, lowest = std::min(lowest, ahead);
+    depthWalk(y, seenSurface(y, ys), d, &ahead, &lowest);
     if (ahead != -1 || lowest < -1) b.base.windingErrors = 1;  // from depth 1 not exactly one way out
     if (!o.doublesExpected && hasDoubleHit(y, ys)) b.base.doubleHits = 1;
   }
@@ -498,9 +527,13 @@ LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>
     } else {
       s.expected = true;
       s.expectedT = x.front().t;
-      int ahead = 0, lowest = 0;
-      for (const Seen& e : seenSurface(x, sense)) ahead += e.sense, lowest = std::min(lowest, ahead);
+      int ahead, lowest;
+      depthWalk(x, seenSurface(x, sense), r.ray.direction, &ahead, &lowest);
       if (ahead != -depth || lowest < -depth) s.base.windingErrors = 1;  // not exactly `depth` ways out
+      if (s.base.windingErrors && std::getenv("RAZOR_VERIFY_DEBUG"))
+        for (size_t i = 0; i < x.size(); ++i)
+          std::fprintf(stderr, "    inside: t=%.9g sense=%d segment %d [%.9g, %.9g) level %d\n", x[i].t, sense[i], x[i].segment,
+                       x[i].segmentT0, x[i].segmentT1, x[i].level);
       if (!options.doublesExpected && hasDoubleHit(x, sense)) s.base.doubleHits = 1;
     }
     shots.push_back(s);
@@ -547,12 +580,16 @@ class CageSampler {
       for (int n : mesh.faceVertexCounts) {
         const int* f = &mesh.faceVertexIndices[offset];
         for (int k = 1; k + 1 < n; ++k) {
-          const Vec3f a = node.world.point(mesh.positions[f[0]]), b = node.world.point(mesh.positions[f[k]]),
-                      c = node.world.point(mesh.positions[f[k + 1]]);
-          const double area = 0.5 * double(length(cross(b - a, c - a)));
+          // In object space (far from the origin world floats would collapse a small triangle),
+          // weighted by the world area, the point taken to world space once.
+          const Vec3f a = mesh.positions[f[0]], b = mesh.positions[f[k]], c = mesh.positions[f[k + 1]];
+          // (The cofactor transform of an edge cross product is the cross product of the
+          // transformed edges: twice the world area.)
+          const double area = 0.5 * double(length(node.world.normal(cross(b - a, c - a))));
           if (!(area > 0) || !std::isfinite(area)) continue;
           total += area;
           tris_.push_back({a, b, c});
+          world_.push_back(&node.world);
           cdf_.push_back(total);
         }
         offset += n;
@@ -567,12 +604,14 @@ class CageSampler {
     const auto& t = tris_[i];
     double s = u.next(), r = u.next();
     if (s + r > 1) s = 1 - s, r = 1 - r;
-    *normal = normalize(cross(t[1] - t[0], t[2] - t[0]));
-    return t[0] + (t[1] - t[0]) * float(s) + (t[2] - t[0]) * float(r);
+    const Transform& toWorld = *world_[i];
+    *normal = normalize(toWorld.normal(cross(t[1] - t[0], t[2] - t[0])));
+    return toWorld.point(t[0] + (t[1] - t[0]) * float(s) + (t[2] - t[0]) * float(r));
   }
 
  private:
   std::vector<std::array<Vec3f, 3>> tris_;
+  std::vector<const Transform*> world_;
   std::vector<double> cdf_;
 };
 
@@ -634,13 +673,18 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
   for (int level = 0; level < bands; ++level) {
     const int raysHere = ex.rays / bands + (level < ex.rays % bands ? 1 : 0);
     const int bundles = std::max(1, (raysHere + kRaysPerBundle - 1) / kRaysPerBundle);
-    EngineProbe probe(scene, ex.probe);
-    if (!probe.enumerates()) throw Error("engine '{}' cannot enumerate its crossings", probe.engineName());
-    report.engine = probe.engineName();
+    // The engine's frame: when what the rays made outgrows the memory budget, the frame ends
+    // (its lattices are freed) and the next chunk of bundles starts a new one.
+    auto probePtr = std::make_unique<EngineProbe>(scene, ex.probe);
+    if (!probePtr->enumerates()) throw Error("engine '{}' cannot enumerate its crossings", probePtr->engineName());
+    report.engine = probePtr->engineName();
+    int frames = 1;
+    size_t peakBytes = 0;
+    uint64_t micropolygons = 0;
     // Finer levels aim into a smaller part of the surface, from a narrower cone about its
     // inward normal there, so that the lattices the lines make (where they enter and leave)
     // stay within the budget.
-    const double cells = estimatedCells(scene, probe.e0(), probe.micropolygonPixels(), level);
+    const double cells = estimatedCells(scene, probePtr->e0(), probePtr->micropolygonPixels(), level);
     const double share = ex.cellBudget > 0 ? std::min(1.0, ex.cellBudget / std::max(cells, 1.0)) : 1.0;
     Uniforms focusRng(ex.seed, 0xF0C05ull + uint64_t(level));
     Vec3f focusNormal;
@@ -648,7 +692,10 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
     const float focusRadius = float(std::sqrt(share)) * 2 * radius;
     const double coneAngle = share >= 1 ? M_PI : std::max(0.02, std::sqrt(share) * M_PI / 2);
     tbb::combinable<LevelCounts> sums;
-    tbb::parallel_for(0, bundles, [&](int b) {
+    constexpr int kChunk = 16;
+    for (int chunk = 0; chunk < bundles; chunk += kChunk) {
+    const EngineProbe& probe = *probePtr;
+    tbb::parallel_for(chunk, std::min(bundles, chunk + kChunk), [&](int b) {
       Uniforms u(ex.seed, uint64_t(level) << 40 | uint64_t(b));
       // The level at the aim: within the band's pair, a tenth of them right at its ends (the
       // windows' boundaries).
@@ -696,6 +743,17 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
         }
         const float ln = length(entry->normal);
         const Vec3f n = ln > 0 ? entry->normal / ln : Vec3f(0.f);
+        // The aims are world floats: far from the origin their rounding may move a point of a
+        // small triangle off it (and off the shape). A line must cross only where the triangle's
+        // inradius is well above that rounding.
+        bool aimsHold = true;
+        if (entry->hasVertices) {
+          const Vec3f* v = entry->vertex;
+          const float perimeter = length(v[1] - v[0]) + length(v[2] - v[1]) + length(v[0] - v[2]);
+          const float inradius = perimeter > 0 ? ln / perimeter : 0.f;  // 2 area / perimeter, |normal| = 2 area
+          const float spacing = maxComponent(max(max(abs(v[0]), abs(v[1])), abs(v[2]))) * 0x1p-23f;
+          aimsHold = inradius > 16 * spacing;
+        }
         auto lineAt = [&](Vec3f target, bool mustCross) {
           const Vec3f dir = target - scout.ray.origin;
           if (!(length(dir) > 0)) return;
@@ -707,7 +765,7 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
           line.diff.dDirectionX = du * length(scout.diff.dDirectionX);
           line.diff.dDirectionY = dv * length(scout.diff.dDirectionY);
           line.targetLevel = lambda;
-          line.mustCross = mustCross && std::abs(dot(n, line.ray.direction)) > 0.2f;
+          line.mustCross = mustCross && aimsHold && std::abs(dot(n, line.ray.direction)) > 0.2f;
           lines.push_back(line);
         };
         for (const Vec3f& t : interior) lineAt(t, true);
@@ -752,17 +810,25 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
       sums.local().add(checkLines(probe, lines, o));
       sums.local().add(checkFromInside(probe, fromInside, 1, o));
     });
+    const size_t bytes = probePtr->memoryBytes();
+    peakBytes = std::max(peakBytes, bytes);
+    if (ex.memoryBudgetBytes > 0 && bytes > ex.memoryBudgetBytes && chunk + kChunk < bundles) {
+      micropolygons += probePtr->finish().micropolygons;
+      probePtr = std::make_unique<EngineProbe>(scene, ex.probe);
+      ++frames;
+    }
+    }
     LevelCounts band;
     sums.combine_each([&](const LevelCounts& c) { band.add(c); });
     report.counts.add(band);
-    const size_t bytes = probe.memoryBytes();
-    const FrameStats stats = probe.finish();
+    micropolygons += probePtr->finish().micropolygons;
     report.perLevel.push_back({{"band_fine_level", level},
                                {"rays", band.scalarTotal().rays},
                                {"estimated_cells_whole_surface", cells},
                                {"surface_share_aimed_at", share},
-                               {"micropolygons_made", stats.micropolygons},
-                               {"memory_bytes", bytes}});
+                               {"frames", frames},
+                               {"micropolygons_made", micropolygons},
+                               {"peak_memory_bytes", peakBytes}});
   }
   return report;
 }

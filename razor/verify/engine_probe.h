@@ -101,7 +101,9 @@ class EngineProbe {
 
   // The differentials of a pinhole at the ray's origin whose continuous level at distance `t`
   // is `level` (the scale there E_0 / (m 2^level)); the ray's direction must be unit length.
-  RayDifferential differentialFor(const Ray& ray, float t, float level) const;
+  // `finestLevel` (>= 0) floors the beam's scale at that level's, so that the ray never asks
+  // for a finer one near its origin (a pinhole's beam is a point there).
+  RayDifferential differentialFor(const Ray& ray, float t, float level, int finestLevel = -1) const;
 
   // Every crossing the engine's closest-hit query weighs for the ray, sorted by t, each
   // micro-triangle once per window.
@@ -171,6 +173,9 @@ struct WatertightExperiment {
   // Lattice cells per frame the aims may make, at most (estimated): finer levels aim into a
   // smaller part of the surface from a narrower cone. 0: no bound.
   double cellBudget = 3e6;
+  // Bytes one frame may hold (lattices the rays made) before it ends and a new one starts for
+  // the next bundles; 0: no bound.
+  size_t memoryBudgetBytes = size_t(1) << 30;
   ProbeOptions probe;
 };
 struct WatertightReport {
@@ -186,6 +191,6 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
 double estimatedCells(const Scene& scene, float e0, float micropolygonPixels, int level);
 
 // The finest level at which no patch's lattice exceeds `maxCellsPerSide` cells per side.
-int finestAffordableLevel(const Scene& scene, float e0, float micropolygonPixels, int maxCellsPerSide = 1024);
+int finestAffordableLevel(const Scene& scene, float e0, float micropolygonPixels, int maxCellsPerSide = 256);
 
 }  // namespace razor::verify

@@ -479,7 +479,7 @@ RayCounts sanityRays(const EngineProbe& probe, const Bounds3f& box, int rays, ui
       const Vec3f o = lo + Vec3f(float(rng.uniform()) * span.x, float(rng.uniform()) * span.y, float(rng.uniform()) * span.z) * 1.5f -
                       span * 0.25f;
       rays8[k] = Ray{o, rng.sphere().toFloat()};
-      diffs[k] = probe.differentialFor(rays8[k], length(span), randomLevel(rng, maxLevel));
+      diffs[k] = probe.differentialFor(rays8[k], length(span), randomLevel(rng, maxLevel), maxLevel);
       found[k] = e.intersect(rays8[k], diffs[k], &single[k]);
       c.rays += 1;
       if (found[k]) {

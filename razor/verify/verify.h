@@ -91,7 +91,7 @@ struct WatertightOptions {
   float scale = 1;
   Vec3f rotateAxis{0, 0, 1};
   float rotateDegrees = 0;
-  int maxLevel = -1;  // the finest level pair's fine level; -1: the finest affordable (at most 1024 cells per patch side)
+  int maxLevel = -1;  // the finest level pair's fine level; -1: the finest affordable (at most 256 cells per patch side)
   uint64_t seed = 1;
   int threads = 2;
   ProbeOptions probe;  // which engine and its tessellation settings
