@@ -540,6 +540,12 @@ WatertightResult verifyWatertight(const Mesh& input, const WatertightOptions& op
     throw Error("mesh '{}': single precision cannot hold it at level {}: its coordinates reach {} (float spacing {}), "
                 "more than 1/8 of the finest micropolygon edge {}; use a lower --max-level or centre the mesh",
                 input.name, ex.maxLevel, objectMagnitude, spacing, finestEdge);
+  // The rays are world floats: their origins and aims must resolve the shape where it is.
+  const float worldSpacing = maxComponent(max(abs(world.lower), abs(world.upper))) * 0x1p-23f;
+  if (worldSpacing > diagonal / 64)
+    throw Error("mesh '{}': at offset ({}, {}, {}) world floats are {} apart, more than 1/64 of the shape's {} extent: rays "
+                "cannot be aimed at it there",
+                input.name, options.offset.x, options.offset.y, options.offset.z, worldSpacing, diagonal);
   const WatertightReport report = runWatertightExperiment(scene, ex);
   WatertightResult out;
   out.engine = report.engine;
