@@ -171,10 +171,14 @@ def robustness_section(path: Path) -> str:
 
     data = json.loads(path.read_text())
     totals = data.get("totals", {})
-    verify = data.get("verify") or {}
-    engine = verify.get("engine", "an engine it does not name (a report from before issue 14: regenerate it)")
-    parts += [f"From `{path.name}` at commit `{data.get('commit', 'unknown')}`, hard cases through engine `{engine}` "
-              f"({verify.get('version', 'version unknown')}); details: ROBUSTNESS.md.", "",
+    verify = data.get("verify")
+    if verify is None and "sweeps" in data:
+        hard = "hard cases not run for it (`razor verify all`)"
+    else:
+        verify = verify or {}
+        engine = verify.get("engine", "an engine it does not name (a report from before issue 14: regenerate it)")
+        hard = f"hard cases through engine `{engine}` ({verify.get('version', 'version unknown')})"
+    parts += [f"From `{path.name}` at commit `{data.get('commit', 'unknown')}`, {hard}; details: ROBUSTNESS.md.", "",
               "| what | count |", "|---|---:|"]
     parts += [f"| {label} | {totals[key]:,} |" for key, label in ROBUSTNESS_TOTALS if key in totals]
     for sweep in data.get("sweeps", []):
