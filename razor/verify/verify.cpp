@@ -1104,7 +1104,7 @@ CaseResult caseNanInfRays(int rays) {
     *seconds = clock.seconds();
   };
   double badSeconds = 0, goodSeconds = 0;
-  watchdog(120, "a query with a NaN or Inf ray", [&] {
+  watchdog(300, "a query with a NaN or Inf ray", [&] {  // generous: sanitizer builds run it 5x slower
     batch(bad, badDiffs, true, &badSeconds);
     for (size_t i = 0; i < bad.size(); ++i) probe.crossings(bad[i], badDiffs[i]);
   });
