@@ -46,6 +46,10 @@ struct SurfaceCrossing {
   float windowLo = 0, windowHi = kInfinity;    // and its window (the segment widened by the overlap)
   bool hasVertices = false;
   Vec3f vertex[3];        // the triangle as intersected (blended), where the engine knows it
+  // The largest coordinate the triangle test saw (the ray's origin and the triangle, in the
+  // engine's frame): the test rounds t by a few ulps of this, not of t (an origin 0.7 from its
+  // frame rounds a crossing 0.01 ahead by 6e-6 of t).
+  float coordinateScale = 0;
 };
 
 class Accelerator {

@@ -584,6 +584,12 @@ void EmbreeEngine::recordCrossings(const RTCFilterFunctionNArguments* args) {
       // The grid's winding (Embree's quad normal may be either way round for our index order).
       x.normal = cross(x.vertex[1] - x.vertex[0], x.vertex[2] - x.vertex[0]);
     }
+    // Embree tests in world space: the origin's and the hit point's coordinates bound its rounding.
+    const Vec3f origin(RTCRayN_org_x(args->ray, args->N, i), RTCRayN_org_y(args->ray, args->N, i),
+                       RTCRayN_org_z(args->ray, args->N, i));
+    const Vec3f direction(RTCRayN_dir_x(args->ray, args->N, i), RTCRayN_dir_y(args->ray, args->N, i),
+                          RTCRayN_dir_z(args->ray, args->N, i));
+    x.coordinateScale = maxComponent(max(abs(origin), abs(origin + direction * x.t)));
     c->out->push_back(x);
     args->valid[i] = 0;  // rejected: Embree goes on to the next candidate
   }

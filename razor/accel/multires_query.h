@@ -324,7 +324,8 @@ struct MultiresEngine::Query {
             TriangleHit th;
             if (!intersectTriangle(lray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &th)) continue;
             if constexpr (kAll) {
-              recordCrossing(L, th.t, uint32_t(cv * row + cu) * 2 + uint32_t(tri), v[c[0]], v[c[1]], v[c[2]]);
+              recordCrossing(L, localOrigin, th.t, uint32_t(cv * row + cu) * 2 + uint32_t(tri), v[c[0]], v[c[1]],
+                             v[c[2]]);
               continue;
             }
             hitHere = true;
@@ -346,7 +347,7 @@ struct MultiresEngine::Query {
     return hitHere;
   }
 
-  void recordCrossing(const LevelLattice& L, float t, uint32_t element, Vec3f a, Vec3f b, Vec3f c) {
+  void recordCrossing(const LevelLattice& L, Vec3f localOrigin, float t, uint32_t element, Vec3f a, Vec3f b, Vec3f c) {
     SurfaceCrossing x;
     x.t = t;
     x.normal = cross(b - a, c - a);
@@ -361,6 +362,7 @@ struct MultiresEngine::Query {
     // World space for the verifier (the normal above is the frame's: more precise, same winding).
     x.hasVertices = true;
     x.vertex[0] = a + L.origin, x.vertex[1] = b + L.origin, x.vertex[2] = c + L.origin;
+    x.coordinateScale = maxComponent(max(max(abs(localOrigin), abs(a)), max(abs(b), abs(c))));
     record->push_back(x);
   }
 };

@@ -147,6 +147,8 @@ int runWatertight(const WatertightArgs& a) {
   std::printf("  every ray drawn was shot; rays from inside not derived (no float origin fits the chord): %llu\n",
               (unsigned long long)w.counts.insideNotPlaced);
   for (const auto& [why, n] : w.counts.insideNotPlacedBecause) std::printf("    %llu: %s\n", (unsigned long long)n, why.c_str());
+  std::printf("  rays that met one crossing at both levels of a window overlap (counted once): %llu\n",
+              (unsigned long long)w.counts.seenAtTwoLevels);
   const bool pass = w.result.status == verify::Status::Pass;
   std::printf("\nresult: %s\n", pass ? "watertight (every ray shot; no misses, double hits, winding errors or wrong hits)"
                                       : "NOT watertight");
@@ -184,9 +186,9 @@ int runSweep(const SweepArgs& a) {
   const std::vector<verify::SweepRow> rows = verify::watertightSweep(shapes, o, [&](const std::string& what) {
     if (!a.quiet) std::fprintf(stderr, "sweep: %s\n", what.c_str());
   });
-  std::printf("%-40s %-13s %-10s %6s %10s %7s %7s %7s %7s %7s %10s %7s %7s %7s %7s %7s %8s\n", "shape", "scheme",
+  std::printf("%-40s %-13s %-10s %6s %10s %7s %7s %7s %7s %7s %10s %7s %7s %7s %7s %7s %8s %8s\n", "shape", "scheme",
               "placement", "levels", "rays", "miss", "double", "winding", "occl", "wrong", "pk rays", "pk miss",
-              "pk dbl", "pk wind", "pk occl", "pk wrong", "no room");
+              "pk dbl", "pk wind", "pk occl", "pk wrong", "no room", "2 levels");
   bool pass = true;
   for (const verify::SweepRow& r : rows) {
     const verify::RayCounts s = r.counts.scalarTotal(), p = r.counts.packetTotal();
@@ -195,14 +197,16 @@ int runSweep(const SweepArgs& a) {
       std::printf("%-40s %-13s %-10s not verified: %s\n", r.shape.c_str(), r.scheme.c_str(), r.placement.c_str(), r.refused.c_str());
       continue;
     }
-    std::printf("%-40s %-13s %-10s %6s %10llu %7llu %7llu %7llu %7llu %7llu %10llu %7llu %7llu %7llu %7llu %7llu %8llu\n",
+    std::printf("%-40s %-13s %-10s %6s %10llu %7llu %7llu %7llu %7llu %7llu %10llu %7llu %7llu %7llu %7llu %7llu %8llu %8llu\n",
                 r.shape.c_str(), r.scheme.c_str(), r.placement.c_str(), fmt::format("0..{}", r.maxLevel).c_str(),
                 (unsigned long long)s.rays, (unsigned long long)s.misses, (unsigned long long)s.doubleHits,
                 (unsigned long long)s.windingErrors, (unsigned long long)s.occludedMisses, (unsigned long long)s.wrongClosest,
                 (unsigned long long)p.rays, (unsigned long long)p.misses, (unsigned long long)p.doubleHits,
                 (unsigned long long)p.windingErrors, (unsigned long long)p.occludedMisses, (unsigned long long)p.wrongClosest,
-                (unsigned long long)r.counts.insideNotPlaced);
+                (unsigned long long)r.counts.insideNotPlaced, (unsigned long long)r.counts.seenAtTwoLevels);
   }
+  std::printf("(no room: rays from inside a line that had no float origin strictly inside; 2 levels: rays that met one\n"
+              " crossing at both levels of a window overlap, counted once: see verify/engine_probe.h)\n");
   for (const std::string& s : skipped) std::printf("not closed, not swept: %s\n", s.c_str());
   std::unique_ptr<FrameEngine> engine = makeFrameEngine();
   writeJson(a.json, {{"version", versionLine()}, {"engine", engine->name()}, {"rays_per_shape_and_placement", a.rays},

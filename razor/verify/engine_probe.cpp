@@ -42,6 +42,7 @@ void LevelCounts::add(const LevelCounts& o) {
   for (const auto& [level, c] : o.scalar) scalar[level].add(c);
   for (const auto& [level, c] : o.packets) packets[level].add(c);
   insideNotPlaced += o.insideNotPlaced;
+  seenAtTwoLevels += o.seenAtTwoLevels;
   for (const auto& [why, n] : o.insideNotPlacedBecause) insideNotPlacedBecause[why] += n;
 }
 
@@ -74,6 +75,7 @@ nlohmann::json LevelCounts::toJson() const {
           {"packets", packetTotal().toJson()},
           {"inside_not_placed", insideNotPlaced},
           {"inside_not_placed_because", insideNotPlacedBecause},
+          {"seen_at_two_levels", seenAtTwoLevels},
           {"per_level_pair", levels}};
 }
 
@@ -183,9 +185,22 @@ struct Answer {
   bool blocked = false;
 };
 
-void debugShot(const Shot& s, const Answer& a, const RayCounts& c, const char* kind) {
+// RAZOR_VERIFY_DEBUG=1 prints every ray a check counts against the engine, and the crossings
+// that decided it.
+bool debugging() {
   static const bool on = std::getenv("RAZOR_VERIFY_DEBUG") != nullptr;
-  if (!on || c.clean()) return;
+  return on;
+}
+
+void debugCrossings(const char* what, const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
+  if (!debugging()) return;
+  for (size_t i = 0; i < x.size(); ++i)
+    std::fprintf(stderr, "    %s: t=%.9g sense=%d segment %d [%.9g, %.9g) window [%.9g, %.9g] level %d\n", what, x[i].t,
+                 sense[i], x[i].segment, x[i].segmentT0, x[i].segmentT1, x[i].windowLo, x[i].windowHi, x[i].level);
+}
+
+void debugShot(const Shot& s, const Answer& a, const RayCounts& c, const char* kind) {
+  if (!debugging() || c.clean()) return;
   std::fprintf(stderr, "[%s] o=(%.9g %.9g %.9g) d=(%.9g %.9g %.9g) tMin=%.9g k=%.9g ko=%.9g level=%d expected=%d t*=%.9g mustHit=%d | found=%d t=%.9g blocked=%d | m%llu d%llu w%llu o%llu c%llu\n",
                kind, s.ray.origin.x, s.ray.origin.y, s.ray.origin.z, s.ray.direction.x, s.ray.direction.y, s.ray.direction.z,
                s.ray.tMin, length(s.diff.dDirectionX), length(s.diff.dOriginX), s.level, int(s.expected), s.expectedT, int(s.mustHit), int(a.found), a.t, int(a.blocked),
@@ -236,30 +251,89 @@ struct Seen {
   size_t index;  // into the crossings
   int sense;
 };
-// A crossing within the triangle test's rounding (1e-6 of t) of a boundary belongs to both
-// segments there: where the two blends meet (they are one surface at the boundary) each window
-// may put it an ulp on the other side, and it counts once.
-std::vector<Seen> seenSurface(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
-  constexpr float kRounding = 1e-6f;
-  auto near = [&](float t, float b) { return std::isfinite(b) && std::abs(t - b) <= kRounding * std::abs(b); };
+
+// The rounding of a crossing's t: the triangle test rounds by a few ulps of the largest
+// coordinate it saw (origin and triangle in the engine's frame), and its relative error grows as
+// the ray grazes the triangle (1 / |cos| of its angle to the normal), so two crossings of a line
+// grazing an edge may come out an ulp-scaled distance apart in either order.
+float tRounding(const SurfaceCrossing& c, Vec3f direction) {
+  const float n = length(c.normal), cosine = n > 0 ? std::abs(dot(c.normal, direction)) / (n * length(direction)) : 0.f;
+  return 1e-6f * (std::abs(c.t) + c.coordinateScale) / std::max(cosine, 1e-3f);
+}
+
+// Where the ray hands over from segment `segment` to the next: at their boundary unless a check
+// moves it (within the two windows' overlap).
+struct Handover {
+  int segment = -1;
+  float at = 0;
+};
+
+// The seen crossings of one ray: each window's crossings inside its own segment. A crossing
+// within the triangle test's rounding of a boundary belongs to both segments there: where the
+// two blends meet each window may put it an ulp on the other side, and it counts once.
+std::vector<Seen> seenSurface(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense, Vec3f direction,
+                              Handover moved = {}) {
+  auto near = [&](const SurfaceCrossing& c, float b) { return std::isfinite(b) && std::abs(c.t - b) <= tRounding(c, direction); };
   std::vector<Seen> seen;
   for (size_t i = 0; i < x.size(); ++i) {
     const SurfaceCrossing& c = x[i];
     if (sense[i] == 0) continue;  // edge-on: no side
-    const bool lastSegment = !std::isfinite(c.segmentT1) || c.windowHi <= c.segmentT1;
-    const bool inSegment = (c.t >= c.segmentT0 || near(c.t, c.segmentT0)) &&
-                           (c.t < c.segmentT1 || lastSegment || near(c.t, c.segmentT1));
+    bool inSegment;
+    if (c.segment == moved.segment + 1) {
+      inSegment = c.t >= moved.at && (c.t < c.segmentT1 || !std::isfinite(c.segmentT1) || c.windowHi <= c.segmentT1 || near(c, c.segmentT1));
+    } else if (c.segment == moved.segment) {
+      inSegment = (c.t >= c.segmentT0 || near(c, c.segmentT0)) && c.t < moved.at;
+    } else {
+      const bool lastSegment = !std::isfinite(c.segmentT1) || c.windowHi <= c.segmentT1;
+      inSegment = (c.t >= c.segmentT0 || near(c, c.segmentT0)) && (c.t < c.segmentT1 || lastSegment || near(c, c.segmentT1));
+    }
     if (!inSegment) continue;
-    if (!seen.empty()) {
+    if (!seen.empty() && seen.back().sense == sense[i] && std::abs(c.segment - x[seen.back().index].segment) == 1) {
       const SurfaceCrossing& last = x[seen.back().index];
-      const float boundary = c.segment > last.segment ? c.segmentT0 : last.segmentT0;
-      if (seen.back().sense == sense[i] && std::abs(c.segment - last.segment) == 1 && near(c.t, boundary) &&
-          near(last.t, boundary))
-        continue;  // the same crossing, seen from both sides of the boundary
+      const float boundary = std::max(c.segmentT0, last.segmentT0);
+      if (near(c, boundary) && near(last, boundary)) continue;  // the same crossing, seen from both sides
     }
     seen.push_back({i, sense[i]});
   }
   return seen;
+}
+
+// The seen crossings, if `consistent` holds for them. Where it fails with every handover at its
+// boundary, each boundary's handover is tried at the crossings inside the overlap of its two
+// windows (the closest-hit query takes either pair's crossings there): a line meeting one
+// crossing at both levels of an overlap (LevelCounts::seenAtTwoLevels) holds with the handover
+// on the other side of one of them. A crack or a doubled crossing breaks it for every handover.
+template <class Consistent>
+bool seenConsistently(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense, Vec3f direction,
+                      const Consistent& consistent, std::vector<Seen>* seen, uint64_t* twoLevels) {
+  *seen = seenSurface(x, sense, direction);
+  if (consistent(*seen)) return true;
+  // Each boundary k (segment k to k + 1) some crossing's windows tell: the overlap from the later
+  // window's start to the earlier window's end.
+  std::map<int, std::pair<float, float>> overlap;
+  for (const SurfaceCrossing& c : x) {
+    if (std::isfinite(c.segmentT1) && c.windowHi > c.segmentT1) {
+      auto& o = overlap.try_emplace(c.segment, c.segmentT1, c.segmentT1).first->second;
+      o.second = std::max(o.second, c.windowHi);
+    }
+    if (c.segment > 0 && c.windowLo < c.segmentT0) {
+      auto& o = overlap.try_emplace(c.segment - 1, c.segmentT0, c.segmentT0).first->second;
+      o.first = std::min(o.first, c.windowLo);
+    }
+  }
+  for (const auto& [k, range] : overlap)
+    for (const SurfaceCrossing& c : x) {
+      if (c.t < range.first || c.t > range.second) continue;
+      for (float at : {c.t, std::nextafter(c.t, kInfinity)}) {
+        std::vector<Seen> moved = seenSurface(x, sense, direction, Handover{k, at});
+        if (consistent(moved)) {
+          *seen = std::move(moved);
+          if (twoLevels) ++*twoLevels;
+          return true;
+        }
+      }
+    }
+  return false;
 }
 
 // The depth change along a ray's seen crossings: -1 for one way out of a closed surface, 0 where
@@ -268,27 +342,23 @@ int depthAhead(const std::vector<SurfaceCrossing>& c, Vec3f dir, int orientation
   std::vector<int> senses(c.size());
   for (size_t i = 0; i < c.size(); ++i) senses[i] = crossingSense(c[i], dir, orientation);
   int ahead = 0;
-  for (const Seen& e : seenSurface(c, senses)) ahead += e.sense;
+  for (const Seen& e : seenSurface(c, senses, dir)) ahead += e.sense;
   return ahead;
 }
 
-// Whether an origin meant to lie inside the shape rounded out of it: the rays from it backward
-// along -d sees balanced crossings (the caller has seen the forward ray balanced, or checks it).
-bool roundedOutside(const EngineProbe& probe, Vec3f p, Vec3f d, const RayDifferential& diff, int orientation) {
-  const std::vector<SurfaceCrossing> z = probe.crossings(Ray{p, -d}, diff);
-  return depthAhead(z, -d, orientation) == 0;
-}
-
-// Whether the seen crossings of a line from outside are those of closed surfaces: the depth
-// (entries minus exits) never below 0 and back to 0 at the end, and the nearest crossing no exit.
-// Crossings at the same t count together: a line touching a convex corner or edge enters and
-// leaves there at once, in either order.
-// The rounding of a crossing's t: the triangle test's relative error grows as the ray grazes the
-// triangle (1 / |cos| of its angle to the normal), so two crossings of a line grazing an edge may
-// come out an ulp-scaled distance apart in either order.
-float tRounding(const SurfaceCrossing& c, Vec3f direction) {
-  const float n = length(c.normal), cosine = n > 0 ? std::abs(dot(c.normal, direction)) / (n * length(direction)) : 0.f;
-  return 1e-6f * std::abs(c.t) / std::max(cosine, 1e-3f);
+// Where an origin meant to lie at depth 1 rounded to float (far from the origin by up to half
+// the float spacing there, e.g. 2^-7 at 1.5e5, off the line as well as along it): closed surfaces
+// seen from one point give the same depth ahead in both directions. Returns a reason to leave
+// the origin out where both directions agree on another depth (outside the shape, or inside a
+// nested one), nullptr where it is to be judged: at depth 1 ahead, or where the two directions
+// disagree (the surface's fault, counted). Only two leaks at once, forward and backward, could
+// hide behind this.
+const char* roundedElsewhere(const EngineProbe& probe, Vec3f p, Vec3f d, const RayDifferential& beam, int orientation,
+                             int forward) {
+  if (forward == -1 || forward > 0) return nullptr;
+  if (depthAhead(probe.crossings(Ray{p, -d}, beam), -d, orientation) != forward) return nullptr;
+  return forward == 0 ? "the origin rounded to float lies outside the shape (both ways out balanced)"
+                      : "the origin rounded to float lies inside a nested shape (both ways agree)";
 }
 
 // The depth change along the seen crossings (`ahead`) and its lowest point, crossings within
@@ -309,19 +379,78 @@ void depthWalk(const std::vector<SurfaceCrossing>& x, const std::vector<Seen>& s
   *lowest = low;
 }
 
+// Whether the seen crossings of a line from outside are those of closed surfaces: the depth
+// (entries minus exits) never below 0 and back to 0 at the end, and the nearest crossing no exit.
+// Crossings at the same t count together: a line touching a convex corner or edge enters and
+// leaves there at once, in either order.
 bool closedAlongLine(const std::vector<SurfaceCrossing>& x, const std::vector<Seen>& seen, Vec3f direction) {
   int ahead, lowest;
   depthWalk(x, seen, direction, &ahead, &lowest);
   return ahead == 0 && lowest >= 0;
 }
 
+}  // namespace
+
+bool lineSeesClosedSurfaces(const std::vector<SurfaceCrossing>& x, Vec3f direction, int orientation, uint64_t* seenAtTwoLevels) {
+  std::vector<int> sense(x.size());
+  for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], direction, orientation);
+  std::vector<Seen> seen;
+  return seenConsistently(
+      x, sense, direction, [&](const std::vector<Seen>& v) { return closedAlongLine(x, v, direction); }, &seen,
+      seenAtTwoLevels);
+}
+
+namespace {
+
+// A ray's enumerated crossings, sorted by t, with the way each is crossed.
+struct Enumerated {
+  std::vector<SurfaceCrossing> x;
+  std::vector<int> sense;
+};
+
+Enumerated enumerate(const EngineProbe& probe, const Ray& ray, const RayDifferential& diff, int orientation) {
+  Enumerated e;
+  e.x = probe.crossings(ray, diff);
+  e.sense.resize(e.x.size());
+  for (size_t i = 0; i < e.x.size(); ++i) e.sense[i] = crossingSense(e.x[i], ray.direction, orientation);
+  return e;
+}
+
+// A shot from an origin inside the solid at `depth`: the closest hit exists and is the nearest
+// enumerated crossing, and the seen crossings ahead leave exactly `depth` times.
+Shot insideShot(const Enumerated& e, const Ray& ray, const RayDifferential& diff, int depth, int emptyLevel,
+                const LineCheckOptions& o, LevelCounts* counts) {
+  Shot s;
+  s.ray = ray;
+  s.diff = diff;
+  s.mustHit = true;
+  s.level = e.x.empty() ? emptyLevel : levelOf(e.x.front());
+  if (e.x.empty()) {
+    s.base.misses = 1;  // nothing ahead of an origin inside
+    return s;
+  }
+  s.expected = true;
+  s.expectedT = e.x.front().t;
+  auto leavesDepthTimes = [&](const std::vector<Seen>& v) {
+    int ahead, lowest;
+    depthWalk(e.x, v, ray.direction, &ahead, &lowest);
+    return ahead == -depth && lowest >= -depth;
+  };
+  std::vector<Seen> seen;
+  if (!seenConsistently(e.x, e.sense, ray.direction, leavesDepthTimes, &seen, &counts->seenAtTwoLevels)) {
+    s.base.windingErrors = 1;  // not exactly `depth` ways out
+    debugCrossings("inside", e.x, e.sense);
+  }
+  if (!o.doublesExpected && hasDoubleHit(e.x, e.sense)) s.base.doubleHits = 1;
+  return s;
+}
+
 // The rays along one line: the line itself (from outside) and, where it passed the checks, the
 // rays from inside it.
 void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineCheckOptions& o, std::vector<Shot>* shots,
                     LevelCounts* counts) {
-  const std::vector<SurfaceCrossing> x = probe.crossings(line.ray, line.diff);
-  std::vector<int> sense(x.size());
-  for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], line.ray.direction, o.orientation);
+  const Enumerated e = enumerate(probe, line.ray, line.diff, o.orientation);
+  const std::vector<SurfaceCrossing>& x = e.x;
   Shot s;
   s.ray = line.ray;
   s.diff = line.diff;
@@ -333,14 +462,15 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   } else if (line.mustCross) {
     s.base.misses = 1;  // the enumeration itself found no surface where the line was aimed
   }
-  if (!o.doublesExpected && hasDoubleHit(x, sense)) s.base.doubleHits = 1;
-  const std::vector<Seen> seen = seenSurface(x, sense);
-  const bool consistent = closedAlongLine(x, seen, line.ray.direction);
-  if (!consistent) s.base.windingErrors = 1;
-  if (!consistent && std::getenv("RAZOR_VERIFY_DEBUG"))
-    for (size_t i = 0; i < x.size(); ++i)
-      std::fprintf(stderr, "    t=%.9g sense=%d segment %d [%.9g, %.9g) window [%.9g, %.9g] level %d\n", x[i].t, sense[i],
-                   x[i].segment, x[i].segmentT0, x[i].segmentT1, x[i].windowLo, x[i].windowHi, x[i].level);
+  if (!o.doublesExpected && hasDoubleHit(x, e.sense)) s.base.doubleHits = 1;
+  std::vector<Seen> seen;
+  const bool consistent = seenConsistently(
+      x, e.sense, line.ray.direction, [&](const std::vector<Seen>& v) { return closedAlongLine(x, v, line.ray.direction); },
+      &seen, &counts->seenAtTwoLevels);
+  if (!consistent) {
+    s.base.windingErrors = 1;
+    debugCrossings("line", x, e.sense);
+  }
   shots->push_back(s);
   if (!o.insideRays || !consistent || seen.size() < 2) return;
 
@@ -389,42 +519,17 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
     counts->insideNotPlacedBecause["chord under 2e-4 of t: no origin well inside it"] += 1;
     return;
   }
-  Shot b;
-  b.ray = Ray{p, d};
-  b.diff = line.diff;
-  b.diff.dOriginX = line.diff.dDirectionX * float(tp);
-  b.diff.dOriginY = line.diff.dDirectionY * float(tp);
-  const std::vector<SurfaceCrossing> y = probe.crossings(b.ray, b.diff);
-  // Rounding p to float moves it off the line as well as along it (far from the origin by up to
-  // half the float spacing there, e.g. 2^-7 at 1.5e5), which the chord test above cannot see: p
-  // may lie outside a thin or grazed part of the shape. Where the ray forward does not leave
-  // exactly once, the ray backward from the same p decides: a closed surface seen from one point
-  // says inside (one way out) or outside (balanced) in both directions; both saying outside is
-  // an origin that rounded out of the shape, counted as not placed, and any disagreement is the
-  // surface's fault and stays counted. (Only two leaks at once, forward and backward, could hide
-  // behind this.)
-  if (depthAhead(y, d, o.orientation) == 0) {
-    if (roundedOutside(probe, p, d, b.diff, o.orientation)) {
-      counts->insideNotPlaced += 1;
-      counts->insideNotPlacedBecause["the origin rounded to float lies outside the shape (both ways out balanced)"] += 1;
-      return;
-    }
+  const Ray fromP{p, d};
+  RayDifferential diffAtP = line.diff;
+  diffAtP.dOriginX = line.diff.dDirectionX * float(tp);
+  diffAtP.dOriginY = line.diff.dDirectionY * float(tp);
+  const Enumerated y = enumerate(probe, fromP, diffAtP, o.orientation);
+  if (const char* why = roundedElsewhere(probe, p, d, diffAtP, o.orientation, depthAhead(y.x, d, o.orientation))) {
+    counts->insideNotPlaced += 1;
+    counts->insideNotPlacedBecause[why] += 1;
+    return;
   }
-  b.mustHit = true;
-  b.level = y.empty() ? a.level : levelOf(y.front());
-  if (y.empty()) {
-    b.base.misses = 1;  // nothing ahead of an origin inside
-  } else {
-    b.expected = true;
-    b.expectedT = y.front().t;
-    std::vector<int> ys(y.size());
-    int ahead, lowest;
-    for (size_t i = 0; i < y.size(); ++i) ys[i] = crossingSense(y[i], d, o.orientation);
-    depthWalk(y, seenSurface(y, ys), d, &ahead, &lowest);
-    if (ahead != -1 || lowest < -1) b.base.windingErrors = 1;  // from depth 1 not exactly one way out
-    if (!o.doublesExpected && hasDoubleHit(y, ys)) b.base.doubleHits = 1;
-  }
-  shots->push_back(b);
+  shots->push_back(insideShot(y, fromP, diffAtP, 1, a.level, o, counts));
 }
 
 Answer scalarAnswer(const FrameEngine& e, const Shot& s) {
@@ -487,21 +592,22 @@ LevelCounts checkCrossedOnce(const EngineProbe& probe, const std::vector<LineRay
   LevelCounts counts;
   std::vector<Shot> shots;
   for (const LineRay& line : lines) {
-    const std::vector<SurfaceCrossing> x = probe.crossings(line.ray, line.diff);
-    std::vector<int> sense(x.size());
-    for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], line.ray.direction, options.orientation);
+    const Enumerated e = enumerate(probe, line.ray, line.diff, options.orientation);
     Shot s;
     s.ray = line.ray;
     s.diff = line.diff;
     s.mustHit = true;
-    s.level = x.empty() ? int(std::ceil(line.targetLevel)) : levelOf(x.front());
-    if (x.empty()) {
+    s.level = e.x.empty() ? int(std::ceil(line.targetLevel)) : levelOf(e.x.front());
+    if (e.x.empty()) {
       s.base.misses = 1;
     } else {
       s.expected = true;
-      s.expectedT = x.front().t;
-      if (seenSurface(x, sense).size() != 1) s.base.windingErrors = 1;
-      if (hasDoubleHit(x, sense)) s.base.doubleHits = 1;
+      s.expectedT = e.x.front().t;
+      std::vector<Seen> seen;
+      auto once = [](const std::vector<Seen>& v) { return v.size() == 1; };
+      if (!seenConsistently(e.x, e.sense, line.ray.direction, once, &seen, &counts.seenAtTwoLevels))
+        s.base.windingErrors = 1;
+      if (hasDoubleHit(e.x, e.sense)) s.base.doubleHits = 1;
     }
     shots.push_back(s);
   }
@@ -513,31 +619,9 @@ LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>
                             const LineCheckOptions& options) {
   LevelCounts counts;
   std::vector<Shot> shots;
-  for (const LineRay& r : rays) {
-    const std::vector<SurfaceCrossing> x = probe.crossings(r.ray, r.diff);
-    std::vector<int> sense(x.size());
-    for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], r.ray.direction, options.orientation);
-    Shot s;
-    s.ray = r.ray;
-    s.diff = r.diff;
-    s.mustHit = true;
-    s.level = x.empty() ? int(std::ceil(r.targetLevel)) : levelOf(x.front());
-    if (x.empty()) {
-      s.base.misses = 1;
-    } else {
-      s.expected = true;
-      s.expectedT = x.front().t;
-      int ahead, lowest;
-      depthWalk(x, seenSurface(x, sense), r.ray.direction, &ahead, &lowest);
-      if (ahead != -depth || lowest < -depth) s.base.windingErrors = 1;  // not exactly `depth` ways out
-      if (s.base.windingErrors && std::getenv("RAZOR_VERIFY_DEBUG"))
-        for (size_t i = 0; i < x.size(); ++i)
-          std::fprintf(stderr, "    inside: t=%.9g sense=%d segment %d [%.9g, %.9g) level %d\n", x[i].t, sense[i], x[i].segment,
-                       x[i].segmentT0, x[i].segmentT1, x[i].level);
-      if (!options.doublesExpected && hasDoubleHit(x, sense)) s.base.doubleHits = 1;
-    }
-    shots.push_back(s);
-  }
+  for (const LineRay& r : rays)
+    shots.push_back(insideShot(enumerate(probe, r.ray, r.diff, options.orientation), r.ray, r.diff, depth,
+                               int(std::ceil(r.targetLevel)), options, &counts));
   judgeShots(probe.engine(), shots, options.packetSize, &counts);
   return counts;
 }
@@ -776,19 +860,20 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
           const float tp = 0.5f * (entry->t + exit->t);
           const Vec3f origin = scout.ray.origin + d * tp;
           // Rounded to float the midpoint may leave the shape (far from the origin the spacing
-          // is a large part of a short chord): confirmed inside along the scout's line both ways,
-          // as shotsAlongLine confirms its origins, or left out and counted.
+          // is a large part of a short chord): confirmed along the scout's line both ways, as
+          // shotsAlongLine confirms its origins, or left out and counted.
           RayDifferential beamHere = scout.diff;  // the scout's beam there: the same blend
           beamHere.dOriginX = scout.diff.dDirectionX * tp;
           beamHere.dOriginY = scout.diff.dDirectionY * tp;
-          if (depthAhead(probe.crossings(Ray{origin, d}, beamHere), d, ex.orientation) == 0 &&
-              roundedOutside(probe, origin, d, beamHere, ex.orientation)) {
+          const int forward = depthAhead(probe.crossings(Ray{origin, d}, beamHere), d, ex.orientation);
+          const char* why = roundedElsewhere(probe, origin, d, beamHere, ex.orientation, forward);
+          if (why) {
             LevelCounts skipped;
             skipped.insideNotPlaced = 1;
-            skipped.insideNotPlacedBecause["a chord midpoint rounded to float lies outside the shape (edge sweep)"] = 1;
+            skipped.insideNotPlacedBecause[std::string(why) + " (chord midpoint of a bundle)"] = 1;
             sums.local().add(skipped);
-          } else
-          for (int k = 0; k < int(corners.size()) + 2; ++k) {
+          }
+          for (int k = 0; k < int(corners.size()) + 2 && !why; ++k) {
             const Vec3f dir = k < int(corners.size()) ? corners[k] - origin : u.direction();
             if (!(length(dir) > 0)) continue;
             LineRay ray;

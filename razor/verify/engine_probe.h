@@ -64,6 +64,14 @@ struct LevelCounts {
   std::map<int, RayCounts> scalar, packets;
   uint64_t insideNotPlaced = 0;
   std::map<std::string, uint64_t> insideNotPlacedBecause;
+  // Rays that met one surface crossing at both levels of a window overlap: the blend of pair l
+  // just before the boundary and that of pair l + 1 just after it, both the same way (two
+  // entries or two exits in a row). The per-vertex geomorph makes the pairs meet at the boundary
+  // only where the triangle's vertices all lie in one pair's clamped range; a beam whose level
+  // changes by a whole level across one coarse triangle sees them apart (the paper: "no
+  // guarantees" across levels). The closest hit takes the nearer, so rendering never sees both;
+  // the line counts them as one crossing and they are reported here, not hidden.
+  uint64_t seenAtTwoLevels = 0;
   void add(const LevelCounts& o);
   RayCounts scalarTotal() const;
   RayCounts packetTotal() const;
@@ -127,6 +135,12 @@ class EngineProbe {
 // `orientation` is +1 when the crossing's winding normal points out of the solid (a mirroring
 // transform makes it -1).
 int crossingSense(const SurfaceCrossing& x, Vec3f direction, int orientation);
+
+// The judgement of a line from outside on its enumerated crossings alone (checkLines applies it
+// before shooting): the seen crossings (each window's inside its own segment, a handover moved
+// within an overlap where one crossing was met at both levels) are those of closed surfaces.
+bool lineSeesClosedSurfaces(const std::vector<SurfaceCrossing>& x, Vec3f direction, int orientation,
+                            uint64_t* seenAtTwoLevels = nullptr);
 
 // A ray to check: its line from outside the shape (tMin 0, origin outside every surface) and the
 // level it was aimed at (the bucket for a miss that crossed nothing).

@@ -179,23 +179,59 @@ TEST(Watertight, ClosedMeshesAtTheScalesOfEmbreesSuiteLeakNoRay) {
   }
 }
 
-// Shapes with a measured residual (issue 14, still open): a thin box, nested shells and
-// Catmull-Clark limit surfaces at coarse level pairs leave a few lines in a thousand unbalanced.
-// Bounded here so that a regression shows; the sweep (`razor verify sweep`) reports the counts.
-TEST(Watertight, ThinNestedAndCatmullClarkShapesStayWithinTheirMeasuredResidual) {
-  Mesh cube = boxMesh({-1, -1, -1}, {1, 1, 1});
-  cube.scheme = SubdivisionScheme::CatmullClark;
-  cube.finalize();
-  for (const Mesh& mesh : {boxMesh({-1, -1, -5e-3f}, {1, 1, 5e-3f}, "thin_box"), cube}) {
+// The judgement on crossings made by hand: two level-of-detail segments of a ray, their windows
+// overlapping by 0.2 around the boundary at t = 3.
+SurfaceCrossing crossingAt(float t, int segment, int sense) {
+  SurfaceCrossing c;
+  c.t = t;
+  c.normal = Vec3f(0, 0, float(-sense));  // the ray runs along +z: entering faces it
+  c.segment = segment;
+  c.level = 2 - segment;
+  c.segmentT0 = segment == 0 ? 0.f : 3.f;
+  c.segmentT1 = segment == 0 ? 3.f : kInfinity;
+  c.windowLo = segment == 0 ? 0.f : 2.8f;
+  c.windowHi = segment == 0 ? 3.2f : kInfinity;
+  c.coordinateScale = 4;
+  return c;
+}
+
+TEST(Probe, OneCrossingMetAtBothLevelsOfAnOverlapCountsOnceAndIsReported) {
+  const Vec3f z(0, 0, 1);
+  uint64_t twoLevels = 0;
+  // The fine pair's blend enters just before the boundary, the coarse pair's just after it.
+  EXPECT_TRUE(lineSeesClosedSurfaces({crossingAt(2.95f, 0, 1), crossingAt(3.05f, 1, 1), crossingAt(4.5f, 1, -1)}, z, 1,
+                                     &twoLevels));
+  EXPECT_EQ(twoLevels, 1u);
+  // Nested shells leave twice in a row across the boundary: no handover needed, none counted.
+  twoLevels = 0;
+  EXPECT_TRUE(lineSeesClosedSurfaces({crossingAt(1, 0, 1), crossingAt(2, 0, 1), crossingAt(2.9f, 0, -1),
+                                      crossingAt(2.9f, 1, -1), crossingAt(3.1f, 0, -1), crossingAt(3.1f, 1, -1)},
+                                     z, 1, &twoLevels));
+  EXPECT_EQ(twoLevels, 0u);
+  // A crack: the coarse pair lost its exit. No handover balances it.
+  EXPECT_FALSE(lineSeesClosedSurfaces({crossingAt(2.95f, 0, 1), crossingAt(3.05f, 1, 1)}, z, 1));
+  // Two entries farther apart than the overlap are two surfaces entered, not one seen twice.
+  EXPECT_FALSE(lineSeesClosedSurfaces({crossingAt(2.5f, 0, 1), crossingAt(3.5f, 1, 1), crossingAt(4.5f, 1, -1)}, z, 1));
+  // The same crossing an ulp each side of the boundary (the two blends meet there) is one.
+  EXPECT_TRUE(lineSeesClosedSurfaces({crossingAt(2.9999998f, 0, 1), crossingAt(3.0000002f, 1, 1), crossingAt(4.5f, 1, -1)}, z, 1));
+}
+
+// Thin, nested and Catmull-Clark shapes (creased, coarse level pairs whose blends lie a percent
+// of t apart), rotated: no ray leaks, doubles or disagrees.
+TEST(Watertight, ThinNestedAndCatmullClarkShapesAreWatertight) {
+  for (const ClosedShape& shape : closedShapes()) {
+    if (shape.name != "thin_box_1e-2" && shape.name != "nested_spheres" && shape.name != "cc_cube_creased" &&
+        shape.name != "cc_twisted_torus_creased")
+      continue;
+    SCOPED_TRACE(shape.name);
     WatertightOptions o;
     o.rays = 3000;
+    o.scale = shape.scale;
     o.rotateDegrees = 23;
     o.rotateAxis = {1, 2, 3};
-    const WatertightResult w = verifyWatertight(mesh, o);
-    const RayCounts& c = w.result.counts;
-    EXPECT_GT(c.rays, 1500u) << explain(w.result);
-    EXPECT_LE(c.misses + c.doubleHits + c.windingErrors + c.wrongClosest + c.occludedMisses, c.rays / 100) << explain(w.result);
-    EXPECT_EQ(c.wrongClosest + c.occludedMisses, 0u) << explain(w.result);  // the queries agree with the enumeration
+    const WatertightResult w = verifyWatertight(shape.mesh, o);
+    EXPECT_GT(w.result.counts.rays, 1500u) << explain(w.result);
+    EXPECT_CASE_PASSES(w.result);
   }
 }
 
