@@ -65,6 +65,21 @@ struct MultiresEngine::RayLod {
     const float w = -0.5f * fastLog2(r);
     return std::isnan(w) ? 1.f : std::clamp(w, 0.f, 1.f);
   }
+  // How far along the ray the beam's scale changes by its own size, s / |ds/dt| at t: the
+  // distance from t back to the beam's apex (t itself for a pinhole). The windows widen by a
+  // fixed part of it, so a level boundary gets the same overlap in level terms on every ray: a
+  // secondary ray whose beam is already wide at its origin changes level as slowly as the camera
+  // ray through the same beam, and gets the same overlap (widened by a part of t alone, its
+  // windows near the origin shrank to nothing and a ray crossing there could slip between two
+  // pairs' blends).
+  float apexDistance(float t) const {
+    if (ax == Vec3f(0.f) && ay == Vec3f(0.f)) return std::abs(t);
+    const Vec3f x = ax + bx * t, y = ay + by * t;
+    const float wx = dot(x, x), wy = dot(y, y);
+    const float slope = wx <= wy ? std::abs(dot(x, bx)) : std::abs(dot(y, by));  // |w| d|w|/dt of the narrower
+    const float a = std::min(wx, wy) / slope;
+    return a >= 0 ? a : kInfinity;  // a stationary width (slope 0) or NaN: no bound
+  }
   // Where point p projects onto the ray (never behind the origin).
   float project(Vec3f p) const { return project(p, origin); }
   // The same in a lattice's frame: p and the ray's origin both relative to the lattice's origin.
@@ -143,9 +158,10 @@ struct MultiresEngine::Query {
     // of a right one by more than the window's width; it only closes the seam between pairs.
     const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
     n = segmentsInScene(e, fixedLevel, overlap);
+    auto widening = [&](float t) { return overlap > 0 ? overlap * lod.apexDistance(t) : 0.f; };
     for (int k = 0; k < n; ++k) {
-      lo[k] = k > 0 ? segs[k].t0 - overlap * std::abs(segs[k].t0) : segs[k].t0;
-      hi[k] = k + 1 < n ? segs[k].t1 + overlap * std::abs(segs[k].t1) : segs[k].t1;
+      lo[k] = k > 0 ? segs[k].t0 - widening(segs[k].t0) : segs[k].t0;
+      hi[k] = k + 1 < n ? segs[k].t1 + widening(segs[k].t1) : segs[k].t1;
       lo[k] = std::max(lo[k], ray.tMin);
       hi[k] = std::min(hi[k], ray.tMax);
       levelOf[k] = segs[k].fine;
@@ -159,13 +175,21 @@ struct MultiresEngine::Query {
   // outside which nothing can be hit). The span is the box's interval [e0, e1] widened so that
   // every segment whose window (widened by `overlap`) reaches into it is kept: the same
   // segments there, so the same hits. Returns their count.
+  // Rays whose beam has a width at its origin widen by a part of apexDistance, which may grow
+  // without bound backwards along the ray (towards the beam's narrowest point): their span keeps
+  // the ray's own start. Forwards apexDistance grows by at most 1 per unit t, so a segment that
+  // starts beyond e1 + overlap apexDistance(e1) / (1 - overlap) has a window beyond e1.
   int segmentsInScene(const MultiresEngine& e, int fixedLevel, float overlap) {
     Ray span = ray;
     float e0, e1;
     if (!intersectBox(e.tree_.bounds(), ray, invDir, ray.tMax, &e0, &e1)) return 0;
     constexpr float kRounding = 1e-5f;
-    if (e0 > 0) span.tMin = std::max(ray.tMin, e0 / (1 + overlap) * (1 - kRounding));
-    if (e1 > 0 && overlap < 1) span.tMax = std::min(ray.tMax, e1 / (1 - overlap) * (1 + kRounding));
+    const bool pinhole = lod.ax == Vec3f(0.f) && lod.ay == Vec3f(0.f);
+    if (e0 > 0 && pinhole) span.tMin = std::max(ray.tMin, e0 / (1 + overlap) * (1 - kRounding));
+    if (e1 > 0 && overlap < 1) {
+      const float reach = pinhole ? e1 / (1 - overlap) : e1 + overlap * lod.apexDistance(e1) / (1 - overlap);
+      if (reach >= e1) span.tMax = std::min(ray.tMax, reach * (1 + kRounding));
+    }
     return e.segmentsFor(span, lod, fixedLevel, segs);
   }
 

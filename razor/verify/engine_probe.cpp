@@ -346,19 +346,20 @@ int depthAhead(const std::vector<SurfaceCrossing>& c, Vec3f dir, int orientation
   return ahead;
 }
 
-// Where an origin meant to lie at depth 1 rounded to float (far from the origin by up to half
-// the float spacing there, e.g. 2^-7 at 1.5e5, off the line as well as along it): closed surfaces
-// seen from one point give the same depth ahead in both directions. Returns a reason to leave
-// the origin out where both directions agree on another depth (outside the shape, or inside a
-// nested one), nullptr where it is to be judged: at depth 1 ahead, or where the two directions
-// disagree (the surface's fault, counted). Only two leaks at once, forward and backward, could
-// hide behind this.
-const char* roundedElsewhere(const EngineProbe& probe, Vec3f p, Vec3f d, const RayDifferential& beam, int orientation,
+// Whether an origin meant to lie at depth 1 lies elsewhere for this ray: rounded to float (far
+// from the origin by up to half the float spacing there, e.g. 2^-7 at 1.5e5, off the line as
+// well as along it), or outside the blend this ray sees (each ray its own: one whose beam asks a
+// coarser level sees a smaller convex surface). Closed surfaces seen from one point give the same
+// depth ahead in both directions. Returns the reason to leave the origin out where both
+// directions agree on another depth (outside, or inside a nested shape), nullptr where it is to
+// be judged: at depth 1 ahead, or where the two directions disagree (the surface's fault,
+// counted). Only two leaks at once, forward and backward, could hide behind this.
+const char* originElsewhere(const EngineProbe& probe, Vec3f p, Vec3f d, const RayDifferential& beam, int orientation,
                              int forward) {
   if (forward == -1 || forward > 0) return nullptr;
   if (depthAhead(probe.crossings(Ray{p, -d}, beam), -d, orientation) != forward) return nullptr;
-  return forward == 0 ? "the origin rounded to float lies outside the shape (both ways out balanced)"
-                      : "the origin rounded to float lies inside a nested shape (both ways agree)";
+  return forward == 0 ? "the origin lies outside the shape this ray sees (both ways out balanced)"
+                      : "the origin lies inside a nested shape (both ways agree)";
 }
 
 // The depth change along the seen crossings (`ahead`) and its lowest point, crossings within
@@ -524,9 +525,9 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   diffAtP.dOriginX = line.diff.dDirectionX * float(tp);
   diffAtP.dOriginY = line.diff.dDirectionY * float(tp);
   const Enumerated y = enumerate(probe, fromP, diffAtP, o.orientation);
-  if (const char* why = roundedElsewhere(probe, p, d, diffAtP, o.orientation, depthAhead(y.x, d, o.orientation))) {
+  if (const char* why = originElsewhere(probe, p, d, diffAtP, o.orientation, depthAhead(y.x, d, o.orientation))) {
     counts->insideNotPlaced += 1;
-    counts->insideNotPlacedBecause[why] += 1;
+    counts->insideNotPlacedBecause[std::string(why) + ", rounded to float"] += 1;
     return;
   }
   shots->push_back(insideShot(y, fromP, diffAtP, 1, a.level, o, counts));
@@ -619,9 +620,21 @@ LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>
                             const LineCheckOptions& options) {
   LevelCounts counts;
   std::vector<Shot> shots;
-  for (const LineRay& r : rays)
-    shots.push_back(insideShot(enumerate(probe, r.ray, r.diff, options.orientation), r.ray, r.diff, depth,
-                               int(std::ceil(r.targetLevel)), options, &counts));
+  for (const LineRay& r : rays) {
+    const Enumerated e = enumerate(probe, r.ray, r.diff, options.orientation);
+    // Each ray sees its own blend: one whose beam asks a coarser level than the line that placed
+    // the origin sees a smaller convex surface, which may leave the origin outside. Where both
+    // directions agree on that, the origin is not inside for this ray.
+    if (depth == 1) {
+      const int forward = depthAhead(e.x, r.ray.direction, options.orientation);
+      if (const char* why = originElsewhere(probe, r.ray.origin, r.ray.direction, r.diff, options.orientation, forward)) {
+        counts.insideNotPlaced += 1;
+        counts.insideNotPlacedBecause[std::string(why) + ", for this ray's blend"] += 1;
+        continue;
+      }
+    }
+    shots.push_back(insideShot(e, r.ray, r.diff, depth, int(std::ceil(r.targetLevel)), options, &counts));
+  }
   judgeShots(probe.engine(), shots, options.packetSize, &counts);
   return counts;
 }
@@ -866,11 +879,11 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
           beamHere.dOriginX = scout.diff.dDirectionX * tp;
           beamHere.dOriginY = scout.diff.dDirectionY * tp;
           const int forward = depthAhead(probe.crossings(Ray{origin, d}, beamHere), d, ex.orientation);
-          const char* why = roundedElsewhere(probe, origin, d, beamHere, ex.orientation, forward);
+          const char* why = originElsewhere(probe, origin, d, beamHere, ex.orientation, forward);
           if (why) {
             LevelCounts skipped;
             skipped.insideNotPlaced = 1;
-            skipped.insideNotPlacedBecause[std::string(why) + " (chord midpoint of a bundle)"] = 1;
+            skipped.insideNotPlacedBecause[std::string(why) + ", a bundle's chord midpoint rounded to float"] = 1;
             sums.local().add(skipped);
           }
           for (int k = 0; k < int(corners.size()) + 2 && !why; ++k) {
