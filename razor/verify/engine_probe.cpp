@@ -1,5 +1,7 @@
 #include "razor/verify/engine_probe.h"
 
+#include "razor/verify/sampling.h"
+
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
@@ -160,6 +162,16 @@ int crossingSense(const SurfaceCrossing& x, Vec3f direction, int orientation) {
   const float d = dot(x.normal, direction) * float(orientation);
   return d < 0 ? 1 : d > 0 ? -1 : 0;
 }
+
+namespace {
+
+std::vector<int> sensesOf(const std::vector<SurfaceCrossing>& x, Vec3f direction, int orientation) {
+  std::vector<int> sense(x.size());
+  for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], direction, orientation);
+  return sense;
+}
+
+}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 // Judging rays
@@ -339,10 +351,8 @@ bool seenConsistently(const std::vector<SurfaceCrossing>& x, const std::vector<i
 // The depth change along a ray's seen crossings: -1 for one way out of a closed surface, 0 where
 // it enters as often as it leaves (or meets nothing).
 int depthAhead(const std::vector<SurfaceCrossing>& c, Vec3f dir, int orientation) {
-  std::vector<int> senses(c.size());
-  for (size_t i = 0; i < c.size(); ++i) senses[i] = crossingSense(c[i], dir, orientation);
   int ahead = 0;
-  for (const Seen& e : seenSurface(c, senses, dir)) ahead += e.sense;
+  for (const Seen& e : seenSurface(c, sensesOf(c, dir, orientation), dir)) ahead += e.sense;
   return ahead;
 }
 
@@ -393,8 +403,7 @@ bool closedAlongLine(const std::vector<SurfaceCrossing>& x, const std::vector<Se
 }  // namespace
 
 bool lineSeesClosedSurfaces(const std::vector<SurfaceCrossing>& x, Vec3f direction, int orientation, uint64_t* seenAtTwoLevels) {
-  std::vector<int> sense(x.size());
-  for (size_t i = 0; i < x.size(); ++i) sense[i] = crossingSense(x[i], direction, orientation);
+  const std::vector<int> sense = sensesOf(x, direction, orientation);
   std::vector<Seen> seen;
   return seenConsistently(
       x, sense, direction, [&](const std::vector<Seen>& v) { return closedAlongLine(x, v, direction); }, &seen,
@@ -412,8 +421,7 @@ struct Enumerated {
 Enumerated enumerate(const EngineProbe& probe, const Ray& ray, const RayDifferential& diff, int orientation) {
   Enumerated e;
   e.x = probe.crossings(ray, diff);
-  e.sense.resize(e.x.size());
-  for (size_t i = 0; i < e.x.size(); ++i) e.sense[i] = crossingSense(e.x[i], ray.direction, orientation);
+  e.sense = sensesOf(e.x, ray.direction, orientation);
   return e;
 }
 
@@ -644,27 +652,6 @@ LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>
 
 namespace {
 
-class Uniforms {
- public:
-  Uniforms(uint64_t seed, uint64_t stream) : state_(mix64(seed * 0x9e3779b97f4a7c15ULL ^ mix64(stream + 1))) {}
-  double next() { return double(mix64(state_ += 0x9e3779b97f4a7c15ULL) >> 11) * 0x1p-53; }
-  Vec3f direction() {
-    const double z = 2 * next() - 1, phi = 2 * M_PI * next(), r = std::sqrt(std::max(0.0, 1 - z * z));
-    return Vec3f(float(r * std::cos(phi)), float(r * std::sin(phi)), float(z));
-  }
-  // Uniform within the cone of half-angle `angle` about unit `axis`.
-  Vec3f cone(Vec3f axis, double angle) {
-    const double cosMax = std::cos(angle), z = 1 - next() * (1 - cosMax), phi = 2 * M_PI * next();
-    const double r = std::sqrt(std::max(0.0, 1 - z * z));
-    Vec3f u, v;
-    coordinateSystem(axis, &u, &v);
-    return normalize(u * float(r * std::cos(phi)) + v * float(r * std::sin(phi)) + axis * float(z));
-  }
-
- private:
-  uint64_t state_;
-};
-
 // Area-weighted points of the scene's cages in world space (fan triangles of every face).
 class CageSampler {
  public:
@@ -695,11 +682,11 @@ class CageSampler {
   }
   bool empty() const { return tris_.empty(); }
   // A point and its triangle's unit normal.
-  Vec3f sample(Uniforms& u, Vec3f* normal) const {
-    const double pick = u.next() * cdf_.back();
+  Vec3f sample(Rng& u, Vec3f* normal) const {
+    const double pick = u.uniform() * cdf_.back();
     const size_t i = std::min(size_t(std::upper_bound(cdf_.begin(), cdf_.end(), pick) - cdf_.begin()), tris_.size() - 1);
     const auto& t = tris_[i];
-    double s = u.next(), r = u.next();
+    double s = u.uniform(), r = u.uniform();
     if (s + r > 1) s = 1 - s, r = 1 - r;
     const Transform& toWorld = *world_[i];
     *normal = normalize(toWorld.normal(cross(t[1] - t[0], t[2] - t[0])));
@@ -783,7 +770,7 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
     // stay within the budget.
     const double cells = estimatedCells(scene, probePtr->e0(), probePtr->micropolygonPixels(), level);
     const double share = ex.cellBudget > 0 ? std::min(1.0, ex.cellBudget / std::max(cells, 1.0)) : 1.0;
-    Uniforms focusRng(ex.seed, 0xF0C05ull + uint64_t(level));
+    Rng focusRng(ex.seed, 0xF0C05ull + uint64_t(level));
     Vec3f focusNormal;
     const Vec3f focus = cage.sample(focusRng, &focusNormal);
     const float focusRadius = float(std::sqrt(share)) * 2 * radius;
@@ -793,14 +780,14 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
     for (int chunk = 0; chunk < bundles; chunk += kChunk) {
     const EngineProbe& probe = *probePtr;
     tbb::parallel_for(chunk, std::min(bundles, chunk + kChunk), [&](int b) {
-      Uniforms u(ex.seed, uint64_t(level) << 40 | uint64_t(b));
+      Rng u(ex.seed, uint64_t(level) << 40 | uint64_t(b));
       // The level at the aim: within the band's pair, a tenth of them right at its ends (the
       // windows' boundaries).
-      double frac = u.next();
+      double frac = u.uniform();
       if (b % 10 == 0) frac = (b / 10) % 2 ? 1 - 0x1p-16 : 0x1p-16;
       const float lambda = level == 0 ? 0.f : float(level - 1 + std::max(frac, 0x1p-20));
       Vec3f normal, aim = cage.sample(u, &normal);
-      Vec3f d = u.direction();
+      Vec3f d = u.sphere().toFloat();
       if (share < 1) {
         for (int tries = 0; tries < 64 && length(aim - focus) > focusRadius; ++tries) aim = cage.sample(u, &normal);
         if (length(aim - focus) > focusRadius) aim = focus, normal = focusNormal;
@@ -828,14 +815,14 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
         std::vector<Vec3f> corners, interior;
         if (entry->hasVertices) {
           const Vec3f* v = entry->vertex;
-          double s = u.next(), r = u.next();
+          double s = u.uniform(), r = u.uniform();
           if (s + r > 1) s = 1 - s, r = 1 - r;
           corners = {v[0], v[1], v[2], (v[0] + v[1]) * 0.5f, (v[1] + v[2]) * 0.5f, (v[2] + v[0]) * 0.5f};
           interior = {(v[0] + v[1] + v[2]) / 3.f, v[0] + (v[1] - v[0]) * float(s) + (v[2] - v[0]) * float(r)};
         } else {
           // No vertices from this engine: points around the scout's entry.
           const Vec3f hitPoint = scout.ray.origin + d * entry->t;
-          for (int k = 0; k < 6; ++k) corners.push_back(hitPoint + u.direction() * (1e-3f * radius));
+          for (int k = 0; k < 6; ++k) corners.push_back(hitPoint + u.sphere().toFloat() * (1e-3f * radius));
           interior = {hitPoint};
         }
         const float ln = length(entry->normal);
@@ -887,7 +874,7 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
             sums.local().add(skipped);
           }
           for (int k = 0; k < int(corners.size()) + 2 && !why; ++k) {
-            const Vec3f dir = k < int(corners.size()) ? corners[k] - origin : u.direction();
+            const Vec3f dir = k < int(corners.size()) ? corners[k] - origin : u.sphere().toFloat();
             if (!(length(dir) > 0)) continue;
             LineRay ray;
             ray.ray = Ray{origin, normalize(dir)};

@@ -28,6 +28,7 @@
 
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
+#include "razor/verify/sampling.h"
 #include "razor/core/stats.h"
 #include "razor/render/camera.h"
 #include "razor/render/renderer.h"
@@ -40,46 +41,7 @@ namespace razor::verify {
 namespace {
 
 // ---------------------------------------------------------------------------------------------
-// Small tools: double vectors, a seeded generator, a watchdog
-
-struct Vec3d {
-  double x = 0, y = 0, z = 0;
-  Vec3d() = default;
-  Vec3d(double x_, double y_, double z_) : x(x_), y(y_), z(z_) {}
-  explicit Vec3d(Vec3f v) : x(v.x), y(v.y), z(v.z) {}
-  Vec3d operator+(Vec3d b) const { return {x + b.x, y + b.y, z + b.z}; }
-  Vec3d operator-(Vec3d b) const { return {x - b.x, y - b.y, z - b.z}; }
-  Vec3d operator*(double s) const { return {x * s, y * s, z * s}; }
-  Vec3f toFloat() const { return {float(x), float(y), float(z)}; }
-};
-double dot(Vec3d a, Vec3d b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-Vec3d cross(Vec3d a, Vec3d b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
-double length(Vec3d a) { return std::sqrt(dot(a, a)); }
-
-// Deterministic per stream: stream k of seed s gives the same numbers on every machine and for
-// every thread count (each ray draws from its own stream).
-class Rng {
- public:
-  Rng(uint64_t seed, uint64_t stream) : state_(mix64(seed * 0x9e3779b97f4a7c15ULL ^ mix64(stream + 1))) {}
-  uint64_t bits() { return mix64(state_ += 0x9e3779b97f4a7c15ULL); }
-  double uniform() { return double(bits() >> 11) * 0x1p-53; }
-  int below(int n) { return int(uniform() * n) % std::max(n, 1); }
-  Vec3d sphere() {  // uniform direction
-    const double z = 2 * uniform() - 1, phi = 2 * M_PI * uniform(), r = std::sqrt(std::max(0.0, 1 - z * z));
-    return {r * std::cos(phi), r * std::sin(phi), z};
-  }
-
- private:
-  uint64_t state_;
-};
-
-// World position of an object-space point, in double, rounded once.
-Vec3f transformPoint(const Transform& t, Vec3d p) {
-  const auto& m = t.m;
-  return Vec3d(m[0][0] * p.x + m[0][1] * p.y + m[0][2] * p.z + m[0][3],
-               m[1][0] * p.x + m[1][1] * p.y + m[1][2] * p.z + m[1][3],
-               m[2][0] * p.x + m[2][1] * p.y + m[2][2] * p.z + m[2][3]).toFloat();
-}
+// Small tools: a watchdog (double vectors and the generator: sampling.h)
 
 double linearDeterminant(const Transform& t) {
   const auto& a = t.m;
