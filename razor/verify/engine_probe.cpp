@@ -207,8 +207,14 @@ bool debugging() {
 void debugCrossings(const char* what, const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
   if (!debugging()) return;
   for (size_t i = 0; i < x.size(); ++i)
-    std::fprintf(stderr, "    %s: t=%.9g sense=%d segment %d [%.9g, %.9g) window [%.9g, %.9g] level %d\n", what, x[i].t,
-                 sense[i], x[i].segment, x[i].segmentT0, x[i].segmentT1, x[i].windowLo, x[i].windowHi, x[i].level);
+  {
+    std::fprintf(stderr, "    %s: t=%.9g sense=%d segment %d [%.9g, %.9g) window [%.9g, %.9g] level %d surface %llx element %u\n",
+                 what, x[i].t, sense[i], x[i].segment, x[i].segmentT0, x[i].segmentT1, x[i].windowLo, x[i].windowHi,
+                 x[i].level, (unsigned long long)x[i].surface, x[i].element);
+    if (x[i].hasVertices)
+      std::fprintf(stderr, "      (%a %a %a) (%a %a %a) (%a %a %a)\n", x[i].vertex[0].x, x[i].vertex[0].y, x[i].vertex[0].z,
+                   x[i].vertex[1].x, x[i].vertex[1].y, x[i].vertex[1].z, x[i].vertex[2].x, x[i].vertex[2].y, x[i].vertex[2].z);
+  }
 }
 
 void debugShot(const Shot& s, const Answer& a, const RayCounts& c, const char* kind) {
@@ -239,14 +245,23 @@ RayCounts judge(const Shot& s, const Answer& a) {
 
 int levelOf(const SurfaceCrossing& x) { return x.level; }
 
-// Double hits within each window: clusters of crossings at the same t whose senses add up to
-// 2 or more in magnitude.
+// Double hits within each window: a cluster of crossings at the same t (each window's own)
+// whose senses add up to 2 or more in magnitude. The whole cluster counts, in any order: a ray
+// through a vertex where the surface folds (a strongly non-planar cell) crosses three sheets
+// there, e.g. in, out, out, which is one way out, not two.
 bool hasDoubleHit(const std::vector<SurfaceCrossing>& x, const std::vector<int>& sense) {
-  for (size_t i = 0; i < x.size(); ++i) {
-    int net = sense[i], members = 1;
-    for (size_t j = i + 1; j < x.size() && sameT(x[j - 1].t, x[j].t); ++j)
-      if (x[j].segment == x[i].segment) net += sense[j], ++members;
-    if (members > 1 && std::abs(net) >= 2) return true;
+  for (size_t first = 0; first < x.size();) {
+    size_t end = first + 1;
+    while (end < x.size() && sameT(x[end - 1].t, x[end].t)) ++end;
+    std::map<int, std::pair<int, int>> perSegment;  // net sense, members
+    for (size_t i = first; i < end; ++i) {
+      auto& [net, members] = perSegment[x[i].segment];
+      net += sense[i];
+      ++members;
+    }
+    for (const auto& [segment, c] : perSegment)
+      if (c.second > 1 && std::abs(c.first) >= 2) return true;
+    first = end;
   }
   return false;
 }
@@ -450,7 +465,10 @@ Shot insideShot(const Enumerated& e, const Ray& ray, const RayDifferential& diff
     s.base.windingErrors = 1;  // not exactly `depth` ways out
     debugCrossings("inside", e.x, e.sense);
   }
-  if (!o.doublesExpected && hasDoubleHit(e.x, e.sense)) s.base.doubleHits = 1;
+  if (!o.doublesExpected && hasDoubleHit(e.x, e.sense)) {
+    s.base.doubleHits = 1;
+    debugCrossings("inside, a double hit", e.x, e.sense);
+  }
   return s;
 }
 
@@ -471,7 +489,10 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   } else if (line.mustCross) {
     s.base.misses = 1;  // the enumeration itself found no surface where the line was aimed
   }
-  if (!o.doublesExpected && hasDoubleHit(x, e.sense)) s.base.doubleHits = 1;
+  if (!o.doublesExpected && hasDoubleHit(x, e.sense)) {
+    s.base.doubleHits = 1;
+    debugCrossings("line, a double hit", x, e.sense);
+  }
   std::vector<Seen> seen;
   const bool consistent = seenConsistently(
       x, e.sense, line.ray.direction, [&](const std::vector<Seen>& v) { return closedAlongLine(x, v, line.ray.direction); },
