@@ -20,7 +20,7 @@ ROBUSTNESS_RAYS ?= 4000
 ROBUSTNESS_SWEEP_RAYS ?= 1000000
 ROBUSTNESS_FUZZ_SECONDS ?= 20
 
-.PHONY: all deps debian-deps fuzz-deps venv build test test-cpp test-python bench reproduce-figures clean \
+.PHONY: all deps debian-deps fuzz-deps venv build build-tests test test-cpp test-python bench reproduce-figures clean \
 	fuzz test-sanitize robustness
 
 all: build
@@ -56,7 +56,14 @@ $(BUILD_DIR)/build.ninja: CMakeLists.txt
 build: debian-deps $(BUILD_DIR)/build.ninja
 	cmake --build $(BUILD_DIR) -j $(JOBS)
 
-test: deps build test-cpp test-python
+# What the tests run: the renderer, the test binary and the two Embree tracers the
+# cross-validation compares with. The other variants' binaries are built by `make build` and
+# `make reproduce-figures`, whose experiments run them (CI builds them too).
+TEST_TARGETS := razor razor_tests razor-embree razor-embree_subdiv
+build-tests: debian-deps $(BUILD_DIR)/build.ninja
+	cmake --build $(BUILD_DIR) -j $(JOBS) --target $(TEST_TARGETS)
+
+test: deps build-tests test-cpp test-python
 
 test-cpp:
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
