@@ -29,7 +29,10 @@ include(cmake/Variants.cmake)
 # (RAZOR_VARIANT_SOURCES); the rest once, into razor_common. The rule that makes this exact:
 # only .cpp files include config.h (checked here), so no header carries a switch.
 file(GLOB_RECURSE RAZOR_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/razor/*.cpp)
-list(FILTER RAZOR_SOURCES EXCLUDE REGEX "_test\\.cpp$|/app/")
+list(FILTER RAZOR_SOURCES EXCLUDE REGEX "_test\\.cpp$|/app/|/testing/")
+# The tests' oracles (razor/testing/): compiled into razor_tests only, never into a renderer.
+file(GLOB RAZOR_TESTING_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/razor/testing/*.cpp)
+list(FILTER RAZOR_TESTING_SOURCES EXCLUDE REGEX "_test\\.cpp$")
 file(GLOB_RECURSE RAZOR_HEADERS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/razor/*.h)
 foreach(header ${RAZOR_HEADERS})
   file(STRINGS ${header} includes_config REGEX "#include \"razor/core/config.h\"")
@@ -57,7 +60,7 @@ endforeach()
 
 enable_testing()
 include(GoogleTest)
-add_executable(razor_tests ${RAZOR_TEST_SOURCES})
+add_executable(razor_tests ${RAZOR_TEST_SOURCES} ${RAZOR_TESTING_SOURCES})
 target_link_libraries(razor_tests PRIVATE razor_lib_full GTest::gtest_main)
 target_compile_definitions(razor_tests PRIVATE RAZOR_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(razor_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

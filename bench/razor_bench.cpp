@@ -4,7 +4,6 @@
 
 #include <random>
 
-#include "razor/accel/kdtree.h"
 #include "razor/geometry/planar.h"
 #include "razor/intersect/triangle.h"
 #include "razor/render/renderer.h"
@@ -81,22 +80,6 @@ static void BM_GridIntersect(benchmark::State& state) {
 }
 BENCHMARK(BM_GridIntersect);
 
-static void BM_KdTreeBuild(benchmark::State& state) {
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> u(0, 100);
-  std::vector<Bounds3f> boxes(state.range(0));
-  for (Bounds3f& b : boxes) {
-    Vec3f p(u(rng), u(rng), u(rng));
-    b = Bounds3f(p, p + Vec3f(0.5f));
-  }
-  for (auto _ : state) {
-    KdTree tree;
-    tree.build(boxes);
-    benchmark::DoNotOptimize(tree.stats().nodes);
-  }
-  state.SetItemsProcessed(state.iterations() * state.range(0));
-}
-BENCHMARK(BM_KdTreeBuild)->Arg(10000)->Arg(100000)->Unit(benchmark::kMillisecond);
 
 static void BM_WholeFrame(benchmark::State& state) {
   Scene scene = generateScene("courtyard", {1, 1});

@@ -202,8 +202,8 @@ void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
   built_ = true;
 }
 
-// The pre-tessellated part: Razor's own uniform tessellation at the camera's rate (the walk of
-// GridKdTree::build), then one quad per grid cell.
+// The pre-tessellated part: Razor's own uniform tessellation at the camera's rate (the walk the
+// tests' oracle makes, razor/testing/uniform_grid_engine.cpp), then one quad per grid cell.
 void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, bool keepRates) {
   const bool subdivision = settings_.geometry == EmbreeGeometry::Subdivision;
   if (catmullClark_.size() < scene.meshes.size()) catmullClark_.resize(scene.meshes.size());

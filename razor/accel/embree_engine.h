@@ -6,7 +6,7 @@
 //  - Tessellated: every base patch tessellated uniformly at the rate primary rays need (Razor's
 //    own GridStore tessellation, FrameContext::edgeTarget, watertight), each grid cell one
 //    RTC_GEOMETRY_TYPE_QUAD whose triangle split is the grid's (00,10,11) + (00,11,01), so Embree
-//    and GridKdTree intersect the very same triangles.
+//    and the tests' oracle (razor/testing/uniform_grid_engine.h) intersect the very same triangles.
 //  - Subdivision: each Catmull-Clark mesh instance is an RTC_GEOMETRY_TYPE_SUBDIVISION in world
 //    space (creases, corners, holes, boundary mode from the mesh's tags; face-varying uvs), its
 //    edge levels from camera distance (cage edge length over the edge target near it, rounded up

@@ -5,7 +5,7 @@
 #include <cstring>
 #include <random>
 
-#include "razor/accel/grid_kdtree.h"
+#include "razor/testing/uniform_grid_engine.h"
 #include "razor/render/camera.h"
 #include "razor/scene/generators.h"
 
@@ -93,7 +93,7 @@ Agreement compare(const Rig& rig, const Accelerator& razor, const Accelerator& e
 void expectAgreement(const std::string& name, int size, EmbreeGeometry geometry = EmbreeGeometry::Tessellated) {
   const int width = 96;
   Rig rig(name, size, width);
-  GridKdTree razor;
+  UniformGridEngine razor;
   razor.build(rig.scene, rig.gridSettings());
   EmbreeSettings settings;
   settings.geometry = geometry;
@@ -121,10 +121,10 @@ void expectAgreement(const std::string& name, int size, EmbreeGeometry geometry 
 
 }  // namespace
 
-TEST(EmbreeEngine, AgreesWithGridKdTreeOnCourtyard) { expectAgreement("courtyard", 1); }
-TEST(EmbreeEngine, AgreesWithGridKdTreeOnForest) { expectAgreement("forest", 1); }
-TEST(EmbreeEngine, AgreesWithGridKdTreeOnShadowWall) { expectAgreement("shadow_wall", 1); }
-TEST(EmbreeEngine, AgreesWithGridKdTreeOnDisplacement) { expectAgreement("displacement", 1); }
+TEST(EmbreeEngine, AgreesWithUniformGridEngineOnCourtyard) { expectAgreement("courtyard", 1); }
+TEST(EmbreeEngine, AgreesWithUniformGridEngineOnForest) { expectAgreement("forest", 1); }
+TEST(EmbreeEngine, AgreesWithUniformGridEngineOnShadowWall) { expectAgreement("shadow_wall", 1); }
+TEST(EmbreeEngine, AgreesWithUniformGridEngineOnDisplacement) { expectAgreement("displacement", 1); }
 TEST(EmbreeEngine, SubdivisionSurfacesCloseToRazorsLimitSurface) {
   expectAgreement("forest", 1, EmbreeGeometry::Subdivision);
 }
@@ -147,7 +147,7 @@ TEST(EmbreeEngine, QuadHitsMapToTheGridsTriangles) {
   context.edgeTarget = [](const Bounds3f&) { return 0.5f; };
   EmbreeEngine embree;
   embree.beginFrame(scene, context);
-  GridKdTree razor;
+  UniformGridEngine razor;
   GridBuildSettings gs;
   gs.edgeTarget = context.edgeTarget;
   razor.build(scene, gs);

@@ -1,49 +1,12 @@
 #include "razor/accel/frame_engine.h"
 
 #include "razor/accel/embree_engine.h"
-#include "razor/accel/grid_kdtree.h"
 #include "razor/accel/multires_engine.h"
 #include "razor/core/config.h"
 
 namespace razor {
 
 namespace {
-
-class EagerGridEngine final : public FrameEngine {
- public:
-  void beginFrame(const Scene& scene, const FrameContext& context) override {
-    GridBuildSettings build;
-    build.edgeTarget = context.edgeTarget;
-    build.displacement = context.displacement;
-    build.threads = context.threads;
-    engine_.build(scene, build);
-  }
-  void endFrame(FrameStats* stats) override {
-    const GridBuildStats& gs = engine_.buildStats();
-    stats->timeTessellate = gs.secondsTessellate;
-    stats->timeKdBuild = gs.secondsTree;
-    stats->basePatches = gs.basePatches;
-    stats->patchesBuilt = gs.basePatches;
-    stats->grids = gs.grids;
-    stats->micropolygons = gs.micropolygons;
-    stats->gridVertices = gs.vertices;
-    const KdStats& ks = engine_.tree().stats();
-    stats->kdNodes = ks.nodes;
-    stats->kdLeaves = ks.leaves;
-    stats->kdMaxDepth = ks.maxDepth;
-    stats->kdSahCost = ks.sahCost;
-    stats->builtMemoryBytes = engine_.memoryBytes();
-  }
-  size_t memoryBytes() const override { return engine_.memoryBytes(); }
-  const char* name() const override { return "eager_grids"; }
-  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override {
-    return engine_.intersect(ray, diff, hit);
-  }
-  bool occluded(const Ray& ray, const RayDifferential& diff) const override { return engine_.occluded(ray, diff); }
-
- private:
-  GridKdTree engine_;
-};
 
 // The paper's engine (4.1): per-ray levels and geomorphs, lattices made lazily by the rays. With
 // `adaptive` off every ray of the frame uses the one level at which the nearest visible geometry
@@ -135,8 +98,6 @@ class MultiresFrameEngine final : public FrameEngine {
 };
 
 }  // namespace
-
-std::unique_ptr<FrameEngine> makeEagerGridEngine() { return std::make_unique<EagerGridEngine>(); }
 
 bool variantRayPackets() { return config::kRayPackets; }
 

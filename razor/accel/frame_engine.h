@@ -65,8 +65,4 @@ bool variantRayPackets();
 // whatever the variant (for tests and tools that compare the two in one binary).
 std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive);
 
-// Razor's first engine, kept as the reference for tests and as the source of pre-tessellated
-// geometry: every patch tessellated once from the camera distance, a full SAH kD-tree.
-std::unique_ptr<FrameEngine> makeEagerGridEngine();
-
 }  // namespace razor

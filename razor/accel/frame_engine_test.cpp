@@ -1,4 +1,5 @@
 #include "razor/accel/frame_engine.h"
+#include "razor/testing/uniform_grid_engine.h"
 
 #include <gtest/gtest.h>
 
@@ -95,7 +96,7 @@ TEST(FrameEngines, EveryEngineSeesTheSceneTheEagerEngineSees) {
   GeneratorOptions options;
   Scene scene = generateScene("courtyard", options);
   scene.animate(0);
-  auto eager = makeEagerGridEngine();
+  auto eager = makeUniformGridFrameEngine();
   const FrameImage reference = renderWith(*eager, scene, 32, 32);
   for (bool adaptive : {true, false}) {
     auto engine = makeMultiresFrameEngine(adaptive);

@@ -316,7 +316,7 @@ struct LazyKdTodo {
   uint32_t node;
   float tMin, tMax;
 };
-// As KdTree: widen each side of a plane by a few ulps so that rounding of the plane distance
+// Widen each side of a plane by a few ulps so that rounding of the plane distance
 // cannot drop a primitive that straddles it.
 constexpr float kLazyPlaneSlack = 2 * gamma(3);
 }  // namespace detail

@@ -466,7 +466,7 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
   // The triangle in the lattice's frame: interpolated there, then moved to world space.
   const Vec3f p0 = h.vertex[0], p1 = h.vertex[1], p2 = h.vertex[2];
   s.position = p0 * h.b0 + p1 * h.b1 + p2 * h.b2;
-  // Error of the barycentric interpolation (pbrt-v4, 6.8.5), as GridKdTree::surfaceHit.
+  // Error of the barycentric interpolation (pbrt-v4, 6.8.5), as every engine computes it.
   s.positionError = (abs(p0 * h.b0) + abs(p1 * h.b1) + abs(p2 * h.b2)) * gamma(7);
   if (!(L.origin == Vec3f(0.f))) {
     // Adding the origin rounds once more (half an ulp of the world position).

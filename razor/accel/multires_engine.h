@@ -131,8 +131,8 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   MultiresEngine& operator=(const MultiresEngine&) = delete;
 
   // Starts a frame: discards the last frame's lattices and builds the kD-tree over the scene's
-  // base patches (Catmull-Clark meshes through their surfaces, kept across frames as GridKdTree
-  // keeps them; the others planar). The scene must not change until the next build.
+  // base patches (Catmull-Clark meshes through their surfaces, kept across frames; the others
+  // planar). The scene must not change until the next build.
   void build(const Scene& scene, const MultiresSettings& settings);
   // The same over any patch source (e.g. Catmull-Clark patches, or tests' own).
   void build(std::shared_ptr<const PatchSource> source, const MultiresSettings& settings,

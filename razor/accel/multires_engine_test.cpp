@@ -10,7 +10,7 @@
 #include <random>
 #include <thread>
 
-#include "razor/accel/grid_kdtree.h"
+#include "razor/testing/uniform_grid_engine.h"
 #include "razor/core/stats.h"
 #include "razor/render/camera.h"
 #include "razor/scene/generators.h"
@@ -537,7 +537,7 @@ TEST(MultiresEngine, AFixedLevelHitsWhatTheEagerEngineHits) {
       EXPECT_EQ(multires.levels().e0, diag);
       GridBuildSettings eagerSettings;
       eagerSettings.edgeTarget = [E](const Bounds3f&) { return E; };
-      GridKdTree eager;
+      UniformGridEngine eager;
       eager.build(scene, eagerSettings);
       EXPECT_EQ(multires.stats().micropolygons, 0u);  // nothing made before a ray asks
       std::mt19937_64 rng(level);
@@ -1046,7 +1046,7 @@ TEST(MultiresEngine, ShadowWallAgainstTheEagerEngine) {
   for (int k = 0; k < 3; ++k) {
     {
       Stopwatch clock;
-      GridKdTree eager;
+      UniformGridEngine eager;
       GridBuildSettings s;
       s.edgeTarget = [&](const Bounds3f& b) { return m * camera.pixelWidthNear(b); };
       eager.build(scene, s);

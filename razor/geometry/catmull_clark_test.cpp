@@ -21,7 +21,7 @@
 
 #include <tbb/parallel_for.h>
 
-#include "razor/accel/kdtree.h"
+#include "razor/testing/kdtree.h"
 #include "razor/core/error.h"
 #include "razor/scene/obj_reader.h"
 

@@ -154,7 +154,7 @@ class CatmullClarkLevelPatch final : public LevelPatch {
 // point (local + origin) of the local box exactly.
 Bounds3f boundsInWorld(const Bounds3f& local, Vec3f origin);
 
-// Every mesh instance of a scene, as GridKdTree tessellates it: Catmull-Clark meshes through
+// Every mesh instance of a scene, as every engine tessellates it: Catmull-Clark meshes through
 // their surfaces (`surfaces[mesh]`, built by the caller and kept across frames), every other
 // mesh (and every mesh when `surfaces` is empty) as planar patches. Reads the scene lazily: it
 // must stay unchanged while the source is in use.

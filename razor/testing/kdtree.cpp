@@ -1,4 +1,4 @@
-#include "razor/accel/kdtree.h"
+#include "razor/testing/kdtree.h"
 
 #include <tbb/task_group.h>
 

@@ -1,13 +1,18 @@
-// Razor's first visibility engine: every base patch of the frame (planar or Catmull-Clark)
-// tessellated into grids at the rate the camera asks for, and a full SAH kD-tree over the grids,
-// built every frame. Catmull-Clark topology (OpenSubdiv) persists across frames; only its patch
-// points follow the animated cage.
+// A test oracle, not part of the renderer (razor/testing/ is compiled into razor_tests only):
+// Razor's first visibility engine, every base patch of the frame (planar or Catmull-Clark)
+// tessellated uniformly into grids at the rate the camera asks for under a plain SAH kD-tree
+// (kdtree.h), built every frame. The tests keep it because it shares nothing with the engines
+// they check but the tessellation: a fixed-level MultiresEngine must hit its triangles bit for
+// bit (multires_engine_test), the Embree tracer must agree with it on the same quads
+// (embree_engine_test), and every engine must see the scene it sees (frame_engine_test).
 #pragma once
 
-#include "razor/accel/accelerator.h"
 #include <memory>
 
-#include "razor/accel/kdtree.h"
+#include "razor/accel/accelerator.h"
+#include "razor/accel/frame_engine.h"
+
+#include "razor/testing/kdtree.h"
 #include "razor/geometry/catmull_clark.h"
 #include "razor/geometry/grid.h"
 #include "razor/geometry/planar.h"
@@ -26,7 +31,7 @@ struct GridBuildStats {
   double secondsTessellate = 0, secondsTree = 0;
 };
 
-class GridKdTree final : public Accelerator {
+class UniformGridEngine final : public Accelerator {
  public:
   // Tessellates every base patch of the (animated) scene and builds the tree.
   void build(const Scene& scene, const GridBuildSettings& settings);
@@ -49,5 +54,8 @@ class GridKdTree final : public Accelerator {
   KdTree tree_;
   GridBuildStats stats_;
 };
+
+// The oracle as a frame engine (named "eager_grids").
+std::unique_ptr<FrameEngine> makeUniformGridFrameEngine();
 
 }  // namespace razor

@@ -1,10 +1,10 @@
-#include "razor/accel/kdtree.h"
+#include "razor/testing/kdtree.h"
 
 #include <gtest/gtest.h>
 
 #include <random>
 
-#include "razor/accel/grid_kdtree.h"
+#include "razor/testing/uniform_grid_engine.h"
 
 namespace razor {
 
@@ -59,7 +59,7 @@ float bruteForce(const GridStore& store, const Ray& ray) {
 TEST(KdTree, EveryHitEqualsBruteForceOnRandomScenes) {
   for (uint32_t seed : {1u, 2u, 3u}) {
     Scene scene = randomQuadScene(seed, 150);
-    GridKdTree engine;
+    UniformGridEngine engine;
     GridBuildSettings settings;
     settings.edgeTarget = [](const Bounds3f&) { return 0.4f; };
     engine.build(scene, settings);

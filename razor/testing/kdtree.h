@@ -1,7 +1,9 @@
 // A kD-tree over primitive boxes (here: grids), built top-down with the surface area
 // heuristic from sorted split candidates (Wald and Havran 2006 style, O(N log^2 N)). Nodes are
-// 8-byte records (Wald et al. 2001). This is the full, eager build done every frame; it is
-// also the "sort build, not lazy" reference for the multi-scale tree.
+// 8-byte records (Wald et al. 2001). A test oracle (razor/testing/): the plain eager tree under
+// UniformGridEngine, and a brute-force check's index in the tests. The renderer's tree is the
+// lazy multi-scale one (razor/accel/lazy_kdtree.h; its eager sorting build is the variants'
+// reference).
 #pragma once
 
 #include <cstdint>

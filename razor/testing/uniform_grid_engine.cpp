@@ -1,4 +1,4 @@
-#include "razor/accel/grid_kdtree.h"
+#include "razor/testing/uniform_grid_engine.h"
 
 #include <tbb/parallel_for.h>
 
@@ -15,7 +15,7 @@ struct PatchRef {
 
 }  // namespace
 
-const CatmullClarkMesh* GridKdTree::catmullClark(const Scene& scene, int mesh) {
+const CatmullClarkMesh* UniformGridEngine::catmullClark(const Scene& scene, int mesh) {
   const Mesh& m = scene.meshes[mesh];
   if (m.scheme != SubdivisionScheme::CatmullClark) return nullptr;
   if (catmullClark_.size() < scene.meshes.size()) catmullClark_.resize(scene.meshes.size());
@@ -24,7 +24,7 @@ const CatmullClarkMesh* GridKdTree::catmullClark(const Scene& scene, int mesh) {
   return catmullClark_[mesh].get();
 }
 
-void GridKdTree::build(const Scene& scene, const GridBuildSettings& settings) {
+void UniformGridEngine::build(const Scene& scene, const GridBuildSettings& settings) {
   Stopwatch clock;
   store_.clear();
   stats_ = {};
@@ -94,7 +94,7 @@ void GridKdTree::build(const Scene& scene, const GridBuildSettings& settings) {
   stats_.secondsTree = treeClock.seconds();
 }
 
-bool GridKdTree::intersect(const Ray& ray, const RayDifferential&, SurfaceHit* out) const {
+bool UniformGridEngine::intersect(const Ray& ray, const RayDifferential&, SurfaceHit* out) const {
   const Vec3f invDir = reciprocal(ray.direction);
   const WatertightRay wray(ray);
   GridHit best;
@@ -110,13 +110,13 @@ bool GridKdTree::intersect(const Ray& ray, const RayDifferential&, SurfaceHit* o
   return true;
 }
 
-bool GridKdTree::occluded(const Ray& ray, const RayDifferential&) const {
+bool UniformGridEngine::occluded(const Ray& ray, const RayDifferential&) const {
   const Vec3f invDir = reciprocal(ray.direction);
   const WatertightRay wray(ray);
   return tree_.occluded(ray, invDir, [&](uint32_t g) { return store_.occluded(g, ray, wray, invDir); });
 }
 
-SurfaceHit GridKdTree::surfaceHit(const GridHit& h) const {
+SurfaceHit UniformGridEngine::surfaceHit(const GridHit& h) const {
   const Grid& grid = store_.grids[h.grid];
   uint32_t v[3];
   h.vertices(grid, v);
@@ -139,5 +139,47 @@ SurfaceHit GridKdTree::surfaceHit(const GridHit& h) const {
   s.material = grid.material;
   return s;
 }
+
+namespace {
+
+class UniformGridFrameEngine final : public FrameEngine {
+ public:
+  void beginFrame(const Scene& scene, const FrameContext& context) override {
+    GridBuildSettings build;
+    build.edgeTarget = context.edgeTarget;
+    build.displacement = context.displacement;
+    build.threads = context.threads;
+    engine_.build(scene, build);
+  }
+  void endFrame(FrameStats* stats) override {
+    const GridBuildStats& gs = engine_.buildStats();
+    stats->timeTessellate = gs.secondsTessellate;
+    stats->timeKdBuild = gs.secondsTree;
+    stats->basePatches = gs.basePatches;
+    stats->patchesBuilt = gs.basePatches;
+    stats->grids = gs.grids;
+    stats->micropolygons = gs.micropolygons;
+    stats->gridVertices = gs.vertices;
+    const KdStats& ks = engine_.tree().stats();
+    stats->kdNodes = ks.nodes;
+    stats->kdLeaves = ks.leaves;
+    stats->kdMaxDepth = ks.maxDepth;
+    stats->kdSahCost = ks.sahCost;
+    stats->builtMemoryBytes = engine_.memoryBytes();
+  }
+  size_t memoryBytes() const override { return engine_.memoryBytes(); }
+  const char* name() const override { return "eager_grids"; }
+  bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override {
+    return engine_.intersect(ray, diff, hit);
+  }
+  bool occluded(const Ray& ray, const RayDifferential& diff) const override { return engine_.occluded(ray, diff); }
+
+ private:
+  UniformGridEngine engine_;
+};
+
+}  // namespace
+
+std::unique_ptr<FrameEngine> makeUniformGridFrameEngine() { return std::make_unique<UniformGridFrameEngine>(); }
 
 }  // namespace razor
