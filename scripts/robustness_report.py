@@ -134,6 +134,11 @@ def git_commit() -> str:
         return "unknown"
 
 
+def sweep_key(sweep: dict) -> str:
+    """A sweep's name in the totals: its engine, and whether it took the corpus cages too."""
+    return f"sweep_{sweep['engine']}" + ("_with_corpus" if sweep.get("corpus") else "")
+
+
 def write_report(args: argparse.Namespace) -> int:
     verify = json.loads(Path(args.verify).read_text()) if args.verify and Path(args.verify).exists() else None
     sweeps = [json.loads(Path(p).read_text()) for p in (args.sweep or []) if Path(p).exists()]
@@ -148,13 +153,15 @@ def write_report(args: argparse.Namespace) -> int:
                        "verify_crashes": t["crashes"], "cases": t["cases"], "cases_failed": t["cases_failed"],
                        "cases_skipped": t["cases_skipped"]})
     for sw in sweeps:
-        key = f"sweep_{sw['engine']}"
+        key = sweep_key(sw)
         rows = sw["rows"]
         counted = [r[k] for r in rows if not r.get("refused") for k in ("single_rays", "packets")]
         totals[key + "_rays"] = sum(c["rays"] for c in counted)
         totals[key + "_misses"] = sum(c["misses"] for c in counted)
         totals[key + "_double_hits"] = sum(c["double_hits"] for c in counted)
         totals[key + "_winding_errors"] = sum(c["winding_errors"] for c in counted)
+        totals[key + "_wrong_closest"] = sum(c["wrong_closest"] + c["occluded_misses"] for c in counted)
+        totals[key + "_seen_at_two_levels"] = sum(r.get("seen_at_two_levels", 0) for r in rows if not r.get("refused"))
     if fuzz:
         totals["inputs_fuzzed"] = sum(v["execs"] for v in fuzz["targets"].values())
         totals["fuzz_crashes"] = sum(v["crashes"] for v in fuzz["targets"].values())
@@ -186,25 +193,41 @@ def markdown(m: dict, json_path: Path) -> str:
         if key in t:
             lines.append(f"| {label} | {t[key]} |")
     for sw in m.get("sweeps", []):
-        lines += ["", f"## Watertightness sweep: engine `{sw['engine']}` (`razor verify sweep`)", "",
+        corpus = f", corpus `{sw['corpus']}`" if sw.get("corpus") else ""
+        lines += ["", f"## Watertightness sweep: engine `{sw['engine']}`{corpus} (`razor verify sweep`)", "",
                   f"{sw.get('version', '')}; {sw.get('rays_per_shape_and_placement', '?')} rays per shape and placement "
                   "(lines from outside, rays from inside along them and from each bundle's chord), every level pair "
                   "from 0 to the finest affordable (at most 256 cells per patch side), the same rays again in packets; "
-                  "far: offset 1.5e5 along (1, 1, 1); all rotated 23 degrees about (1, 2, 3).", "",
+                  "far: offset 1.5e5 along (1, 1, 1); all rotated 23 degrees about (1, 2, 3). *Two levels*: rays that "
+                  "met one crossing at both levels of a window overlap (the blend of one level pair just before the "
+                  "boundary and the next pair's just after it), counted as one crossing; the closest hit takes the "
+                  "nearer, so a render never sees both (razor/verify/engine_probe.h).", "",
                   "| shape | scheme | placement | levels | rays | misses | double hits | winding errors | wrong closest "
-                  "| packet rays | packet misses | packet double hits | packet winding | packet wrong | inside rays not placed |",
-                  "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| packet rays | packet misses | packet double hits | packet winding | packet wrong | inside rays not placed "
+                  "| two levels |",
+                  "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in sw["rows"]:
             if r.get("refused"):
                 lines.append(f"| {r['shape']} | {r['scheme']} | {r['placement']} | not verified: {r['refused']} "
-                             "| | | | | | | | | | | |")
+                             "| | | | | | | | | | | | |")
                 continue
             single, packets = r["single_rays"], r["packets"]
             lines.append(f"| {r['shape']} | {r['scheme']} | {r['placement']} | 0..{r['max_level']} | {single['rays']} | "
                          f"{single['misses']} | {single['double_hits']} | {single['winding_errors']} | "
                          f"{single['wrong_closest'] + single['occluded_misses']} | {packets['rays']} | {packets['misses']} | "
                          f"{packets['double_hits']} | {packets['winding_errors']} | "
-                         f"{packets['wrong_closest'] + packets['occluded_misses']} | {r['inside_not_placed']} |")
+                         f"{packets['wrong_closest'] + packets['occluded_misses']} | {r['inside_not_placed']} | "
+                         f"{r.get('seen_at_two_levels', 0)} |")
+        if sw["engine"].startswith("embree"):
+            counted = [r[k] for r in sw["rows"] if not r.get("refused") for k in ("single_rays", "packets")]
+            doubles = sum(c["double_hits"] for c in counted)
+            wrong = sum(c["wrong_closest"] + c["occluded_misses"] for c in counted)
+            if doubles:
+                lines += ["", f"Embree reports both triangles of a shared edge or vertex to a filter function "
+                          f"(RenderKit/embree#188, a known property of its robust mode): the {doubles} double hits here "
+                          "are lines aimed exactly at micro-edges and micro-vertices. They show only when every "
+                          "crossing is enumerated; its closest and any hits are judged separately "
+                          f"(wrong closest or occluded misses: {wrong})."]
         if sw.get("not_swept"):
             lines += ["", "Not swept (not closed):", ""] + [f"- {n}" for n in sw["not_swept"]]
     v = m.get("verify")

@@ -182,11 +182,15 @@ def robustness_section(path: Path) -> str:
               "| what | count |", "|---|---:|"]
     parts += [f"| {label} | {totals[key]:,} |" for key, label in ROBUSTNESS_TOTALS if key in totals]
     for sweep in data.get("sweeps", []):
-        key = f"sweep_{sweep['engine']}"
-        for what in ("rays", "misses", "double_hits", "winding_errors"):
+        # The key scripts/robustness_report.py gives the sweep (sweep_key there).
+        corpus = bool(sweep.get("corpus"))
+        key = f"sweep_{sweep['engine']}" + ("_with_corpus" if corpus else "")
+        label = f"engine `{sweep['engine']}`" + (" with the corpus cages" if corpus else "")
+        per = sweep.get("rays_per_shape_and_placement")
+        label += f", {per:,} rays per shape" if isinstance(per, int) else ""
+        for what in ("rays", "misses", "double_hits", "winding_errors", "wrong_closest", "seen_at_two_levels"):
             if f"{key}_{what}" in totals:
-                parts.append(f"| watertightness sweep, engine `{sweep['engine']}`: {what.replace('_', ' ')} | "
-                             f"{totals[f'{key}_{what}']:,} |")
+                parts.append(f"| watertightness sweep, {label}: {what.replace('_', ' ')} | {totals[f'{key}_{what}']:,} |")
     return "\n".join(parts + [""])
 
 
