@@ -6,8 +6,9 @@ Modules, in the order data flows:
   execute   many jobs: local (one at a time or a pool) or on a Dask cluster -> tidy CSV
   analysis  medians over repetitions, speedup and efficiency, the parallel speedup model,
             Pareto fronts: shared by figures and report
-  plots/    one optional module per experiment: its figure, its table, its paper comparisons
+  plots/    one optional module per experiment: its figure, its table, its paper comparisons;
+            plots/base.py is what they draw with (FigureContext, pyplot on Agg, save)
   paper     the paper's numbers (anchors) and the verdict logic of a comparison
-  figures   draws every experiment's figure from its CSV alone
+  figures   draws every experiment's figure from its CSV alone (picks plots/<name>.py)
   report    writes paper_figures/REPORT.md from the CSVs
 """

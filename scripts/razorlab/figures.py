@@ -2,31 +2,18 @@
 
 An experiment may bring its own module razorlab/plots/<name>.py with plot(), table() and
 compare(); the others get the generic module. Keeping figures a function of the CSV means
-anyone can redraw them from results/ without the renderer.
+anyone can redraw them from results/ without the renderer. What the plots modules draw with
+(FigureContext, pyplot, save) lives in plots/base.py, so that they never import this module back.
 """
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-import matplotlib
-
-matplotlib.use("Agg")  # no display on build machines; must precede pyplot
-import matplotlib.pyplot as plt  # noqa: E402
-
-from . import analysis  # noqa: E402
-
-
-@dataclass(frozen=True)
-class FigureContext:
-    """Where a plot reads images from and writes its files to."""
-
-    name: str
-    results_dir: Path
-    out_dir: Path
+from . import analysis
+from .plots.base import FigureContext, plt, save
 
 
 def plot_module(name: str) -> ModuleType:
@@ -37,25 +24,6 @@ def plot_module(name: str) -> ModuleType:
         if err.name != f"razorlab.plots.{name}":
             raise
         return importlib.import_module("razorlab.plots.generic")
-
-
-def save(fig: "plt.Figure", ctx: FigureContext, stem: str | None = None) -> list[Path]:
-    """Save a figure as PNG and PDF under out_dir and close it; return the paths."""
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
-    stem = stem or ctx.name
-    paths = [ctx.out_dir / f"{stem}.png", ctx.out_dir / f"{stem}.pdf"]
-    fig.savefig(paths[0], dpi=150, bbox_inches="tight")
-    fig.savefig(paths[1], bbox_inches="tight")
-    plt.close(fig)
-    return paths
-
-
-def busy_note(df) -> str:
-    """A title line saying the machine was busy during a timing run (empty when it was not)."""
-    load = analysis.other_load(df)
-    if load is None or load[0] < analysis.BUSY_CORES:
-        return ""
-    return f"\nMACHINE BUSY: other processes kept a median {load[0]:.2f} cores busy, timings disturbed"
 
 
 def results_csvs(results_dir: Path) -> dict[str, Path]:

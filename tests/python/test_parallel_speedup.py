@@ -57,7 +57,7 @@ def test_the_figure_and_the_report_say_model(run, tmp_path):
 
 
 def test_the_legend_names_every_model_curve(run, tmp_path, monkeypatch):
-    from razorlab.figures import FigureContext
+    from razorlab.plots.base import FigureContext
     from razorlab.plots import parallel_speedup as plots
 
     seen = []
@@ -74,7 +74,7 @@ def test_both_ways_of_sharing_the_tree_are_measured_and_drawn(tmp_path, monkeypa
     import dataclasses
 
     from conftest import make_fake_bin
-    from razorlab.figures import FigureContext
+    from razorlab.plots.base import FigureContext
     from razorlab.plots import parallel_speedup as plots
 
     exp = spec.load("parallel_speedup")

@@ -18,7 +18,7 @@ import pandas as pd
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from .. import analysis
-from ..figures import FigureContext, busy_note, plt, save
+from .base import FigureContext, busy_note, plt, save
 
 TIME = "time_total_s"
 ERRORS = [("image_mean_flip", "HDR-FLIP (mean)"), ("image_relative_rmse", "relative RMSE")]

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 MEASURES = [
     # column, label, setting that measures it, paper anchor

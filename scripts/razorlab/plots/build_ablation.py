@@ -16,7 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 ORDER = [
     "full", "no_lazy", "no_hier", "sort_build",

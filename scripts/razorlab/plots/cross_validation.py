@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import accuracy
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 REFERENCE = {"setting": "converged", "variant": "full"}
 RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, image_error, spec
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 TIMERS = ["phase_one", "hit_shader", "soft_shadows", "hard_shadows", "ambient_occlusion", "reflection"]
 FULL = "scenes/textured/scene.json"

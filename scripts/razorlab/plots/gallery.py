@@ -13,7 +13,7 @@ import matplotlib.image as mpimg
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 METRICS = ["time_total_s", "base_patches", "micropolygons", "rays_total"]
 COLUMNS_PER_ROW = 4

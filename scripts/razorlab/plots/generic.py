@@ -7,7 +7,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 METRICS = ["time_total_s", "rays_total", "base_patches", "micropolygons"]
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 METRICS = ["time_total_s", "micropolygons", "geometric_error_mean_pixels", "geometric_error_p99_pixels",
            "geometric_error_silhouette_changes", "image_relative_rmse", "image_mean_flip"]

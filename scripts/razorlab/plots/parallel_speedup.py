@@ -18,7 +18,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, busy_note, plt, save
+from .base import FigureContext, busy_note, plt, save
 
 QUALITY_ORDER = ["fast", "balanced", "high"]
 

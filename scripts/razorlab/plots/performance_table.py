@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 METRICS = ["time_total_s", "base_patches", "micropolygons", "grid_vertices", "phase_one_vertices", "rays_total",
            "rays_per_second"]

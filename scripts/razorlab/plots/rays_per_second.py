@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 METRICS = ["time_total_s", "time_trace_s", "time_build_s", "rays_total", "micropolygons",
            "built_memory_bytes"]

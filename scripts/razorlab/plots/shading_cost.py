@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from .. import analysis, paper
-from ..figures import FigureContext, plt, save
+from .base import FigureContext, plt, save
 
 METRICS = ["time_total_s", "time_shade_s", "phase_one_vertices", "shader_evaluations", "texture_lookups",
            "shaded_hits", "rays_camera", "micropolygons", "image_relative_rmse", "image_mean_flip"]
