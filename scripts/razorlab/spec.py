@@ -3,8 +3,10 @@
 An experiment file declares data only: a dict named EXPERIMENT with a name, a description, the
 paper figure or table it feeds, whether it measures time, and presets ("quick", "full"), each a
 cross product of scenes, frames, variants, qualities, threads, resolutions, spp and
-repetitions. Keeping the declaration as plain data lets anyone add an experiment by dropping
-one file, and lets the tests check every experiment without running anything.
+repetitions. What the presets share is written once, in "base"; each preset gives only what it
+changes (see preset_dicts for the merge). Keeping the declaration as plain data lets anyone add
+an experiment by dropping one file, and lets the tests check every experiment without running
+anything.
 """
 
 from __future__ import annotations
@@ -182,12 +184,43 @@ def _as_tuple(value: Any) -> tuple:
     return (value,)
 
 
-def parse_preset(data: dict[str, Any]) -> Preset:
-    """Validate one preset dict from an experiment file into a Preset."""
+def _check_preset_keys(data: Any, where: str) -> None:
+    """Refuse a preset part that is no dict or has keys no preset knows: why: a misspelt key
+    ("thread") would otherwise be dropped silently and the axis left at its default."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must be a dict of preset keys, got {data!r}")
     known = set(Preset.__dataclass_fields__)
     unknown = set(data) - known
     if unknown:
-        raise ValueError(f"unknown preset keys {sorted(unknown)} (known: {sorted(known)})")
+        raise ValueError(f"unknown preset keys {sorted(unknown)} in {where} (known: {sorted(known)})")
+
+
+def preset_dicts(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Each preset of an EXPERIMENT dict as one dict: its overrides merged over "base".
+
+    The merge is shallow, key by key ({**base, **overrides}): a key the preset names replaces the
+    base's value whole (a preset's scenes or settings list is not merged item by item with the
+    base's), and a key it leaves out is the base's. "base" is optional (without it each preset is
+    written out whole, as before). Why base plus overrides: what quick and full share is said
+    once, so a change to it cannot reach one preset and miss the other, and what makes full
+    paper-sized stands out. Keys of the base and of each preset are checked apart, so an error
+    names the part that holds the stray key.
+    """
+    base = data.get("base", {})
+    _check_preset_keys(base, "base")
+    presets = data["presets"]
+    if not isinstance(presets, dict):
+        raise ValueError(f"presets must be a dict of preset name -> overrides, got {presets!r}")
+    merged = {}
+    for name, overrides in presets.items():
+        _check_preset_keys(overrides, f"preset {name!r}")
+        merged[name] = {**base, **overrides}
+    return merged
+
+
+def parse_preset(data: dict[str, Any]) -> Preset:
+    """Validate one preset dict (base and overrides already merged) into a Preset."""
+    _check_preset_keys(data, "the preset")
     if "scenes" not in data or not data["scenes"]:
         raise ValueError("a preset needs at least one scene")
     scenes = tuple(Scene(**s) if isinstance(s, dict) else Scene(name=str(s))
@@ -224,7 +257,7 @@ def _check_setting_variants(preset: Preset, where: str) -> None:
                              "the preset does not run")
 
 
-EXPERIMENT_KEYS = {"name", "description", "feeds", "timing", "presets", "reference", "speedup_model"}
+EXPERIMENT_KEYS = {"name", "description", "feeds", "timing", "base", "presets", "reference", "speedup_model"}
 
 
 def parse_experiment(data: dict[str, Any], path: Path | None = None) -> Experiment:
@@ -234,7 +267,7 @@ def parse_experiment(data: dict[str, Any], path: Path | None = None) -> Experime
         if key not in data:
             raise ValueError(f"experiment{where} lacks {key!r}")
     try:
-        presets = {name: parse_preset(p) for name, p in data["presets"].items()}
+        presets = {name: parse_preset(p) for name, p in preset_dicts(data).items()}
     except (TypeError, ValueError) as err:
         raise ValueError(f"experiment {data['name']!r}{where}: {err}") from err
     reference = data.get("reference")

@@ -62,6 +62,43 @@ def test_unknown_preset_and_keys_are_errors(tiny_experiment):
                                "presets": {"quick": {"scenes": ["a"], "thread": [1]}}})
 
 
+def test_a_preset_is_its_overrides_merged_shallowly_over_the_base():
+    data = {"name": "m", "description": "", "feeds": "",
+            "base": {"scenes": ["courtyard", "forest"], "threads": [1], "repetitions": 3,
+                     "extra_args": ["--sample-seed", "1"]},
+            "presets": {"quick": {"scenes": ["forest"], "resolutions": [[8, 8]]},
+                        "full": {"repetitions": 5},
+                        "same": {}}}
+    merged = spec.preset_dicts(data)
+    # A key the preset names replaces the base's value whole: no list is merged item by item.
+    assert merged["quick"] == {"scenes": ["forest"], "threads": [1], "repetitions": 3,
+                               "extra_args": ["--sample-seed", "1"], "resolutions": [[8, 8]]}
+    assert merged["full"]["repetitions"] == 5 and merged["full"]["scenes"] == ["courtyard", "forest"]
+    assert merged["same"] == data["base"]
+    assert "resolutions" not in data["base"]  # the merge leaves the declaration as it was
+    exp = spec.parse_experiment(data)
+    assert [s.name for s in exp.preset("quick").scenes] == ["forest"]
+    assert (exp.preset("full").repetitions, exp.preset("full").extra_args) == (5, ("--sample-seed", "1"))
+    assert len(spec.expand(exp, "full", nproc=2)) == 2 * 5
+
+
+def test_presets_without_a_base_are_written_out_whole():
+    data = {"name": "w", "description": "", "feeds": "", "presets": {"quick": {"scenes": ["a"]}}}
+    assert spec.preset_dicts(data) == {"quick": {"scenes": ["a"]}}
+
+
+@pytest.mark.parametrize("base, presets, message", [
+    ({"scenes": ["a"], "thread": [1]}, {"quick": {}}, r"unknown preset keys \['thread'\] in base"),
+    ({"scenes": ["a"]}, {"quick": {"sp": 4}}, r"unknown preset keys \['sp'\] in preset 'quick'"),
+    (["scenes"], {"quick": {}}, "base must be a dict"),
+    ({"scenes": ["a"]}, {"quick": ["threads"]}, "preset 'quick' must be a dict"),
+    ({}, {"quick": {"threads": [1]}}, "at least one scene"),
+])
+def test_a_stray_key_in_base_or_preset_is_refused_naming_where(base, presets, message):
+    with pytest.raises(ValueError, match=message):
+        spec.parse_experiment({"name": "x", "description": "", "feeds": "", "base": base, "presets": presets})
+
+
 def test_every_shipped_experiment_has_quick_and_full():
     found = spec.discover()
     assert {"gallery", "parallel_speedup", "accuracy_vs_time"} <= set(found)
