@@ -24,15 +24,17 @@ EXPERIMENT = {
                    "micropolygons and cache misses.",
     "feeds": "Figure 9 (adaptive vs uniform LOD)",
     "timing": True,
+    "base": {
+        "scenes": [{"name": "shadow_wall", "size": 1}],
+        "frames": [0],
+        "variants": ["full", "uniform_lod"],
+        "qualities": ["balanced"],
+        "repetitions": 3,
+    },
     "presets": {
         "quick": {
-            "scenes": [{"name": "shadow_wall", "size": 1}],
-            "frames": [0],
-            "variants": ["full", "uniform_lod"],
-            "qualities": ["balanced"],
             "threads": [1],
             "resolutions": [[512, 512]],
-            "repetitions": 3,
             "settings": [
                 {"label": "frame"},
                 {"label": "cachegrind", "cache_profile": "auto", "args": "--crop 192,352,128,64",
@@ -42,17 +44,12 @@ EXPERIMENT = {
             "budget_s": 150,
         },
         "full": {
-            "scenes": [{"name": "shadow_wall", "size": 1}],
-            "frames": [0],
-            "variants": ["full", "uniform_lod"],
-            "qualities": ["balanced"],
             "threads": "all",
             "resolutions": [[1024, 1024]],
-            "repetitions": 3,
             "settings": [
                 {"label": "frame"},
                 {"label": "cachegrind", "cache_profile": "auto", "args": "--crop 384,704,256,128",
-                 "repetitions": 1, },
+                 "repetitions": 1},
             ],
             "timeout_s": 3600,
             "budget_s": 900,

@@ -11,44 +11,36 @@ prints and correct it here once the renderer exists):
 """
 
 GENERATED_SCENES = ["courtyard", "forest", "shadow_wall", "displacement"]
+# Courtyard's size is what the presets change (2 quick, 64 full); the other scenes are the same.
+_SCENES_BESIDE_COURTYARD = [
+    {"name": "forest", "size": 1},
+    {"name": "shadow_wall", "size": 1},
+    {"name": "displacement", "size": 1},
+]
 
 EXPERIMENT = {
     "name": "gallery",
     "description": "An image of every generated scene at balanced quality.",
     "feeds": "Figure 6 (scenes used for evaluation) and Figure 11 (images produced by Razor)",
     "timing": False,
+    "base": {
+        "frames": [0],
+        "variants": ["full"],
+        "qualities": ["balanced"],
+        "threads": "all",
+        "spp": [None],
+        "repetitions": 1,
+    },
     "presets": {
         "quick": {
-            "scenes": [
-                {"name": "courtyard", "size": 2},
-                {"name": "forest", "size": 1},
-                {"name": "shadow_wall", "size": 1},
-                {"name": "displacement", "size": 1},
-            ],
-            "frames": [0],
-            "variants": ["full"],
-            "qualities": ["balanced"],
-            "threads": "all",
+            "scenes": [{"name": "courtyard", "size": 2}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[256, 256]],
-            "spp": [None],
-            "repetitions": 1,
             "timeout_s": 300,
             "budget_s": 30,
         },
         "full": {
-            "scenes": [
-                {"name": "courtyard", "size": 64},
-                {"name": "forest", "size": 1},
-                {"name": "shadow_wall", "size": 1},
-                {"name": "displacement", "size": 1},
-            ],
-            "frames": [0],
-            "variants": ["full"],
-            "qualities": ["balanced"],
-            "threads": "all",
+            "scenes": [{"name": "courtyard", "size": 64}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[1024, 1024]],
-            "spp": [None],
-            "repetitions": 1,
             "timeout_s": 3600,
             "budget_s": 900,
         },

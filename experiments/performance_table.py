@@ -13,15 +13,8 @@ one repetition: about 45 s (at 128^2 and 256^2: 150 s). Full: courtyard size 64,
 an hour or more.
 """
 
-_QUICK_SCENES = [
-    {"name": "courtyard", "size": 2},
-    {"name": "forest", "size": 1},
-    {"name": "shadow_wall", "size": 1},
-    {"name": "displacement", "size": 1},
-    "scenes/textured/scene.json",
-]
-_FULL_SCENES = [
-    {"name": "courtyard", "size": 64},
+# Courtyard's size is what the presets change (2 quick, 64 full); the other scenes are the same.
+_SCENES_BESIDE_COURTYARD = [
     {"name": "forest", "size": 1},
     {"name": "shadow_wall", "size": 1},
     {"name": "displacement", "size": 1},
@@ -34,27 +27,24 @@ EXPERIMENT = {
                    "microvertices shaded, rays per pixel, rays/s.",
     "feeds": "Figure 6 (performance table)",
     "timing": True,
+    "base": {
+        "frames": [0],
+        "variants": ["full"],
+        "qualities": ["fast", "balanced", "high"],
+        "threads": "all",
+        "spp": [None],
+    },
     "presets": {
         "quick": {
-            "scenes": _QUICK_SCENES,
-            "frames": [0],
-            "variants": ["full"],
-            "qualities": ["fast", "balanced", "high"],
-            "threads": "all",
+            "scenes": [{"name": "courtyard", "size": 2}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[64, 64], [128, 128]],
-            "spp": [None],
             "repetitions": 1,
             "timeout_s": 600,
             "budget_s": 40,
         },
         "full": {
-            "scenes": _FULL_SCENES,
-            "frames": [0],
-            "variants": ["full"],
-            "qualities": ["fast", "balanced", "high"],
-            "threads": "all",
+            "scenes": [{"name": "courtyard", "size": 64}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[512, 512], [1024, 1024]],
-            "spp": [None],
             "repetitions": 3,
             "timeout_s": 3600,
             "budget_s": 5400,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import pytest
 
 from razorlab import spec
@@ -62,6 +64,15 @@ def test_unknown_preset_and_keys_are_errors(tiny_experiment):
                                "presets": {"quick": {"scenes": ["a"], "thread": [1]}}})
 
 
+def _declaration(name: str) -> dict:
+    """An experiment file's EXPERIMENT dict as written (before the loader merges anything)."""
+    path = spec.EXPERIMENTS_DIR / f"{name}.py"
+    loader = importlib.util.spec_from_file_location(f"declared_{name}", path)
+    module = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(module)
+    return module.EXPERIMENT
+
+
 def test_a_preset_is_its_overrides_merged_shallowly_over_the_base():
     data = {"name": "m", "description": "", "feeds": "",
             "base": {"scenes": ["courtyard", "forest"], "threads": [1], "repetitions": 3,
@@ -97,6 +108,19 @@ def test_presets_without_a_base_are_written_out_whole():
 def test_a_stray_key_in_base_or_preset_is_refused_naming_where(base, presets, message):
     with pytest.raises(ValueError, match=message):
         spec.parse_experiment({"name": "x", "description": "", "feeds": "", "base": base, "presets": presets})
+
+
+def test_shipped_experiments_say_what_presets_share_once():
+    """Every experiment has a base, and no preset restates a value the base already gives."""
+    for name in spec.discover():
+        data = _declaration(name)
+        assert data.get("base"), name
+        for preset, overrides in data["presets"].items():
+            repeated = [k for k, v in overrides.items() if k in data["base"] and data["base"][k] == v]
+            assert not repeated, f"{name}, preset {preset!r} repeats the base's {repeated}"
+        shared = [k for k in set.intersection(*(set(o) for o in data["presets"].values()))
+                  if len({repr(o[k]) for o in data["presets"].values()}) == 1]
+        assert not shared, f"{name}: every preset gives the same {shared}; say it once in base"
 
 
 def test_every_shipped_experiment_has_quick_and_full():
