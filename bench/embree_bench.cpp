@@ -16,8 +16,9 @@
 #include <random>
 #include <vector>
 
-#include "razor/accel/embree_engine.h"
+#include "razor/accel/engine_factory.h"
 #include "razor/core/config.h"
+#include "razor/embree/embree_engine.h"
 #include "razor/render/camera.h"
 #include "razor/scene/generators.h"
 #include "razor/shade/secondary_rays.h"

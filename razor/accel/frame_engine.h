@@ -1,7 +1,7 @@
 // The renderer's view of a visibility engine over one frame: build what the frame needs before
 // its rays (or nothing, for a lazy engine), answer the rays, then report what was built and
-// discard it. The variant decides which engine a binary uses (makeFrameEngine), so the
-// renderer, the integrator and the statistics are the same code for every ablation.
+// discard it. The variant decides which engine a binary uses (engine_factory.h: makeFrameEngine),
+// so the renderer, the integrator and the statistics are the same code for every ablation.
 #pragma once
 
 #include <functional>
@@ -52,17 +52,5 @@ class FrameEngine : public Accelerator {
     return false;
   }
 };
-
-// The engine of this binary's variant (razor/core/config.h): the multiresolution engine with
-// per-ray adaptive level of detail, or at one uniform level (adaptive_lod=0).
-std::unique_ptr<FrameEngine> makeFrameEngine();
-
-// Whether this binary's variant traces ray packets (all but variants/single_ray): the renderer then
-// also hands the engine its camera rays in blocks of pixels.
-bool variantRayPackets();
-
-// The multiresolution engine, adaptive (per-ray LOD) or at one uniform level per frame,
-// whatever the variant (for tests and tools that compare the two in one binary).
-std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive);
 
 }  // namespace razor

@@ -1,4 +1,5 @@
 #include "razor/accel/frame_engine.h"
+#include "razor/accel/engine_factory.h"
 #include "razor/testing/uniform_grid_engine.h"
 
 #include <gtest/gtest.h>

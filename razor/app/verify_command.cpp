@@ -11,6 +11,7 @@
 
 #include <fmt/format.h>
 
+#include "razor/accel/engine_factory.h"
 #include "razor/accel/frame_engine.h"
 #include "razor/core/error.h"
 #include "razor/render/report.h"

@@ -17,6 +17,7 @@
 #include <thread>
 #include <utility>
 
+#include "razor/accel/engine_factory.h"
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
 #include "razor/render/camera.h"

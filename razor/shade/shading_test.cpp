@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "razor/accel/engine_factory.h"
 #include "razor/accel/frame_engine.h"
 #include "razor/core/error.h"
 #include "razor/render/camera.h"

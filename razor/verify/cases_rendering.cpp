@@ -15,6 +15,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include "razor/accel/engine_factory.h"
 #include "razor/core/error.h"
 #include "razor/core/stats.h"
 #include "razor/verify/case_tools.h"

@@ -1,7 +1,5 @@
 #include "razor/verify/engine_probe.h"
 
-#include "razor/verify/sampling.h"
-
 #include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
@@ -13,9 +11,11 @@
 
 #include <fmt/format.h>
 
+#include "razor/accel/engine_factory.h"
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
 #include "razor/geometry/levels.h"
+#include "razor/verify/sampling.h"
 
 namespace razor::verify {
 

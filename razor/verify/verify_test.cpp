@@ -1,3 +1,4 @@
+#include "razor/accel/engine_factory.h"
 #include "razor/verify/verify.h"
 
 #include <gtest/gtest.h>

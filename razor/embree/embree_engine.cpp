@@ -1,4 +1,4 @@
-#include "razor/accel/embree_engine.h"
+#include "razor/embree/embree_engine.h"
 
 #include <tbb/parallel_for.h>
 

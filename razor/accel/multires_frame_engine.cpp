@@ -1,8 +1,6 @@
-#include "razor/accel/frame_engine.h"
+#include "razor/accel/multires_frame_engine.h"
 
-#include "razor/accel/embree_engine.h"
 #include "razor/accel/multires_engine.h"
-#include "razor/core/config.h"
 
 namespace razor {
 
@@ -13,23 +11,22 @@ namespace {
 // is tessellated as the adaptive mode would (the paper's uniform LOD, Figure 9).
 class MultiresFrameEngine final : public FrameEngine {
  public:
-  explicit MultiresFrameEngine(bool adaptive) : adaptive_(adaptive) {}
+  MultiresFrameEngine(bool adaptive, const MultiresVariant& variant) : adaptive_(adaptive), variant_(variant) {}
   void beginFrame(const Scene& scene, const FrameContext& context) override {
     MultiresSettings settings;
     settings.micropolygonPixels = context.micropolygonPixels;
     settings.displacement = context.displacement;
     settings.threads = context.threads;
     // The variant's kD-tree build (paper 4.2.2, Figure 8's ablations).
-    settings.build.lazy = config::kLazyBuild;
-    settings.build.hierarchical = config::kHierarchicalBuild;
-    settings.build.scan = config::kScanBuild;
-    settings.perThreadTrees = config::kPerThreadTrees;
+    settings.build.lazy = variant_.lazyBuild;
+    settings.build.hierarchical = variant_.hierarchicalBuild;
+    settings.build.scan = variant_.scanBuild;
+    settings.perThreadTrees = variant_.perThreadTrees;
     // Uniform LOD traces one level: the tree of that one level pair (base leaves over whole
     // lattices), not the multi-scale tree, whose finer levels' subtrees would make every level
     // between the base leaves' and that one.
-    if (!config::kMultiScaleTree || !adaptive_) settings.gridCells = 0;
-    const int variantPacketWidth = config::kRayPackets ? config::kPacketWidth : 1;
-    settings.packetWidth = context.packetWidth > 0 ? context.packetWidth : variantPacketWidth;
+    if (!variant_.multiScaleTree || !adaptive_) settings.gridCells = 0;
+    settings.packetWidth = context.packetWidth > 0 ? context.packetWidth : variant_.packetWidth;
     engine_.build(scene, settings);
     uniformLevel_ = -1;
     if (!adaptive_) {
@@ -93,25 +90,15 @@ class MultiresFrameEngine final : public FrameEngine {
 
  private:
   bool adaptive_;
+  MultiresVariant variant_;
   int uniformLevel_ = -1;
   MultiresEngine engine_;
 };
 
 }  // namespace
 
-bool variantRayPackets() { return config::kRayPackets; }
-
-std::unique_ptr<FrameEngine> makeMultiresFrameEngine(bool adaptive) {
-  return std::make_unique<MultiresFrameEngine>(adaptive);
-}
-
-std::unique_ptr<FrameEngine> makeFrameEngine() {
-#if RAZOR_EMBREE_ENGINE
-  return makeEmbreeFrameEngine({.geometry = config::kEmbreeSubdivision ? EmbreeGeometry::Subdivision : EmbreeGeometry::Tessellated,
-                                .update = config::kEmbreeRefit ? EmbreeUpdate::Refit : EmbreeUpdate::Rebuild,
-                                .packets = config::kRayPackets ? EmbreePackets::Coherent : EmbreePackets::Off});
-#endif
-  return makeMultiresFrameEngine(config::kAdaptiveLod);
+std::unique_ptr<FrameEngine> multiresFrameEngine(bool adaptive, const MultiresVariant& variant) {
+  return std::make_unique<MultiresFrameEngine>(adaptive, variant);
 }
 
 }  // namespace razor
