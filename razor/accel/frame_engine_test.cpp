@@ -1,5 +1,5 @@
-#include "razor/accel/frame_engine.h"
 #include "razor/accel/engine_factory.h"
+#include "razor/accel/frame_engine.h"
 #include "razor/testing/uniform_grid_engine.h"
 
 #include <gtest/gtest.h>
@@ -7,7 +7,7 @@
 #include <cmath>
 
 #include "razor/render/camera.h"
-#include "razor/render/effects.h"
+#include "razor/scene/effects.h"
 #include "razor/scene/generators.h"
 #include "razor/shade/integrator.h"
 

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <vector>
 
-#include "razor/accel/multires_engine.h"
+#include "razor/accel/reference_surface.h"
 
 namespace razor {
 
@@ -14,20 +14,9 @@ GeometricError measureGeometricError(const Scene& scene, const Accelerator& engi
                                      int probesPerSide, bool displacement) {
   GeometricError out;
   if (probesPerSide <= 0) return out;
-  // The reference: micropolygons of a quarter pixel (or 4x smaller than asked, if smaller), one
-  // level finer than the finest level the probes' first hits need: one surface for a whole
-  // sweep of micropolygon sizes from a pixel up.
-  MultiresEngine reference;
-  MultiresSettings settings;
-  settings.micropolygonPixels = std::min(0.25f, micropolygonPixels / 4);
-  settings.displacement = displacement;
-  // One fixed level: no multi-scale tree (its finer levels' subtrees would make every level
-  // between the base leaves' and the reference's), the same hits.
-  settings.gridCells = 0;
-  reference.build(scene, settings);
-  out.referenceLevel = std::min(reference.uniformLevel(width, height, cameraRay, probesPerSide) + 1,
-                                reference.levels().count - 1);
-  reference.setFixedLevel(out.referenceLevel);
+  const ReferenceSurface reference =
+      makeReferenceSurface(scene, width, height, micropolygonPixels, cameraRay, probesPerSide, displacement);
+  out.referenceLevel = reference.level;
 
   std::vector<double> errors;
   errors.reserve(size_t(probesPerSide) * probesPerSide);
@@ -37,7 +26,7 @@ GeometricError measureGeometricError(const Scene& scene, const Accelerator& engi
       RayDifferential diff;
       cameraRay((x + 0.5f) * float(width) / probesPerSide, (y + 0.5f) * float(height) / probesPerSide, &ray, &diff);
       SurfaceHit hit, ref;
-      const bool h = engine.intersect(ray, diff, &hit), r = reference.intersect(ray, diff, &ref);
+      const bool h = engine.intersect(ray, diff, &hit), r = reference.engine->intersect(ray, diff, &ref);
       if (h != r) ++out.silhouetteMisses;
       if (!h || !r) continue;
       const float footprint = RayScale(ray, diff).at(ref.t);

@@ -1,9 +1,7 @@
 // Geometric error as the camera sees it: how far the frame's surface lies from a much finer
 // tessellation of the same scene, in pixels, measured along a grid of probe camera rays: the
 // distance of each hit from the reference surface along the reference's normal, divided by the
-// pixel footprint there. The reference is the multiresolution engine at one uniform level, one
-// finer than what quarter-pixel micropolygons need at the probes' first hits (chord error
-// falls 4x per level, so the reference is within a few percent of the limit surface). Used by the lod_accuracy
+// pixel footprint there. The reference: razor/accel/reference_surface.h. Used by the lod_accuracy
 // experiment to put geometric accuracy beside frame time, for any engine (Razor's or Embree's).
 #pragma once
 

@@ -13,9 +13,9 @@
 
 #include "razor/accel/frame_engine.h"
 #include "razor/core/stats.h"
-#include "razor/render/effects.h"
 #include "razor/render/image.h"
 #include "razor/render/quality.h"
+#include "razor/scene/effects.h"
 #include "razor/scene/scene.h"
 
 namespace razor {

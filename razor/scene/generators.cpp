@@ -1,4 +1,3 @@
-#include "razor/shade/irradiance.h"
 #include "razor/scene/generators.h"
 
 #include <algorithm>
@@ -10,6 +9,7 @@
 #include <utility>
 
 #include "razor/core/error.h"
+#include "razor/scene/irradiance.h"
 
 namespace razor {
 namespace {

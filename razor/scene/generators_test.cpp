@@ -1,5 +1,5 @@
-#include "razor/shade/irradiance.h"
 #include "razor/scene/generators.h"
+#include "razor/scene/irradiance.h"
 
 #include <gtest/gtest.h>
 

@@ -14,7 +14,7 @@
 #include "razor/accel/accelerator.h"
 #include "razor/core/rng.h"
 #include "razor/core/stats.h"
-#include "razor/render/effects.h"
+#include "razor/scene/effects.h"
 #include "razor/scene/scene.h"
 #include "razor/shade/phase_one.h"
 

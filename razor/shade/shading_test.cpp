@@ -10,8 +10,8 @@
 #include "razor/accel/frame_engine.h"
 #include "razor/core/error.h"
 #include "razor/render/camera.h"
-#include "razor/render/effects.h"
 #include "razor/render/quality.h"
+#include "razor/scene/effects.h"
 #include "razor/shade/integrator.h"
 #include "razor/testing/temp_dir.h"
 

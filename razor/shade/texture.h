@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "razor/core/vecmath.h"
-#include "razor/render/effects.h"
+#include "razor/scene/effects.h"
 #include "razor/scene/scene.h"
 
 namespace razor {

@@ -1,4 +1,4 @@
-#include "razor/shade/irradiance.h"
+#include "razor/scene/irradiance.h"
 
 #include <cmath>
 

@@ -1,4 +1,4 @@
-#include "razor/render/effects.h"
+#include "razor/scene/effects.h"
 
 #include "razor/core/error.h"
 
