@@ -1,4 +1,6 @@
-// The Catmull-Clark system (paper 4.1.2): each mesh is a Catmull-Clark subdivision surface,
+// The Catmull-Clark system (paper 4.1.2; built in catmull_clark.cpp, evaluated in
+// catmull_clark_evaluate.cpp, tessellated in catmull_clark_tessellate.cpp, their shared records in
+// catmull_clark_data.h): each mesh is a Catmull-Clark subdivision surface,
 // evaluated on its limit through OpenSubdiv's Bfr (one Bfr::Surface per face: a bicubic
 // B-spline patch where the mesh is regular, OpenSubdiv's adaptive refinement with end caps
 // where it is not), and tessellated into grids at a power-of-two rate per parametric direction.
