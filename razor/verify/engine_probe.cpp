@@ -834,12 +834,14 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
         for (const SurfaceCrossing& c : x)
           if (c.t > entry->t) { exit = &c; break; }
         std::vector<Vec3f> corners, interior;
+        std::vector<std::array<double, 3>> interiorBarycentrics;  // of each interior aim
         if (entry->hasVertices) {
           const Vec3f* v = entry->vertex;
           double s = u.uniform(), r = u.uniform();
           if (s + r > 1) s = 1 - s, r = 1 - r;
           corners = {v[0], v[1], v[2], (v[0] + v[1]) * 0.5f, (v[1] + v[2]) * 0.5f, (v[2] + v[0]) * 0.5f};
           interior = {(v[0] + v[1] + v[2]) / 3.f, v[0] + (v[1] - v[0]) * float(s) + (v[2] - v[0]) * float(r)};
+          interiorBarycentrics = {{1 / 3.0, 1 / 3.0, 1 / 3.0}, {1 - s - r, s, r}};
         } else {
           // No vertices from this engine: points around the scout's entry.
           const Vec3f hitPoint = scout.ray.origin + d * entry->t;
@@ -848,17 +850,22 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
         }
         const float ln = length(entry->normal);
         const Vec3f n = ln > 0 ? entry->normal / ln : Vec3f(0.f);
-        // The aims are world floats: far from the origin their rounding may move a point of a
-        // small triangle off it (and off the shape). A line must cross only where the triangle's
-        // inradius is well above that rounding.
-        bool aimsHold = true;
-        if (entry->hasVertices) {
+        // The aims are world floats, and so are the lines' origins and directions: far from the
+        // origin their rounding may move a line off the point it aims at by a few float spacings
+        // there, and off the shape where the point lies near the triangle's edge (a silhouette
+        // edge of the shape, say). A line must cross only where its aim lies well inside the
+        // triangle: farther from each edge than 16 spacings.
+        auto aimHolds = [&](size_t k) {
+          if (!entry->hasVertices || k >= interiorBarycentrics.size()) return true;
           const Vec3f* v = entry->vertex;
-          const float perimeter = length(v[1] - v[0]) + length(v[2] - v[1]) + length(v[0] - v[2]);
-          const float inradius = perimeter > 0 ? ln / perimeter : 0.f;  // 2 area / perimeter, |normal| = 2 area
           const float spacing = maxComponent(max(max(abs(v[0]), abs(v[1])), abs(v[2]))) * 0x1p-23f;
-          aimsHold = inradius > 16 * spacing;
-        }
+          const float opposite[3] = {length(v[2] - v[1]), length(v[0] - v[2]), length(v[1] - v[0])};
+          for (int e = 0; e < 3; ++e) {
+            const double altitude = opposite[e] > 0 ? ln / opposite[e] : 0.0;  // |normal| = 2 area
+            if (!(interiorBarycentrics[k][e] * altitude > 16 * spacing)) return false;
+          }
+          return true;
+        };
         auto lineAt = [&](Vec3f target, bool mustCross) {
           const Vec3f dir = target - scout.ray.origin;
           if (!(length(dir) > 0)) return;
@@ -870,10 +877,10 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
           line.diff.dDirectionX = du * length(scout.diff.dDirectionX);
           line.diff.dDirectionY = dv * length(scout.diff.dDirectionY);
           line.targetLevel = lambda;
-          line.mustCross = mustCross && aimsHold && std::abs(dot(n, line.ray.direction)) > 0.2f;
+          line.mustCross = mustCross && std::abs(dot(n, line.ray.direction)) > 0.2f;
           lines.push_back(line);
         };
-        for (const Vec3f& t : interior) lineAt(t, true);
+        for (size_t k = 0; k < interior.size(); ++k) lineAt(interior[k], aimHolds(k));
         for (const Vec3f& t : corners) lineAt(t, false);
         // From the chord's midpoint, with the scout's beam there; only where the chord is long
         // enough for the midpoint to lie well inside (other rays' blends move the surface a little).
