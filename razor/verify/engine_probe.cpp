@@ -472,6 +472,72 @@ Shot insideShot(const Enumerated& e, const Ray& ray, const RayDifferential& diff
   return s;
 }
 
+// Where a ray from inside stands, for the blend it sees. A ray whose beam at its origin p is
+// already t_p wide in units of its spread (dOrigin = dDirection t_p: the rays from a chord
+// midpoint carry the scout's beam there) sees ahead of p the levels of a pinhole t_p behind it,
+// and behind p (vertices project onto its origin there) the origin's scale. The line from a point
+// q behind p outside the scene, whose beam has that very scale everywhere (the same spread, a
+// floor at the origin's scale), sees the ray's blend: its seen crossings before p tell the depth
+// at p. (A backward ray from p would not: its beam widens away from p, so it sees other levels
+// behind p than the ray does.)
+struct Placement {
+  enum Kind { Inside, Elsewhere, NotPlaced, LineNotClosed } kind = NotPlaced;
+  int depth = 0;
+  std::string why;
+};
+
+Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDifferential& diff, int orientation) {
+  Placement out;
+  const Vec3f a = diff.dOriginX, b = diff.dDirectionX;
+  const float bb = dot(b, b), tp = bb > 0 ? dot(a, b) / bb : 0.f;
+  if (!(tp > 0) || length(a - b * tp) > 1e-4f * length(a) || diff.originScale > 0) {
+    out.why = "the ray's beam comes from no pinhole behind it";
+    return out;
+  }
+  const Vec3f d = ray.direction;
+  // Back out of the scene's bounds (and at least t_p, so the floor below holds up to p).
+  const Bounds3f box = probe.bounds();
+  const float reach = length(box.diagonal()) + length(ray.origin - (box.lower + box.upper) * 0.5f);
+  const float back = std::max(tp, reach);
+  const Vec3f q(float(double(ray.origin.x) - double(back) * d.x), float(double(ray.origin.y) - double(back) * d.y),
+                float(double(ray.origin.z) - double(back) * d.z));
+  RayDifferential same;
+  same.dDirectionX = diff.dDirectionX;
+  same.dDirectionY = diff.dDirectionY;
+  same.dOriginX = diff.dDirectionX * (tp - back);  // the apex t_p behind p
+  same.dOriginY = diff.dDirectionY * (tp - back);
+  same.originScale = std::min(length(diff.dOriginX), length(diff.dOriginY));  // the scale at p, behind it
+  const std::vector<SurfaceCrossing> x = probe.crossings(Ray{q, d}, same);
+  const std::vector<int> sense = sensesOf(x, d, orientation);
+  std::vector<Seen> seen;
+  if (!seenConsistently(x, sense, d, [&](const std::vector<Seen>& v) { return closedAlongLine(x, v, d); }, &seen, nullptr)) {
+    out.kind = Placement::LineNotClosed;
+    debugCrossings("the line from the beam's apex", x, sense);
+    return out;
+  }
+  // p on the line: `back` from q, up to q's rounding off it; a crossing that close leaves p's side open.
+  const float spacing = maxComponent(abs(q)) * 0x1p-23f;
+  int depth = 0;
+  for (const Seen& e : seen) {
+    const SurfaceCrossing& c = x[e.index];
+    const float t = c.t;
+    // q rounds off the exact line by at most sqrt(3)/2 spacings, so the line passes p that far
+    // off, which moves a crossing along it by that over the cosine to the surface.
+    const float n = length(c.normal), cosine = n > 0 ? std::abs(dot(c.normal, d)) / n : 0.f;
+    const float margin = 1.5f * spacing / std::max(cosine, 0.05f) + 1e-5f * back + tRounding(c, d);
+    if (std::abs(t - back) <= margin) {
+      out.why = "the origin lies within the float line's rounding of the surface";
+      return out;
+    }
+    if (t < back) depth += e.sense;
+  }
+  out.depth = depth;
+  out.kind = depth == 1 ? Placement::Inside : Placement::Elsewhere;
+  out.why = depth == 0 ? "the origin lies outside the blend this ray sees (the line of its beam)"
+                       : "the origin lies inside a nested shape for the blend this ray sees";
+  return out;
+}
+
 // The rays along one line: the line itself (from outside) and, where it passed the checks, the
 // rays from inside it.
 void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineCheckOptions& o, std::vector<Shot>* shots,
@@ -650,18 +716,28 @@ LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>
   LevelCounts counts;
   std::vector<Shot> shots;
   for (const LineRay& r : rays) {
-    const Enumerated e = enumerate(probe, r.ray, r.diff, options.orientation);
     // Each ray sees its own blend: one whose beam asks a coarser level than the line that placed
-    // the origin sees a smaller convex surface, which may leave the origin outside. Where both
-    // directions agree on that, the origin is not inside for this ray.
+    // the origin sees a smaller convex surface, which may leave the origin outside. A ray whose
+    // beam comes from a pinhole behind it is judged where the line from that pinhole puts its
+    // origin at `depth`.
     if (depth == 1) {
-      const int forward = depthAhead(e.x, r.ray.direction, options.orientation);
-      if (const char* why = originElsewhere(probe, r.ray.origin, r.ray.direction, r.diff, options.orientation, forward)) {
+      const Placement where = placeOnItsLine(probe, r.ray, r.diff, options.orientation);
+      if (where.kind == Placement::LineNotClosed) {
+        Shot s;
+        s.ray = r.ray;
+        s.diff = r.diff;
+        s.level = int(std::ceil(r.targetLevel));
+        s.base.windingErrors = 1;  // the engine's surface along that line is not closed
+        shots.push_back(s);
+        continue;
+      }
+      if (where.kind != Placement::Inside && where.why != "the ray's beam comes from no pinhole behind it") {
         counts.insideNotPlaced += 1;
-        counts.insideNotPlacedBecause[std::string(why) + ", for this ray's blend"] += 1;
+        counts.insideNotPlacedBecause[where.why] += 1;
         continue;
       }
     }
+    const Enumerated e = enumerate(probe, r.ray, r.diff, options.orientation);
     shots.push_back(insideShot(e, r.ray, r.diff, depth, int(std::ceil(r.targetLevel)), options, &counts));
   }
   judgeShots(probe.engine(), shots, options.packetSize, &counts);

@@ -103,6 +103,8 @@ class EngineProbe {
   const char* engineName() const { return engine_->name(); }
   // E_0, the multiresolution engine's level-0 edge threshold (the scene's diagonal).
   float e0() const { return e0_; }
+  // The scene's world bounds.
+  Bounds3f bounds() const { return scene_.bounds(); }
   float micropolygonPixels() const { return options_.micropolygonPixels; }
   // Whether the engine enumerates its crossings (all of Razor's and Embree's do).
   bool enumerates() const { return enumerates_; }
