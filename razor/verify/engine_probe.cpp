@@ -538,6 +538,31 @@ Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDiff
   return out;
 }
 
+// The shot of a ray from an origin meant to lie at `depth`, where its own blend puts it there
+// (placeOnItsLine, for depth 1): none where the origin lies elsewhere for that blend (counted as
+// not placed, with the reason); a winding error where the line of its blend is itself not closed.
+bool insideRay(const EngineProbe& probe, const Ray& ray, const RayDifferential& diff, int depth, int emptyLevel,
+               const LineCheckOptions& o, LevelCounts* counts, Shot* shot) {
+  if (depth == 1) {
+    const Placement where = placeOnItsLine(probe, ray, diff, o.orientation);
+    if (where.kind == Placement::LineNotClosed) {
+      *shot = Shot{};
+      shot->ray = ray;
+      shot->diff = diff;
+      shot->level = emptyLevel;
+      shot->base.windingErrors = 1;  // the engine's surface along that line is not closed
+      return true;
+    }
+    if (where.kind != Placement::Inside && where.why != "the ray's beam comes from no pinhole behind it") {
+      counts->insideNotPlaced += 1;
+      counts->insideNotPlacedBecause[where.why] += 1;
+      return false;
+    }
+  }
+  *shot = insideShot(enumerate(probe, ray, diff, o.orientation), ray, diff, depth, emptyLevel, o, counts);
+  return true;
+}
+
 // The rays along one line: the line itself (from outside) and, where it passed the checks, the
 // rays from inside it.
 void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineCheckOptions& o, std::vector<Shot>* shots,
@@ -619,13 +644,8 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   RayDifferential diffAtP = line.diff;
   diffAtP.dOriginX = line.diff.dDirectionX * float(tp);
   diffAtP.dOriginY = line.diff.dDirectionY * float(tp);
-  const Enumerated y = enumerate(probe, fromP, diffAtP, o.orientation);
-  if (const char* why = originElsewhere(probe, p, d, diffAtP, o.orientation, depthAhead(y.x, d, o.orientation))) {
-    counts->insideNotPlaced += 1;
-    counts->insideNotPlacedBecause[std::string(why) + ", rounded to float"] += 1;
-    return;
-  }
-  shots->push_back(insideShot(y, fromP, diffAtP, 1, a.level, o, counts));
+  Shot b;
+  if (insideRay(probe, fromP, diffAtP, 1, a.level, o, counts, &b)) shots->push_back(b);
 }
 
 Answer scalarAnswer(const FrameEngine& e, const Shot& s) {
@@ -717,28 +737,9 @@ LevelCounts checkFromInside(const EngineProbe& probe, const std::vector<LineRay>
   std::vector<Shot> shots;
   for (const LineRay& r : rays) {
     // Each ray sees its own blend: one whose beam asks a coarser level than the line that placed
-    // the origin sees a smaller convex surface, which may leave the origin outside. A ray whose
-    // beam comes from a pinhole behind it is judged where the line from that pinhole puts its
-    // origin at `depth`.
-    if (depth == 1) {
-      const Placement where = placeOnItsLine(probe, r.ray, r.diff, options.orientation);
-      if (where.kind == Placement::LineNotClosed) {
-        Shot s;
-        s.ray = r.ray;
-        s.diff = r.diff;
-        s.level = int(std::ceil(r.targetLevel));
-        s.base.windingErrors = 1;  // the engine's surface along that line is not closed
-        shots.push_back(s);
-        continue;
-      }
-      if (where.kind != Placement::Inside && where.why != "the ray's beam comes from no pinhole behind it") {
-        counts.insideNotPlaced += 1;
-        counts.insideNotPlacedBecause[where.why] += 1;
-        continue;
-      }
-    }
-    const Enumerated e = enumerate(probe, r.ray, r.diff, options.orientation);
-    shots.push_back(insideShot(e, r.ray, r.diff, depth, int(std::ceil(r.targetLevel)), options, &counts));
+    // the origin sees a smaller convex surface, which may leave the origin outside.
+    Shot s;
+    if (insideRay(probe, r.ray, r.diff, depth, int(std::ceil(r.targetLevel)), options, &counts, &s)) shots.push_back(s);
   }
   judgeShots(probe.engine(), shots, options.packetSize, &counts);
   return counts;
