@@ -550,6 +550,7 @@ bool insideRay(const EngineProbe& probe, const Ray& ray, const RayDifferential& 
       shot->ray = ray;
       shot->diff = diff;
       shot->level = emptyLevel;
+      shot->mustHit = true;          // from inside: its queries must still hit and be blocked
       shot->base.windingErrors = 1;  // the engine's surface along that line is not closed
       return true;
     }
@@ -559,7 +560,20 @@ bool insideRay(const EngineProbe& probe, const Ray& ray, const RayDifferential& 
       return false;
     }
   }
-  *shot = insideShot(enumerate(probe, ray, diff, o.orientation), ray, diff, depth, emptyLevel, o, counts);
+  const Enumerated e = enumerate(probe, ray, diff, o.orientation);
+  // Far from the origin the line passes the origin only to the float spacing there, while the
+  // origin itself rounded off the chord it was placed on by as much: where the ray ahead does not
+  // leave exactly once, the ray backward from the same origin decides as well (both agreeing on
+  // another depth: the origin rounded out of the shape or into a nested one).
+  if (depth == 1) {
+    const int forward = depthAhead(e.x, ray.direction, o.orientation);
+    if (const char* why = originElsewhere(probe, ray.origin, ray.direction, diff, o.orientation, forward)) {
+      counts->insideNotPlaced += 1;
+      counts->insideNotPlacedBecause[std::string(why) + ", rounded to float"] += 1;
+      return false;
+    }
+  }
+  *shot = insideShot(e, ray, diff, depth, emptyLevel, o, counts);
   return true;
 }
 
