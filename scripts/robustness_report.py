@@ -124,11 +124,12 @@ def sanitize_counts(path: Path) -> dict | None:
 
 
 def git_commit() -> str:
-    """The commit the numbers come from (with '+dirty' when the work tree has changes)."""
+    """The commit the numbers come from (with '+dirty' when the code has changes: the results and
+    reports this run rewrites do not count)."""
     try:
         head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True,
-                               check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results",
+                                ":!paper_figures"], capture_output=True, text=True, check=True).stdout.strip()
         return head + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
