@@ -481,8 +481,8 @@ Shot insideShot(const Enumerated& e, const Ray& ray, const RayDifferential& diff
 // at p. (A backward ray from p would not: its beam widens away from p, so it sees other levels
 // behind p than the ray does.)
 struct Placement {
-  enum Kind { Inside, Elsewhere, NotPlaced, LineNotClosed } kind = NotPlaced;
-  int depth = 0;
+  // NoLine: the ray's beam comes from no pinhole behind it; judged as it is.
+  enum Kind { Inside, Elsewhere, NotPlaced, LineNotClosed, NoLine } kind = NotPlaced;
   std::string why;
 };
 
@@ -491,7 +491,7 @@ Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDiff
   const Vec3f a = diff.dOriginX, b = diff.dDirectionX;
   const float bb = dot(b, b), tp = bb > 0 ? dot(a, b) / bb : 0.f;
   if (!(tp > 0) || length(a - b * tp) > 1e-4f * length(a) || diff.originScale > 0) {
-    out.why = "the ray's beam comes from no pinhole behind it";
+    out.kind = Placement::NoLine;
     return out;
   }
   const Vec3f d = ray.direction;
@@ -531,7 +531,6 @@ Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDiff
     }
     if (t < back) depth += e.sense;
   }
-  out.depth = depth;
   out.kind = depth == 1 ? Placement::Inside : Placement::Elsewhere;
   out.why = depth == 0 ? "the origin lies outside the blend this ray sees (the line of its beam)"
                        : "the origin lies inside a nested shape for the blend this ray sees";
@@ -554,7 +553,7 @@ bool insideRay(const EngineProbe& probe, const Ray& ray, const RayDifferential& 
       shot->base.windingErrors = 1;  // the engine's surface along that line is not closed
       return true;
     }
-    if (where.kind != Placement::Inside && where.why != "the ray's beam comes from no pinhole behind it") {
+    if (where.kind != Placement::Inside && where.kind != Placement::NoLine) {
       counts->insideNotPlaced += 1;
       counts->insideNotPlacedBecause[where.why] += 1;
       return false;
