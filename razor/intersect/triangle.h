@@ -75,6 +75,20 @@ inline bool intersectTriangle(const WatertightRay& r, Vec3f v0, Vec3f v1, Vec3f 
     return false;
   const float inv = 1.f / det;
   const float t = tScaled * inv;
+  // t is a convex combination of the vertices' depths az, bz, cz (the barycentrics share det's
+  // sign): a triangle lying wholly ahead of the origin, beyond the depths' rounding, is hit
+  // ahead of it, whatever t's own error. Only a triangle the origin may lie on needs the bound
+  // below; applied to every triangle it rejected true hits at grazing angles from far away
+  // (t's bound grows with the distance over det, and det -> 0 at grazing), so a ray entering a
+  // closed surface there could miss the way out.
+  const float nearest = std::min(az, std::min(bz, cz));
+  if (nearest > gamma(3) * maxComponent(abs(Vec3f(az, bz, cz))) && t > 0) {
+    hit->t = t;
+    hit->b0 = u * inv;
+    hit->b1 = v * inv;
+    hit->b2 = w * inv;
+    return t > tMin && t <= tMax;
+  }
   // A ray that starts on the triangle (a spawned ray whose origin carries no error to offset,
   // e.g. on a plane through 0) may compute a tiny positive t from rounding alone: accept t only
   // beyond its own error bound (pbrt-v4, 6.8.4).

@@ -109,7 +109,10 @@ template <int W>
     const F deltaE = 2 * (gamma(2) * maxX * maxY + deltaY * maxX + deltaX * maxY);
     const F maxE = L::max(L::abs(u), L::max(L::abs(v), L::abs(w)));
     const F deltaT = 3 * (gamma(3) * maxE * maxZ + deltaE * maxZ + deltaZ * maxE) * L::abs(inv);
-    hits = candidates & L::mask((t > deltaT) & (t > tMin) & (t <= tMax));
+    // As the scalar test: the bound only for triangles the origin may lie on.
+    const F nearest = L::min(az, L::min(bz, cz));
+    const I ahead = (nearest > deltaZ) & (t > 0.f);
+    hits = candidates & L::mask((ahead | (t > deltaT)) & (t > tMin) & (t <= tMax));
     if (hits) {
       const I take = L::fromMask(hits);
       *tOut = L::select(take, t, *tOut);

@@ -1,4 +1,5 @@
 #include "razor/intersect/triangle.h"
+#include "razor/intersect/triangle_packet.h"
 
 #include <gtest/gtest.h>
 
@@ -80,6 +81,30 @@ TEST(WatertightTriangle, RaysStartingOnTheTriangleDoNotHitIt) {
   EXPECT_EQ(selfHits, 0);
 }
 
+// The same with the triangle's coplanar neighbours around it (a flat fan) and directions down to
+// 1e-7 off the plane, near the origin and far from it: a ray leaving the plane meets no
+// neighbour either (its edge functions are unreliable there, its t is not).
+TEST(WatertightTriangle, RaysStartingOnAFlatFanHitNoneOfIt) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (Vec3f offset : {Vec3f(0.f), Vec3f(1024, 0, -2048)}) {
+    std::vector<Tri> fan;
+    for (const Tri& t : squareFan(Vec3f(0.f))) {
+      auto toXZ = [&](Vec3f p) { return Vec3f(p.x, 0, p.y) * 4.f + offset; };  // the fan in y = 0
+      fan.push_back({toXZ(t.a), toXZ(t.b), toXZ(t.c)});
+    }
+    int selfHits = 0;
+    for (int i = 0; i < 20000; ++i) {
+      Ray r;
+      r.origin = offset + Vec3f(u(rng) * 3, 0, u(rng) * 3);
+      const float lift = i % 3 == 0 ? 1.f : i % 3 == 1 ? 1e-4f : 1e-7f;
+      r.direction = Vec3f(u(rng), u(rng) * lift, u(rng));
+      selfHits += countHits(fan, r) > 0;
+    }
+    EXPECT_EQ(selfHits, 0) << "offset " << offset.x;
+  }
+}
+
 // Rays exactly through the shared centre vertex and along every shared edge of a fan: exactly
 // one triangle is hit, never none and never two. Tilted rays too, and far from the origin.
 TEST(WatertightTriangle, RaysThroughSharedEdgesAndVerticesHitExactlyOnce) {
@@ -125,6 +150,59 @@ TEST(WatertightTriangle, RaysFromInsideAClosedOctahedronNeverMiss) {
   }
   EXPECT_EQ(misses, 0);
   EXPECT_EQ(doubles, 0);
+}
+
+// A ridge of two nearly flat strips (each falling 2^-16 over 0.25: the silhouette of a finely
+// tessellated surface seen from afar) about 180 away from the rays' origins, which run level
+// just under the ridge line, the whole turned so that the ridge's sideways and upward directions
+// both mix into the test's sheared axes (all coordinates exact floats). Each line crosses the
+// surface once on each side, at a grazing angle. The error bound that guards rays starting on a
+// triangle grows with the distance over the projected area (-> 0 at grazing): applied to every
+// triangle it dropped both crossings, and where the two sides differ one of them, so a ray that
+// entered a closed surface there never left it. Scalar and packet tests alike.
+TEST(WatertightTriangle, GrazingCrossingsFarFromTheOriginAreKept) {
+  constexpr float kRidge = 128, kHalf = 0.25f, kWidth = 0.0625f, kDrop = -0x1p-16f;
+  // along (1, 1, 0), sideways (1, -1, 1), up (1, -1, -2): orthogonal, exact in float.
+  auto at = [](float along, float side, float up) {
+    return Vec3f(along + side + up, along - side - up, side - 2 * up);
+  };
+  std::vector<Tri> ridge;
+  for (float s : {-1.f, 1.f}) {
+    ridge.push_back({at(kRidge, -kWidth, 0), at(kRidge + s * kHalf, -kWidth, kDrop), at(kRidge + s * kHalf, kWidth, kDrop)});
+    ridge.push_back({at(kRidge, -kWidth, 0), at(kRidge + s * kHalf, kWidth, kDrop), at(kRidge, kWidth, 0)});
+  }
+  constexpr int W = 8;
+  using L = Lanes<W>;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(0, 1);
+  std::uniform_int_distribution<int> sideways(-30, 30);
+  int scalarWrong = 0, packetWrong = 0, rays = 0;
+  for (int i = 0; i < 4000; i += W) {
+    WatertightRays<W> packet;
+    for (int k = 0; k < W; ++k) {
+      Ray r;
+      r.origin = at(0, float(sideways(rng)) / 1024, kDrop * (0.1f + 0.8f * u(rng)));  // 10-90% of the drop below
+      r.direction = normalize(Vec3f(1, 1, 0));
+      packet.set(k, WatertightRay(r));
+      scalarWrong += countHits(ridge, r) != 2;
+      ++rays;
+    }
+    int packetHits[W] = {};
+    for (const Tri& t : ridge) {
+      typename L::F p[3][3];
+      for (int a = 0; a < 3; ++a)
+        for (int k = 0; k < W; ++k) p[0][a][k] = t.a[a], p[1][a][k] = t.b[a], p[2][a][k] = t.c[a];
+      const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
+      typename L::F tOut{}, b0{}, b1{}, b2{}, tMin{}, tMax{};
+      for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
+      const typename L::Mask all = (1u << W) - 1;
+      const typename L::Mask hit = intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, &tOut, &b0, &b1, &b2);
+      for (int k = 0; k < W; ++k) packetHits[k] += (hit >> k) & 1;
+    }
+    for (int k = 0; k < W; ++k) packetWrong += packetHits[k] != 2;
+  }
+  EXPECT_EQ(scalarWrong, 0) << "of " << rays << " lines under the ridge did not cross it twice";
+  EXPECT_EQ(packetWrong, 0) << "of " << rays << " lines under the ridge did not cross it twice";
 }
 
 }  // namespace razor
