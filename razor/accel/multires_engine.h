@@ -44,6 +44,7 @@
 #include "razor/accel/lazy_kdtree.h"
 #include "razor/accel/lazy_scene_hierarchy.h"
 #include "razor/geometry/levels.h"
+#include "razor/geometry/lod.h"
 #include "razor/scene/scene.h"
 
 namespace razor {
@@ -114,14 +115,6 @@ struct MultiresStats {
   // of tree.levelItems: a grid that enters the subtrees of two leaves counts twice).
   uint64_t levelGrids = 0;
 };
-
-// A ray's segment: [t0, t1] intersected with the level pair (fine - 1, fine); fine 0 is level 0
-// alone.
-struct LodSegment {
-  float t0, t1;
-  int fine;
-};
-constexpr int kMaxLodSegments = 2 * 2 * (kMaxLevels - 1) + 2;
 
 class MultiresEngine final : public Accelerator, private LevelRefiner {
  public:
@@ -200,7 +193,6 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
     std::unique_ptr<LazyKdTree> tree;  // per-thread trees: this thread's, started by its first ray
   };
   struct Hit;
-  struct RayLod;
   template <bool kAnyHit, bool kAll = false>
   struct Query;
   template <int W, bool kAnyHit>
@@ -225,7 +217,6 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   bool perThreadTrees() const { return settings_.perThreadTrees && settings_.build.lazy; }
   const Slot& slot(uint32_t patch, int level) const;
   void makeSlot(uint32_t patch, int level, Slot* slot) const;
-  int segmentsFor(const Ray& ray, const RayLod& lod, int fixedLevel, LodSegment* out) const;
   template <bool kAnyHit>
   bool trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* hit) const;
   SurfaceHit surfaceHit(const Ray& ray, const Hit& h) const;
@@ -235,9 +226,7 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
 
   MultiresSettings settings_;
   LevelSet levels_;
-  std::array<double, kMaxLevels> levelScale_{};  // the scale of each level, E_0 / (m 2^l)
-  std::array<float, kMaxLevels> levelScale2_{};  // and its square
-  float logE0m_ = 0;                              // log2(E_0 / m)
+  LevelScales scales_;
   std::shared_ptr<const PatchSource> source_;
   std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;  // per mesh, across frames
   size_t patchCount_ = 0;

@@ -1,6 +1,7 @@
 // MultiresEngine's per-ray machinery, shared by its scalar traversal (multires_engine.cpp) and
-// its packets (multires_packets.cpp): a patch's lazy slot, the ray's continuous level (RayLod),
-// the closest hit's record and the per-ray query that tests the patches a kD walk meets.
+// its packets (multires_packets.cpp): a patch's lazy slot, the closest hit's record and the
+// per-ray query that tests the patches a kD walk meets (the ray's level: geometry/lod.h; the
+// geomorph kernels: intersect/geomorph*.h).
 // Internal to the engine: nothing outside razor/accel includes it.
 #pragma once
 
@@ -9,6 +10,7 @@
 #include <cmath>
 
 #include "razor/accel/multires_engine.h"
+#include "razor/intersect/geomorph.h"
 
 namespace razor {
 
@@ -17,75 +19,6 @@ struct MultiresEngine::Slot {
   std::atomic<uint8_t> state{0};  // 0: not made, 1: being made, 2: ready
   bool identity = false;          // intersect the vertices themselves (no coarser level)
   const LevelLattice* lattice = nullptr;
-};
-
-// lambda(t) = log2(E_0 / m) - log2(s(t)), with s(t) as RayScale computes it: the smaller of the
-// two differential widths perpendicular to the ray, never below the origin's scale. Each width
-// is |a + b t| for the perpendicular parts a, b of the differential's origin and direction.
-struct MultiresEngine::RayLod {
-  Vec3f origin, direction;
-  float invDirectionLength2;
-  Vec3f ax, bx, ay, by;
-  float originScale2;
-  float logE0m;
-  float maxLevel;
-
-  // `logE0m`: log2(E_0 / m), the engine's per frame (one logarithm per frame, not per ray).
-  RayLod(const Ray& ray, const RayDifferential& d, float logE0m, const LevelSet& levels)
-      : origin(ray.origin), direction(ray.direction) {
-    invDirectionLength2 = 1 / dot(ray.direction, ray.direction);
-    const Vec3f u = normalize(ray.direction);
-    auto perp = [&](Vec3f v) { return v - u * dot(v, u); };
-    ax = perp(d.dOriginX); bx = perp(d.dDirectionX);
-    ay = perp(d.dOriginY); by = perp(d.dDirectionY);
-    originScale2 = d.originScale * d.originScale;
-    this->logE0m = logE0m;
-    maxLevel = float(levels.count - 1);
-  }
-  float scale2(float t) const {
-    const Vec3f x = ax + bx * t, y = ay + by * t;
-    float w2 = std::min(dot(x, x), dot(y, y));
-    if (std::isnan(w2)) w2 = originScale2;
-    return std::max(w2, originScale2);
-  }
-  float lambda(float t) const {
-    const float l = logE0m - 0.5f * std::log2(scale2(t));
-    if (std::isnan(l)) return maxLevel;  // no usable scale: full detail
-    return std::clamp(l, 0.f, maxLevel);
-  }
-  // The geomorph weight clamp(lambda(t) - c, 0, 1) of the pair (c, c + 1), given the inverse
-  // square of the coarse level's scale; the logarithm only where it is strictly inside (0, 1).
-  // lambda - c = -log2(s / coarseScale) = -0.5 log2(s2 / coarseScale2): the ratio form makes
-  // the ends exact (w = 0 at the ratio 1, w = 1 at 1/4), so the fast logarithm keeps the weight
-  // continuous where the pair starts and ends.
-  float weight(float t, float invCoarseScale2) const {
-    const float r = scale2(t) * invCoarseScale2;
-    if (r >= 1) return 0;         // lambda <= c
-    if (r <= 0.25f) return 1;     // lambda >= c + 1
-    const float w = -0.5f * fastLog2(r);
-    return std::isnan(w) ? 1.f : std::clamp(w, 0.f, 1.f);
-  }
-  // How far along the ray the beam's scale changes by its own size, s / |ds/dt| at t: the
-  // distance from t back to the beam's apex (t itself for a pinhole). The windows widen by a
-  // fixed part of it, so a level boundary gets the same overlap in level terms on every ray: a
-  // secondary ray whose beam is already wide at its origin changes level as slowly as the camera
-  // ray through the same beam, and gets the same overlap (widened by a part of t alone, its
-  // windows near the origin shrank to nothing and a ray crossing there could slip between two
-  // pairs' blends).
-  float apexDistance(float t) const {
-    if (ax == Vec3f(0.f) && ay == Vec3f(0.f)) return std::abs(t);
-    const Vec3f x = ax + bx * t, y = ay + by * t;
-    const float wx = dot(x, x), wy = dot(y, y);
-    const float slope = wx <= wy ? std::abs(dot(x, bx)) : std::abs(dot(y, by));  // |w| d|w|/dt of the narrower
-    const float a = std::min(wx, wy) / slope;
-    return a >= 0 ? a : kInfinity;  // a stationary width (slope 0) or NaN: no bound
-  }
-  // Where point p projects onto the ray (never behind the origin).
-  float project(Vec3f p) const { return project(p, origin); }
-  // The same in a lattice's frame: p and the ray's origin both relative to the lattice's origin.
-  float project(Vec3f p, Vec3f rayOrigin) const {
-    return std::max(0.f, dot(p - rayOrigin, direction) * invDirectionLength2);
-  }
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -101,17 +34,6 @@ struct MultiresEngine::Hit {
   Vec3f vertex[3];              // the customised triangle that was hit
 };
 
-namespace {
-
-// The customised vertex: P + w (V - P). Exactly V at w = 1 and exactly P at w = 0, and a pure
-// function of (V, P, w), so every triangle that shares V moves it to the same bits.
-inline Vec3f blendVertex(Vec3f v, Vec3f p, float w) {
-  if (w >= 1 || v == p) return v;
-  if (w <= 0) return p;
-  return p + (v - p) * w;
-}
-
-}  // namespace
 
 // One ray's query: its level-of-detail segments, their widened windows and its mailbox, set up
 // once; then every patch the kD walk meets is tested through testPatch. A scalar walk and a
@@ -150,7 +72,7 @@ struct MultiresEngine::Query {
 
   Query(const MultiresEngine& e, const Ray& r, const RayDifferential& diff, int fixedLevel, Hit* hit)
       : engine(e), ray(r), invDir(reciprocal(r.direction)), wray(r),
-        lod(r, diff, e.logE0m_, e.levels_), best(hit) {
+        lod(r, diff, e.scales_), best(hit) {
     const bool adaptive = fixedLevel < 0 && e.levels_.count > 1;
     geomorph = adaptive && e.settings_.mode == LodMode::Geomorph;
     // Overlap: see MultiresSettings::segmentOverlap. Hits are accepted anywhere within the
@@ -190,7 +112,7 @@ struct MultiresEngine::Query {
       const float reach = pinhole ? e1 / (1 - overlap) : e1 + overlap * lod.apexDistance(e1) / (1 - overlap);
       if (reach >= e1) span.tMax = std::min(ray.tMax, reach * (1 + kRounding));
     }
-    return e.segmentsFor(span, lod, fixedLevel, segs);
+    return lodSegments(span, lod, e.scales_, fixedLevel, segs);
   }
 
   // The multi-scale walk's view of the segments (null without a multi-scale tree).
@@ -277,106 +199,41 @@ struct MultiresEngine::Query {
     return hitHere;
   }
 
-  // One lattice (its BVH's subtree at `start`) within one window: front to back, each leaf's
-  // customised vertices made once. Inlined into both callers (the innermost loop; called out of
-  // line it cost 10-15% of the rays/s).
+  // One lattice (its BVH's subtree at `start`) within one window, with the segment's pair
+  // (intersect/geomorph.h).
   [[gnu::always_inline]] bool testLattice(const Slot& s, const Ray& window, int coarseLevel, uint32_t start = 0) {
     const LevelLattice& L = *s.lattice;
-    const bool blend = geomorph && !s.identity;  // level 0 (coarseLevel -1) is always identity
-    const float invCoarseScale2 = blend ? 1 / engine.levelScale2_[coarseLevel] : 0.f;
-    const int row = L.row();
-    float limit = window.tMax;
-    bool hitHere = false;
-    // The ray in the lattice's frame: boxes, blend projections and triangles all see this origin.
-    const Vec3f localOrigin = originIn(window.origin, L.origin);
-    Ray local = window;
-    local.origin = localOrigin;
-    WatertightRay lray = wray;  // the shear depends on the direction alone
-    lray.origin = localOrigin;
-    float e0, e1;
-    if (!intersectBox(L.nodes[start].box, local, invDir, limit, &e0, &e1)) return false;
-    // Both children are tested at their parent and pushed far first, so boxes are tested once
-    // and the nearer child is walked first; an entry behind the closest hit is skipped.
-    struct Entry {
-      int node;
-      float tEnter;
-    };
-    Entry stack[64];
-    int top = 0;
-    stack[top++] = {int(start), e0};
-    while (top > 0) {
-      const Entry entry = stack[--top];
-      if (entry.tEnter > limit) continue;
-      const LatticeNode& node = L.nodes[entry.node];
-      if (node.right >= 0) {
-        const int left = entry.node + 1;
-        float l0, l1, r0, r1;
-        const bool hitLeft = intersectBox(L.nodes[left].box, local, invDir, limit, &l0, &l1);
-        const bool hitRight = intersectBox(L.nodes[node.right].box, local, invDir, limit, &r0, &r1);
-        if (hitLeft && hitRight) {
-          if (l0 <= r0) { stack[top++] = {node.right, r0}; stack[top++] = {left, l0}; }
-          else { stack[top++] = {left, l0}; stack[top++] = {node.right, r0}; }
-        } else if (hitLeft) {
-          stack[top++] = {left, l0};
-        } else if (hitRight) {
-          stack[top++] = {node.right, r0};
-        }
-        continue;
+    LatticeBlend blend;
+    blend.on = geomorph && !s.identity;  // level 0 (coarseLevel -1) is always identity
+    blend.lod = &lod;
+    blend.invCoarseScale2 = blend.on ? 1 / engine.scales_.scale2[coarseLevel] : 0.f;
+    return intersectGeomorphLattice(L, start, window, invDir, wray, blend, [&](const LatticeCrossing& x) {
+      if constexpr (kAll) {
+        recordCrossing(L, window.origin - L.origin, x);
+        return CrossingUse::Recorded;
       }
-      // The leaf's vertices (at most 3 x 3), customised for this ray.
-      Vec3f v[9];
-      float w[9];
-      const int du = node.u1 - node.u0 + 1;
-      for (int j = node.v0; j <= node.v1; ++j)
-        for (int i = node.u0; i <= node.u1; ++i) {
-          const int src = j * row + i, dst = (j - node.v0) * du + (i - node.u0);
-          const Vec3f fineV = L.position[src];
-          if (!blend) {
-            v[dst] = fineV;
-            w[dst] = 1;
-            continue;
-          }
-          w[dst] = lod.weight(lod.project(fineV, localOrigin), invCoarseScale2);
-          v[dst] = blendVertex(fineV, L.coarsePosition[src], w[dst]);
-        }
-      for (int cv = node.v0; cv < node.v1; ++cv)
-        for (int cu = node.u0; cu < node.u1; ++cu) {
-          const int i00 = (cv - node.v0) * du + (cu - node.u0);
-          const int corner[2][3] = {{i00, i00 + 1, i00 + du + 1}, {i00, i00 + du + 1, i00 + du}};
-          for (int tri = 0; tri < 2; ++tri) {
-            const int* c = corner[tri];
-            TriangleHit th;
-            if (!intersectTriangle(lray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &th)) continue;
-            if constexpr (kAll) {
-              recordCrossing(L, localOrigin, th.t, uint32_t(cv * row + cu) * 2 + uint32_t(tri), v[c[0]], v[c[1]],
-                             v[c[2]]);
-              continue;
-            }
-            hitHere = true;
-            if (kAnyHit) return true;
-            limit = th.t;
-            best->t = th.t;
-            best->b0 = th.b0; best->b1 = th.b1; best->b2 = th.b2;
-            best->lattice = &L;
-            best->cellU = uint16_t(cu);
-            best->cellV = uint16_t(cv);
-            best->triangle = uint8_t(tri);
-            for (int a = 0; a < 3; ++a) {
-              best->weight[a] = w[c[a]];
-              best->vertex[a] = v[c[a]];
-            }
-          }
-        }
-    }
-    return hitHere;
+      if (kAnyHit) return CrossingUse::Stop;
+      best->t = x.hit.t;
+      best->b0 = x.hit.b0; best->b1 = x.hit.b1; best->b2 = x.hit.b2;
+      best->lattice = &L;
+      best->cellU = uint16_t(x.cellU);
+      best->cellV = uint16_t(x.cellV);
+      best->triangle = uint8_t(x.triangle);
+      for (int a = 0; a < 3; ++a) {
+        best->weight[a] = x.weight[a];
+        best->vertex[a] = x.vertex[a];
+      }
+      return CrossingUse::Closest;
+    });
   }
 
-  void recordCrossing(const LevelLattice& L, Vec3f localOrigin, float t, uint32_t element, Vec3f a, Vec3f b, Vec3f c) {
+  void recordCrossing(const LevelLattice& L, Vec3f localOrigin, const LatticeCrossing& c) {
     SurfaceCrossing x;
-    x.t = t;
-    x.normal = cross(b - a, c - a);
+    const Vec3f a = c.vertex[0], b = c.vertex[1], d = c.vertex[2];
+    x.t = c.hit.t;
+    x.normal = cross(b - a, d - a);
     x.surface = uint64_t(reinterpret_cast<uintptr_t>(&L));
-    x.element = element;
+    x.element = uint32_t(c.cellV * L.row() + c.cellU) * 2 + uint32_t(c.triangle);
     x.level = segs[segment].fine;
     x.segment = segment;
     x.segmentT0 = segs[segment].t0;
@@ -385,8 +242,8 @@ struct MultiresEngine::Query {
     x.windowHi = hi[segment];
     // World space for the verifier (the normal above is the frame's: more precise, same winding).
     x.hasVertices = true;
-    x.vertex[0] = a + L.origin, x.vertex[1] = b + L.origin, x.vertex[2] = c + L.origin;
-    x.coordinateScale = maxComponent(max(max(abs(localOrigin), abs(a)), max(abs(b), abs(c))));
+    x.vertex[0] = a + L.origin, x.vertex[1] = b + L.origin, x.vertex[2] = d + L.origin;
+    x.coordinateScale = maxComponent(max(max(abs(localOrigin), abs(a)), max(abs(b), abs(d))));
     record->push_back(x);
   }
 };

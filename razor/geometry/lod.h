@@ -1,0 +1,145 @@
+// A ray's level of detail from its differentials (paper 4.1.1 and 4.1.3): the continuous level
+// lambda(t) along the ray, the segments of [tMin, tMax] where its fine level ceil(lambda) is
+// constant, and the per-vertex geomorph weight of a level pair (scalar and lane-wise). What the
+// engine (accel/multires_engine.h) and the geomorph kernels (intersect/geomorph*.h) share.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include "razor/core/lanes.h"
+#include "razor/core/ray.h"
+#include "razor/geometry/levels.h"
+
+namespace razor {
+
+// The frame's level scales: level l is asked for where the ray's scale falls below
+// E_0 / (m 2^l), with m the wanted micropolygon edge in units of the ray's scale.
+struct LevelScales {
+  int count = 1;                        // levels 0 .. count - 1
+  float logE0m = 0;                     // log2(E_0 / m): one logarithm per frame, not per ray
+  std::array<double, kMaxLevels> scale{};  // E_0 / (m 2^l)
+  std::array<float, kMaxLevels> scale2{};  // and its square
+  LevelScales() = default;
+  LevelScales(const LevelSet& levels, float micropolygonPixels);
+};
+
+// A ray's segment: [t0, t1] intersected with the level pair (fine - 1, fine); fine 0 is level 0
+// alone.
+struct LodSegment {
+  float t0, t1;
+  int fine;
+};
+constexpr int kMaxLodSegments = 2 * 2 * (kMaxLevels - 1) + 2;
+
+// lambda(t) = log2(E_0 / m) - log2(s(t)), with s(t) as RayScale computes it: the smaller of the
+// two differential widths perpendicular to the ray, never below the origin's scale. Each width
+// is |a + b t| for the perpendicular parts a, b of the differential's origin and direction.
+struct RayLod {
+  Vec3f origin, direction;
+  float invDirectionLength2;
+  Vec3f ax, bx, ay, by;
+  float originScale2;
+  float logE0m;
+  float maxLevel;
+
+  RayLod(const Ray& ray, const RayDifferential& d, const LevelScales& scales)
+      : origin(ray.origin), direction(ray.direction) {
+    invDirectionLength2 = 1 / dot(ray.direction, ray.direction);
+    const Vec3f u = normalize(ray.direction);
+    auto perp = [&](Vec3f v) { return v - u * dot(v, u); };
+    ax = perp(d.dOriginX); bx = perp(d.dDirectionX);
+    ay = perp(d.dOriginY); by = perp(d.dDirectionY);
+    originScale2 = d.originScale * d.originScale;
+    logE0m = scales.logE0m;
+    maxLevel = float(scales.count - 1);
+  }
+  float scale2(float t) const {
+    const Vec3f x = ax + bx * t, y = ay + by * t;
+    float w2 = std::min(dot(x, x), dot(y, y));
+    if (std::isnan(w2)) w2 = originScale2;
+    return std::max(w2, originScale2);
+  }
+  float lambda(float t) const {
+    const float l = logE0m - 0.5f * std::log2(scale2(t));
+    if (std::isnan(l)) return maxLevel;  // no usable scale: full detail
+    return std::clamp(l, 0.f, maxLevel);
+  }
+  // The geomorph weight clamp(lambda(t) - c, 0, 1) of the pair (c, c + 1), given the inverse
+  // square of the coarse level's scale; the logarithm only where it is strictly inside (0, 1).
+  // lambda - c = -log2(s / coarseScale) = -0.5 log2(s2 / coarseScale2): the ratio form makes
+  // the ends exact (w = 0 at the ratio 1, w = 1 at 1/4), so the fast logarithm keeps the weight
+  // continuous where the pair starts and ends.
+  float weight(float t, float invCoarseScale2) const {
+    const float r = scale2(t) * invCoarseScale2;
+    if (r >= 1) return 0;         // lambda <= c
+    if (r <= 0.25f) return 1;     // lambda >= c + 1
+    const float w = -0.5f * fastLog2(r);
+    return std::isnan(w) ? 1.f : std::clamp(w, 0.f, 1.f);
+  }
+  // How far along the ray the beam's scale changes by its own size, s / |ds/dt| at t: the
+  // distance from t back to the beam's apex (t itself for a pinhole). The windows widen by a
+  // fixed part of it, so a level boundary gets the same overlap in level terms on every ray: a
+  // secondary ray whose beam is already wide at its origin changes level as slowly as the camera
+  // ray through the same beam, and gets the same overlap (widened by a part of t alone, its
+  // windows near the origin shrank to nothing and a ray crossing there could slip between two
+  // pairs' blends).
+  float apexDistance(float t) const {
+    if (ax == Vec3f(0.f) && ay == Vec3f(0.f)) return std::abs(t);
+    const Vec3f x = ax + bx * t, y = ay + by * t;
+    const float wx = dot(x, x), wy = dot(y, y);
+    const float slope = wx <= wy ? std::abs(dot(x, bx)) : std::abs(dot(y, by));  // |w| d|w|/dt of the narrower
+    const float a = std::min(wx, wy) / slope;
+    return a >= 0 ? a : kInfinity;  // a stationary width (slope 0) or NaN: no bound
+  }
+  // Where point p projects onto the ray (never behind the origin).
+  float project(Vec3f p) const { return project(p, origin); }
+  // The same in a lattice's frame: p and the ray's origin both relative to the lattice's origin.
+  float project(Vec3f p, Vec3f rayOrigin) const {
+    return std::max(0.f, dot(p - rayOrigin, direction) * invDirectionLength2);
+  }
+};
+
+// The ray's segments where ceil(lambda) is constant, front to back (before any widening), every
+// ray at `fixedLevel` when it is >= 0; returns their count (at most kMaxLodSegments).
+int lodSegments(const Ray& ray, const RayLod& lod, const LevelScales& scales, int fixedLevel, LodSegment* out);
+
+// RayLod::project and RayLod::weight for W rays at once, lane for lane the scalar bits (the
+// packet kernels' blend weights).
+template <int W>
+struct RayLodLanes {
+  using L = Lanes<W>;
+  using F = typename L::F;
+  F invDirectionLength2{}, ax[3]{}, bx[3]{}, ay[3]{}, by[3]{}, originScale2{};
+
+  void set(int i, const RayLod& lod) {
+    for (int a = 0; a < 3; ++a) ax[a][i] = lod.ax[a], bx[a][i] = lod.bx[a], ay[a][i] = lod.ay[a], by[a][i] = lod.by[a];
+    invDirectionLength2[i] = lod.invDirectionLength2;
+    originScale2[i] = lod.originScale2;
+  }
+  // Where p projects onto each lane's ray (never behind its origin), origins `o` and directions
+  // `dir` given in p's frame.
+  F project(Vec3f p, const F* o, const F* dir) const {
+    const F d = (p.x - o[0]) * dir[0] + (p.y - o[1]) * dir[1] + (p.z - o[2]) * dir[2];
+    return L::max(L::splat(0.f), d * invDirectionLength2);
+  }
+  F weight(F t, float invCoarseScale2) const {
+    F x[3], y[3];
+    for (int a = 0; a < 3; ++a) {
+      x[a] = ax[a] + bx[a] * t;
+      y[a] = ay[a] + by[a] * t;
+    }
+    F w2 = L::min(x[0] * x[0] + x[1] * x[1] + x[2] * x[2], y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
+    w2 = L::select(w2 != w2, originScale2, w2);
+    const F r = L::max(w2, originScale2) * invCoarseScale2;
+    // The logarithm's lanes are used only where r lies in (0.25, 1): positive, normal.
+    F w = -0.5f * L::fastLog2(r);
+    w = L::select(w < 0.f, L::splat(0.f), L::select(1.f < w, L::splat(1.f), w));
+    w = L::select(r <= 0.25f, L::splat(1.f), w);
+    w = L::select(r >= 1.f, L::splat(0.f), w);
+    return L::select(r != r, L::splat(1.f), w);
+  }
+};
+
+}  // namespace razor
