@@ -1,5 +1,7 @@
 #include "razor/accel/lazy_kdtree.h"
 
+#include "razor/accel/kd_sah.h"
+
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_sort.h>
@@ -20,22 +22,9 @@ std::string KdBuildOptions::name() const {
 
 namespace {
 
-// A box event of the sorting build: where an item's box starts, ends, or lies flat, on one axis.
-// At equal positions ends sort before flat boxes before starts (Wald and Havran 2006).
-enum EventType : uint32_t { kEnd = 0, kPlanar = 1, kStart = 2 };
-struct Event {
-  float pos;
-  uint32_t packed;  // item << 2 | type
-  uint32_t item() const { return packed >> 2; }
-  uint32_t type() const { return packed & 3; }
-  bool operator<(const Event& b) const { return pos < b.pos || (pos == b.pos && type() < b.type()); }
-};
-
-struct Split {
-  int axis = -1;
-  float position = 0;
-  float cost = kInfinity;
-};
+using kd::Event;
+using kd::Split;
+using kd::makeEvents;
 
 bool overlaps(const Bounds3f& a, const Bounds3f& b) {
   for (int k = 0; k < 3; ++k)
@@ -52,9 +41,6 @@ constexpr size_t kParallelExpandThreshold = 4096;
 // Hierarchical: a proxy whose box (clipped to the node) has this share of the node's surface
 // area or more is opened before any split is chosen.
 constexpr float kBigProxy = 0.5f;
-// The empty bonus needs the empty child to take this share of the node's surface area away
-// from the full child (see cost()).
-constexpr float kMinEmptyAreaShare = 0.02f;
 
 }  // namespace
 
@@ -86,7 +72,7 @@ struct PrimitiveArena {
 
 struct LazyKdTree::Items {
   std::vector<BuildItem> items;
-  std::array<std::vector<Event>, 3> events;  // sort builds: per axis, sorted
+  kd::Events events;  // sort builds: per axis, sorted
 };
 
 struct LazyKdTree::LazyNode {
@@ -129,182 +115,6 @@ struct LazyKdTree::Builder {
   explicit Builder(LazyKdTree& t) : tree(t) {}
   const KdBuildOptions& opt() const { return tree.options_; }
 
-  // Events of items [first, end) of `items` (indices into `items`), sorted per axis.
-  static void makeEvents(const std::vector<BuildItem>& items, size_t first, std::array<std::vector<Event>, 3>* out,
-                         bool parallel) {
-    for (int a = 0; a < 3; ++a) {
-      std::vector<Event>& ev = (*out)[a];
-      ev.clear();
-      ev.reserve(2 * (items.size() - first));
-      for (size_t i = first; i < items.size(); ++i) {
-        const Bounds3f& b = items[i].box;
-        const uint32_t id = uint32_t(i) << 2;
-        if (b.lower[a] == b.upper[a]) {
-          ev.push_back({b.lower[a], id | kPlanar});
-        } else {
-          ev.push_back({b.lower[a], id | kStart});
-          ev.push_back({b.upper[a], id | kEnd});
-        }
-      }
-      if (parallel) tbb::parallel_sort(ev.begin(), ev.end());
-      else std::sort(ev.begin(), ev.end());
-    }
-  }
-
-  float cost(const Bounds3f& box, int axis, float p, float below, float above) const {
-    const Vec3f d = box.diagonal();
-    const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
-    const float invArea = 1 / box.surfaceArea();
-    const float areaBelow = 2 * (d[a1] * d[a2] + (p - box.lower[axis]) * (d[a1] + d[a2]));
-    const float areaAbove = 2 * (d[a1] * d[a2] + (box.upper[axis] - p) * (d[a1] + d[a2]));
-    // The empty bonus only for a real piece of empty space, judged by the surface area the
-    // full child loses: rays that miss the full child are the ones the cut saves. A sliver (as
-    // between a proxy's padded box and its children's) or any cut across the thin axis of a
-    // flat node (the ground plane's node, where the cut-off slab keeps almost all of the area)
-    // would otherwise look like a 50% gain at every level and spend the depth limit on a
-    // cascade of ever thinner empty slabs.
-    const float fullArea = below == 0 ? areaAbove : above == 0 ? areaBelow : 0.f;
-    const bool emptyCut = (below == 0) != (above == 0);
-    const float bonus = emptyCut && fullArea * invArea <= 1 - kMinEmptyAreaShare ? opt().emptyBonus : 0.f;
-    return opt().traversalCost +
-           opt().intersectionCost * (1 - bonus) * (areaBelow * invArea * below + areaAbove * invArea * above);
-  }
-
-  // The exact SAH sweep over one axis's sorted events.
-  void sweep(const std::vector<Event>& ev, int axis, const std::vector<BuildItem>& items, const Bounds3f& box,
-             float total, Split* best) const {
-    const float lo = box.lower[axis], hi = box.upper[axis];
-    float below = 0, above = total;
-    const size_t m = ev.size();
-    size_t i = 0;
-    while (i < m) {
-      const float p = ev[i].pos;
-      float ends = 0, planar = 0, starts = 0;
-      for (; i < m && ev[i].pos == p && ev[i].type() == kEnd; ++i) ends += float(items[ev[i].item()].primitives);
-      for (; i < m && ev[i].pos == p && ev[i].type() == kPlanar; ++i) planar += float(items[ev[i].item()].primitives);
-      for (; i < m && ev[i].pos == p && ev[i].type() == kStart; ++i) starts += float(items[ev[i].item()].primitives);
-      above -= ends + planar;
-      if (p > lo && p < hi) {  // flat boxes in the plane go below
-        const float c = cost(box, axis, p, below + planar, above);
-        if (c < best->cost) *best = {axis, p, c};
-      }
-      below += starts + planar;
-    }
-  }
-
-  Split sortSplit(const Items& I, const Bounds3f& box, float total) const {
-    Split best;
-    for (int a = 0; a < 3; ++a)
-      if (box.upper[a] > box.lower[a]) sweep(I.events[a], a, I.items, box, total, &best);
-    return best;
-  }
-
-  // The exact sweep from events sorted here (scan builds' small nodes).
-  Split exactSplit(const Items& I, const Bounds3f& box, float total) const {
-    std::array<std::vector<Event>, 3> ev;
-    makeEvents(I.items, 0, &ev, false);
-    Split best;
-    for (int a = 0; a < 3; ++a)
-      if (box.upper[a] > box.lower[a]) sweep(ev[a], a, I.items, box, total, &best);
-    return best;
-  }
-
-  // Counts at sorted sample planes S: below[j] the weight of boxes starting before S[j],
-  // above[j] of those ending after it, by one binning pass.
-  static void countAt(const std::vector<BuildItem>& items, int axis, const std::vector<float>& S,
-                      std::vector<float>* below, std::vector<float>* above) {
-    const size_t m = S.size();
-    std::vector<float> hl(m + 1, 0.f), hr(m + 1, 0.f);
-    for (const BuildItem& it : items) {
-      const float w = float(it.primitives);
-      hl[std::upper_bound(S.begin(), S.end(), it.box.lower[axis]) - S.begin()] += w;
-      hr[std::lower_bound(S.begin(), S.end(), it.box.upper[axis]) - S.begin()] += w;
-    }
-    below->assign(m, 0.f);
-    above->assign(m, 0.f);
-    float run = 0;
-    for (size_t j = 0; j < m; ++j) { run += hl[j]; (*below)[j] = run; }
-    run = 0;
-    for (size_t j = m; j-- > 0;) { run += hr[j + 1]; (*above)[j] = run; }
-  }
-
-  // Hunt, Mark and Stoll 2006: uniform samples, adaptive samples where the counts change most,
-  // and the SAH minimised on the model that interpolates the counts linearly between samples.
-  Split scanSplit(const Items& I, const Bounds3f& box) const {
-    Split best;
-    const int k = std::max(opt().scanSamples, 1);
-    std::vector<float> S, below, above;
-    for (int a = 0; a < 3; ++a) {
-      const float lo = box.lower[a], hi = box.upper[a];
-      if (!(hi > lo)) continue;
-      // Stage 1: the box's ends as sentinels, k uniform samples between them.
-      S.clear();
-      S.push_back(lo);
-      for (int j = 1; j <= k; ++j) S.push_back(lo + (hi - lo) * float(j) / float(k + 1));
-      S.push_back(hi);
-      countAt(I.items, a, S, &below, &above);
-      // Stage 2: k more samples at the quantiles of the count change |dBelow| + |dAbove|.
-      float minLower = hi, maxUpper = lo;
-      for (const BuildItem& it : I.items) {
-        minLower = std::min(minLower, it.box.lower[a]);
-        maxUpper = std::max(maxUpper, it.box.upper[a]);
-      }
-      std::vector<float> change(S.size() - 1);
-      float sum = 0;
-      for (size_t j = 0; j + 1 < S.size(); ++j) {
-        change[j] = (below[j + 1] - below[j]) + (above[j] - above[j + 1]);
-        sum += change[j];
-      }
-      std::vector<float> T(S.begin(), S.end());
-      if (sum > 0) {
-        size_t j = 0;
-        float acc = 0;
-        for (int q = 0; q < k; ++q) {
-          const float target = sum * (float(q) + 0.5f) / float(k);
-          while (j + 1 < change.size() && acc + change[j] < target) acc += change[j++];
-          const float f = change[j] > 0 ? std::clamp((target - acc) / change[j], 0.f, 1.f) : 0.5f;
-          T.push_back(S[j] + (S[j + 1] - S[j]) * f);
-        }
-      }
-      // The items' own extent: the planes that cut off empty space.
-      if (minLower > lo && minLower < hi) T.push_back(minLower);
-      if (maxUpper > lo && maxUpper < hi) T.push_back(maxUpper);
-      std::sort(T.begin(), T.end());
-      T.erase(std::unique(T.begin(), T.end()), T.end());
-      countAt(I.items, a, T, &below, &above);
-      // The cost at each inner sample, and the quadratic's minimum between samples.
-      const Vec3f d = box.diagonal();
-      const int a1 = (a + 1) % 3, a2 = (a + 2) % 3;
-      const float cross = d[a1] * d[a2], perimeter = d[a1] + d[a2];
-      const float scale = opt().intersectionCost * 2 / box.surfaceArea();
-      for (size_t j = 0; j + 1 < T.size(); ++j) {
-        if (T[j] > lo && T[j] < hi) {
-          const float c = cost(box, a, T[j], below[j], above[j]);
-          if (c < best.cost) best = {a, T[j], c};
-        }
-        // Between T[j] and T[j+1]: x = T[j] + s h, counts linear in s, areas linear in s.
-        const float h = T[j + 1] - T[j];
-        if (!(h > 0)) continue;
-        const float l0 = below[j], dl = below[j + 1] - below[j];
-        const float r0 = above[j], dr = above[j + 1] - above[j];
-        const float al0 = cross + (T[j] - lo) * perimeter, ar0 = cross + (hi - T[j]) * perimeter;
-        const float dA = h * perimeter;  // d(areaBelow)/ds = +dA, d(areaAbove)/ds = -dA (halved)
-        // f(s) = (al0 + dA s)(l0 + dl s) + (ar0 - dA s)(r0 + dr s): quadratic q2 s^2 + q1 s + q0.
-        const float q2 = dA * dl - dA * dr;
-        const float q1 = al0 * dl + dA * l0 + ar0 * dr - dA * r0;
-        if (!(q2 > 0)) continue;  // concave or linear: the minimum is at a sample
-        const float s = -q1 / (2 * q2);
-        if (!(s > 0 && s < 1)) continue;
-        const float x = T[j] + s * h;
-        if (!(x > lo && x < hi)) continue;
-        const float c = opt().traversalCost +
-                        scale * ((al0 + dA * s) * (l0 + dl * s) + (ar0 - dA * s) * (r0 + dr * s));
-        if (c < best.cost) best = {a, x, c};
-      }
-    }
-    return best;
-  }
-
   // Replaces the proxies marked in `open` by their children that overlap `box`.
   void openProxies(Items* I, const Bounds3f& box, const std::vector<char>& open) const {
     const bool sort = !opt().scan;
@@ -326,7 +136,7 @@ struct LazyKdTree::Builder {
     }
     tree.counters_->proxiesOpened.fetch_add(opened, std::memory_order_relaxed);
     if (sort) {
-      std::array<std::vector<Event>, 3> fresh;
+      kd::Events fresh;
       makeEvents(next, kept, &fresh, false);
       for (int a = 0; a < 3; ++a) {
         std::vector<Event> old;
@@ -398,9 +208,9 @@ struct LazyKdTree::Builder {
         return {};
       }
       tree.counters_->candidates.fetch_add(I.items.size(), std::memory_order_relaxed);
-      const Split s = !opt().scan ? sortSplit(I, box, total)
-                      : I.items.size() < size_t(opt().scanExactBelow) ? exactSplit(I, box, total)
-                                                                      : scanSplit(I, box);
+      const Split s = !opt().scan ? kd::sortedSplit(opt(), I.items, I.events, box, total)
+                      : I.items.size() < size_t(opt().scanExactBelow) ? kd::exactSplit(opt(), I.items, box, total)
+                                                                      : kd::scanSplit(opt(), I.items, box);
       const float leafCost = opt().intersectionCost * total;
       // A proxy is no primitive: a plane through it costs it on both sides until it opens, so a
       // split over proxies is never counted as a bad refinement.
@@ -682,7 +492,7 @@ void LazyKdTree::build(const BuildHierarchy& hierarchy, const KdBuildOptions& op
   }
   node->box = node->box.conservative();
   bounds_ = node->box;
-  if (!options.scan) Builder::makeEvents(node->items.items, 0, &node->items.events, true);
+  if (!options.scan) makeEvents(node->items.items, 0, &node->items.events, true);
   root_ = nodes_->allocate(2);  // pairs only, so that pairs never straddle a chunk
   const uint32_t record = lazy_->allocate(1);
   (*lazy_)[record] = node;
