@@ -37,6 +37,10 @@ struct ThreadCounters {
   uint64_t textureLookups = 0;
   uint64_t phaseOneGrids = 0, phaseOneVertices = 0;
   uint64_t shaderEvaluations = 0;
+  // Surface points shaded each way (shade/integrator.cpp): from the phase-one cache (split
+  // shading where the engine names the grid it hit) or by the shader at the hit point. A split
+  // variant shades at the hit where its engine has no grids (the Embree twin): these say what ran.
+  uint64_t pointsShadedSplit = 0, pointsShadedAtHit = 0;
   std::array<uint64_t, size_t(EffectTimer::Count)> effectCycles{};
 
   void add(const ThreadCounters& o) {
@@ -48,6 +52,8 @@ struct ThreadCounters {
     phaseOneGrids += o.phaseOneGrids;
     phaseOneVertices += o.phaseOneVertices;
     shaderEvaluations += o.shaderEvaluations;
+    pointsShadedSplit += o.pointsShadedSplit;
+    pointsShadedAtHit += o.pointsShadedAtHit;
     for (size_t i = 0; i < effectCycles.size(); ++i) effectCycles[i] += o.effectCycles[i];
   }
   uint64_t totalRays() const {

@@ -18,6 +18,19 @@ std::string versionLine() {
   return line + fmt::format(" simd={}", config::simdLevel());
 }
 
+namespace {
+
+// Which shading mode actually shaded the points: a split variant shades at the hit point where
+// its engine names no grid (the Embree twin), so the variant's switch alone does not say.
+const char* shadingRan(uint64_t split, uint64_t atHit) {
+  if (split > 0 && atHit > 0) return "split+hit_point";
+  if (split > 0) return "split";
+  if (atHit > 0) return "hit_point";
+  return "none";
+}
+
+}  // namespace
+
 nlohmann::json frameJson(const FrameStats& s) {
   nlohmann::json rays = nlohmann::json::object();
   for (size_t t = 0; t < size_t(RayType::Count); ++t) rays[rayTypeName(RayType(t))] = s.counters.rays[t];
@@ -39,6 +52,9 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"phase_one_grids", s.counters.phaseOneGrids},
       {"phase_one_vertices", s.counters.phaseOneVertices},
       {"shader_evaluations", s.counters.shaderEvaluations},
+      {"points_shaded_split", s.counters.pointsShadedSplit},
+      {"points_shaded_at_hit", s.counters.pointsShadedAtHit},
+      {"shading_ran", shadingRan(s.counters.pointsShadedSplit, s.counters.pointsShadedAtHit)},
       {"base_patches", s.basePatches},
       {"patches_built", s.patchesBuilt},
       {"uniform_level", s.uniformLevel},
@@ -109,10 +125,17 @@ nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t see
       {"micropolygon_pixels", settings.micropolygonPixels},
       {"effects", settings.effects.describe()},
       {"engine", settings.engine},
+      {"shading_mode", config::kSplitShading ? "split" : "hit_point"},  // asked; each frame's shading_ran says what ran
       {"machine", {{"cpu", cpuModelName()}, {"logical_cores", logicalCores()}}},
   };
   j["frames"] = nlohmann::json::array();
-  for (const FrameStats& f : frames) j["frames"].push_back(frameJson(f));
+  uint64_t split = 0, atHit = 0;
+  for (const FrameStats& f : frames) {
+    j["frames"].push_back(frameJson(f));
+    split += f.counters.pointsShadedSplit;
+    atHit += f.counters.pointsShadedAtHit;
+  }
+  j["shading_ran"] = shadingRan(split, atHit);
   return j;
 }
 

@@ -153,7 +153,11 @@ SurfacePoint Integrator::surface(const Ray& ray, const RayDifferential& diff, co
                                  SurfacePoint base, ThreadCounters& counters) const {
   // Split: phase one where the engine tells the grid (the cache times itself, and only its
   // fills cost); engines without lattices shade at the hit.
-  if (settings_.mode == ShadingMode::Split && hit.lattice) return phaseOne_.interpolate(hit, base, counters);
+  if (settings_.mode == ShadingMode::Split && hit.lattice) {
+    counters.pointsShadedSplit++;
+    return phaseOne_.interpolate(hit, base, counters);
+  }
+  counters.pointsShadedAtHit++;
   const uint64_t start = cycleCount();
   SurfacePoint s = shadeHitPoint(maps_, ray, diff, hit, base, counters);
   counters.effectCycles[size_t(EffectTimer::HitShader)] += cycleCount() - start;

@@ -8,6 +8,7 @@
 
 #include "razor/accel/engine_factory.h"
 #include "razor/accel/frame_engine.h"
+#include "razor/embree/embree_engine.h"
 #include "razor/core/error.h"
 #include "razor/render/camera.h"
 #include "razor/render/quality.h"
@@ -74,8 +75,8 @@ struct Render {
   size_t phaseOneGrids = 0;
 };
 
-Render render(Scene& scene, ShadingMode mode, int size, int spp, float micropolygonPixels, int shadowRays = 4) {
-  auto engine = makeMultiresFrameEngine(true);
+Render render(Scene& scene, ShadingMode mode, int size, int spp, float micropolygonPixels, int shadowRays = 4,
+              std::unique_ptr<FrameEngine> engine = makeMultiresFrameEngine(true)) {
   const PinholeCamera camera(scene.camera, size, size);
   FrameContext context;
   context.width = context.height = size;
@@ -266,6 +267,26 @@ TEST(Quality, TheBatchPresetIsTheFigure7Configuration) {
   EXPECT_EQ(q.samplesPerPixel * q.shadowRaysPerLight, 96);  // shadow rays per pixel per light
   EXPECT_NEAR(q.micropolygonPixels * q.micropolygonPixels, 2, 1e-5);
   EXPECT_THROW(qualityPreset("ultra"), Error);
+}
+
+// The counters say which way each point was shaded: a split variant shades at the hit where the
+// engine names no grid (the Embree twin), so the stats report what ran, not what was asked. An
+// untextured material has no surface shader: neither counts it.
+TEST_F(TexturedScene, CountersSayWhichModeShadedThePoints) {
+  Scene plain = texturedFloor("", "");
+  const Render none = render(plain, ShadingMode::Split, 8, 1, 4);
+  EXPECT_EQ(none.counters.pointsShadedSplit + none.counters.pointsShadedAtHit, 0u);
+  Scene scene = texturedFloor(colour_, bump_);
+  const Render split = render(scene, ShadingMode::Split, 16, 1, 4);
+  EXPECT_GT(split.counters.pointsShadedSplit, 0u);
+  EXPECT_EQ(split.counters.pointsShadedAtHit, 0u);
+  const Render atHit = render(scene, ShadingMode::HitPoint, 16, 1, 4);
+  EXPECT_EQ(atHit.counters.pointsShadedSplit, 0u);
+  EXPECT_GT(atHit.counters.pointsShadedAtHit, 0u);
+  EXPECT_EQ(atHit.counters.pointsShadedAtHit, split.counters.pointsShadedSplit);  // the same points
+  const Render embree = render(scene, ShadingMode::Split, 16, 1, 4, 4, makeEmbreeFrameEngine({}));
+  EXPECT_EQ(embree.counters.pointsShadedSplit, 0u);
+  EXPECT_GT(embree.counters.pointsShadedAtHit, 0u);
 }
 
 }  // namespace razor
