@@ -262,7 +262,7 @@ void BM_EngineRaysCamera(benchmark::State& state) {
   benchmark::DoNotOptimize(hits);
   state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * rays.size()), benchmark::Counter::kIsRate);
   if (call == kRazorSingle || call == kRazorPacket) {
-    FrameStats stats;
+    EngineStats stats;
     own->endFrame(&stats);
   }
 }
@@ -299,7 +299,7 @@ void BM_RazorRaysShadow(benchmark::State& state) {
   }
   state.counters["rays/s"] = benchmark::Counter(double(state.iterations() * rays.size()), benchmark::Counter::kIsRate);
   state.counters["blocked"] = double(blocked) / double(std::max<uint64_t>(1, state.iterations() * rays.size()));
-  FrameStats stats;
+  EngineStats stats;
   razor->endFrame(&stats);
 }
 BENCHMARK(BM_RazorRaysShadow)->Arg(0)->Arg(4)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "razor/accel/accelerator.h"
+#include "razor/accel/engine_stats.h"
 #include "razor/core/stats.h"
 #include "razor/geometry/planar.h"
 #include "razor/scene/scene.h"
@@ -40,7 +41,7 @@ class FrameEngine : public Accelerator {
   virtual void beginFrame(const Scene& scene, const FrameContext& context) = 0;
   // Adds what the frame built (and how long it took) to `stats`, then discards the frame's
   // geometry. Call after the frame's last ray.
-  virtual void endFrame(FrameStats* stats) = 0;
+  virtual void endFrame(EngineStats* stats) = 0;
   // Bytes held for the current frame (what beginFrame built, and what rays made since).
   virtual size_t memoryBytes() const = 0;
   virtual const char* name() const = 0;

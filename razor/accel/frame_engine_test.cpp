@@ -1,5 +1,6 @@
 #include "razor/accel/engine_factory.h"
 #include "razor/accel/frame_engine.h"
+#include "razor/render/frame_stats.h"
 #include "razor/testing/uniform_grid_engine.h"
 
 #include <gtest/gtest.h>
@@ -49,7 +50,7 @@ FrameImage renderWith(FrameEngine& engine, Scene& scene, int width, int height, 
       out.pixels.push_back(sum / float(spp));
     }
   out.stats.counters = counters;
-  engine.endFrame(&out.stats);
+  engine.endFrame(&out.stats.engine);
   return out;
 }
 
@@ -72,19 +73,19 @@ TEST(FrameEngines, AdaptiveLodMakesFarFewerMicropolygonsThanUniformForTheSameIma
   auto uniform = makeMultiresFrameEngine(false);
   const FrameImage a = renderWith(*adaptive, scene, 48, 48, 4);
   const FrameImage u = renderWith(*uniform, scene, 48, 48, 4);
-  EXPECT_EQ(a.stats.uniformLevel, -1);
-  EXPECT_GT(u.stats.uniformLevel, 3);
-  EXPECT_GT(a.stats.micropolygons, 0u);
-  EXPECT_GT(u.stats.micropolygons, 5 * a.stats.micropolygons)
-      << "adaptive " << a.stats.micropolygons << " uniform " << u.stats.micropolygons;
+  EXPECT_EQ(a.stats.engine.uniformLevel, -1);
+  EXPECT_GT(u.stats.engine.uniformLevel, 3);
+  EXPECT_GT(a.stats.engine.micropolygons, 0u);
+  EXPECT_GT(u.stats.engine.micropolygons, 5 * a.stats.engine.micropolygons)
+      << "adaptive " << a.stats.engine.micropolygons << " uniform " << u.stats.engine.micropolygons;
   // Memory less than the micropolygons: at 48 x 48 what both modes build per patch (hierarchy,
   // patch slots, the base kD-tree; the adaptive mode's multi-scale tree too) is most of the
   // adaptive frame's (measured: 10.2 MB against 3.45 MB, micropolygons 16.6x).
-  EXPECT_GT(u.stats.builtMemoryBytes, 2.5 * double(a.stats.builtMemoryBytes));
+  EXPECT_GT(u.stats.engine.builtMemoryBytes, 2.5 * double(a.stats.engine.builtMemoryBytes));
   // Adaptive LOD used several levels (shadow rays coarser than camera rays), uniform one.
   int adaptiveLevels = 0, uniformLevels = 0;
-  for (uint64_t n : a.stats.latticesPerLevel) adaptiveLevels += n > 0;
-  for (uint64_t n : u.stats.latticesPerLevel) uniformLevels += n > 0;
+  for (uint64_t n : a.stats.engine.latticesPerLevel) adaptiveLevels += n > 0;
+  for (uint64_t n : u.stats.engine.latticesPerLevel) uniformLevels += n > 0;
   EXPECT_GE(adaptiveLevels, 3);
   EXPECT_LE(uniformLevels, 2);  // the fixed level (and level 0, where the probes look)
   // The same picture: equal sample streams, so the difference is geometry only.
@@ -111,7 +112,7 @@ TEST(FrameEngines, EveryEngineSeesTheSceneTheEagerEngineSees) {
     // little; the scene itself must not.
     EXPECT_LT(differing, int(image.pixels.size() / 10)) << (adaptive ? "adaptive" : "uniform");
     EXPECT_EQ(image.stats.counters.rays[size_t(RayType::Camera)], 32u * 32u);
-    EXPECT_EQ(image.stats.basePatches, reference.stats.basePatches);
+    EXPECT_EQ(image.stats.engine.basePatches, reference.stats.engine.basePatches);
   }
 }
 

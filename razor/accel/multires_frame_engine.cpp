@@ -34,7 +34,7 @@ class MultiresFrameEngine final : public FrameEngine {
       engine_.setFixedLevel(uniformLevel_);
     }
   }
-  void endFrame(FrameStats* stats) override {
+  void endFrame(EngineStats* stats) override {
     const MultiresStats ms = engine_.stats();
     stats->timeKdBuild = ms.secondsBuild;
     stats->basePatches = ms.basePatches;

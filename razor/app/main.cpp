@@ -102,7 +102,7 @@ int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::stri
     if (!quiet)
       std::fprintf(stderr, "frame %d: %.3f s (build %.3f, trace %.3f, shade %.3f), %llu rays, %llu micropolygons\n", f,
                    result.stats.timeTotal, result.stats.timeBuild, result.stats.timeTrace, result.stats.timeShade,
-                   (unsigned long long)result.stats.counters.totalRays(), (unsigned long long)result.stats.micropolygons);
+                   (unsigned long long)result.stats.counters.totalRays(), (unsigned long long)result.stats.engine.micropolygons);
     records.push_back(result.stats);
   }
   if (!statsPath.empty())

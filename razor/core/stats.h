@@ -79,46 +79,6 @@ class Stopwatch {
 // interval the caller measured both ways.
 inline uint64_t cycleCount() { return __rdtsc(); }
 
-struct FrameStats {
-  int frame = 0;
-  double timeTotal = 0, timeBuild = 0, timeTrace = 0, timeShade = 0;
-  double timeTessellate = 0, timeKdBuild = 0;  // the two parts of timeBuild
-  ThreadCounters counters;
-  uint64_t basePatches = 0, grids = 0, micropolygons = 0, gridVertices = 0;
-  uint64_t patchesBuilt = 0;  // base patches that got any geometry (all of them, when eager)
-  int uniformLevel = -1;      // the one level of a uniform-LOD frame; -1 when adaptive
-  std::vector<uint64_t> latticesPerLevel;  // grids made per discrete level (multires engines)
-  uint64_t kdNodes = 0, kdLeaves = 0, kdMaxDepth = 0;
-  int kdTrees = 1;       // kD-trees walked (per_thread_trees: one per thread that traced)
-  double kdSahCost = 0;  // over the nodes built (a lazy node never reached counts as a leaf)
-  // Laziness of the frame's kD-tree build (paper 4.2.2): lazy nodes expanded and never reached,
-  // proxy openings and the items split searches looked at; scene-graph nodes and per-mesh patch
-  // clusters opened (of how many), base patches whose bounds the build computed (of basePatches).
-  uint64_t kdExpanded = 0, kdPending = 0, kdProxiesOpened = 0, kdCandidates = 0, kdPrimitiveReferences = 0;
-  // The merged multi-scale tree (paper 4.2.1): leaves that serve a range of levels and root the
-  // next finer level's subtree, the finer levels' subtrees rays started, and the grids
-  // (sub-patches) those subtrees were built over.
-  uint64_t kdMultiScaleLeaves = 0, kdLevelSubtrees = 0, kdLevelItems = 0;
-  // Ray packets (camera rays of a pixel block, shadow and AO rays of one point): lanes per
-  // packet, packets walked, and the mean share of a packet's lanes still active at the kD nodes
-  // it visited (0 without packets).
-  int packetWidth = 1;
-  uint64_t packets = 0;
-  double packetOccupancy = 0;
-  uint64_t sceneNodes = 0, sceneNodesOpened = 0, patchClusters = 0, patchClustersOpened = 0;
-  uint64_t patchesBounded = 0;
-  // --repeat-trace: the frame rendered a second time over what the first pass built (trace and
-  // shade; build time = timeBuild + timeTrace + timeShade - timeRetrace, paper 5.3).
-  double timeRetrace = -1;
-  uint64_t builtMemoryBytes = 0;  // grids + kD-tree made for this frame
-  uint64_t peakMemoryBytes = 0;   // the process's peak resident set so far
-  uint64_t nanPixels = 0;
-  // Geometric error against a finer reference (render --geometric-error-probes; 0 probes: off).
-  uint64_t geometricErrorProbes = 0, geometricErrorSilhouettes = 0;
-  double geometricErrorMeanPixels = 0, geometricErrorP99Pixels = 0, geometricErrorMaxPixels = 0;
-  int geometricErrorReferenceLevel = -1;
-  int threads = 1;
-};
 
 // The process's peak resident set size, in bytes (getrusage).
 uint64_t peakResidentBytes();

@@ -430,7 +430,7 @@ void EmbreeEngine::buildSubdivision(const Scene& scene, const FrameContext& cont
   }
 }
 
-void EmbreeEngine::endFrame(FrameStats* stats) {
+void EmbreeEngine::endFrame(EngineStats* stats) {
   stats->timeTessellate = stats_.secondsTessellate;
   stats->timeKdBuild = stats_.secondsCommit;
   stats->basePatches = stats_.basePatches;

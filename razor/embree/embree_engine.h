@@ -69,7 +69,7 @@ class EmbreeEngine final : public FrameEngine {
   EmbreeEngine& operator=(const EmbreeEngine&) = delete;
 
   void beginFrame(const Scene& scene, const FrameContext& context) override;
-  void endFrame(FrameStats* stats) override;
+  void endFrame(EngineStats* stats) override;
   size_t memoryBytes() const override;
   const char* name() const override;
   bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;

@@ -113,7 +113,7 @@ void expectAgreement(const std::string& name, int size, EmbreeGeometry geometry 
   EXPECT_LE(a.tOff, limit * a.bothHit + (geometry == EmbreeGeometry::Tessellated ? 0 : a.bothHit)) << a.tOff;
   EXPECT_LE(a.occludedOff, limit * a.bothHit + 2) << a.occludedOff << " of " << a.bothHit;
   EXPECT_LE(a.materialOff, limit * a.bothHit) << a.materialOff << " of " << a.bothHit;
-  FrameStats stats;
+  EngineStats stats;
   embree.endFrame(&stats);
   EXPECT_GT(stats.builtMemoryBytes, 0u);
   EXPECT_GT(stats.micropolygons, 0u);

@@ -301,7 +301,7 @@ FrameResult Renderer::render(int frame) {
     });
     measureSeconds = measureClock.seconds();
   }
-  engine_->endFrame(&stats);
+  engine_->endFrame(&stats.engine);
   stats.timeTotal = total.seconds() - measureSeconds - std::max(stats.timeRetrace, 0.0);  // measurements excluded
   stats.peakMemoryBytes = peakResidentBytes();
   for (Vec3f& p : result.image.pixels)

@@ -13,6 +13,7 @@
 
 #include "razor/accel/frame_engine.h"
 #include "razor/core/stats.h"
+#include "razor/render/frame_stats.h"
 #include "razor/render/image.h"
 #include "razor/render/quality.h"
 #include "razor/scene/effects.h"

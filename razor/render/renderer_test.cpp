@@ -449,8 +449,8 @@ TEST(Renderer, CameraPacketsRenderTheImageOfSingleRays) {
   const FrameResult packets = Renderer(scene, options).render(0);
   EXPECT_EQ(std::memcmp(single.image.pixels.data(), packets.image.pixels.data(),
                         single.image.pixels.size() * sizeof(Vec3f)), 0);
-  EXPECT_EQ(single.stats.packets, 0u);
-  EXPECT_GT(packets.stats.packets, 40u * 40u * 2u / 8u);  // camera packets, then shadow and AO packets
+  EXPECT_EQ(single.stats.engine.packets, 0u);
+  EXPECT_GT(packets.stats.engine.packets, 40u * 40u * 2u / 8u);  // camera packets, then shadow and AO packets
   options.packetWidth = 3;
   EXPECT_THROW(Renderer(scene, options), razor::Error);
 }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "razor/core/stats.h"
+#include "razor/render/frame_stats.h"
 #include "razor/render/renderer.h"
 
 namespace razor {

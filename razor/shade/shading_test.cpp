@@ -106,7 +106,7 @@ Render render(Scene& scene, ShadingMode mode, int size, int spp, float micropoly
       }
     out.phaseOneGrids = integrator.phaseOne().gridCount();
   }
-  FrameStats stats;
+  EngineStats stats;
   engine->endFrame(&stats);
   return out;
 }

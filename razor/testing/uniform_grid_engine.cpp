@@ -151,7 +151,7 @@ class UniformGridFrameEngine final : public FrameEngine {
     build.threads = context.threads;
     engine_.build(scene, build);
   }
-  void endFrame(FrameStats* stats) override {
+  void endFrame(EngineStats* stats) override {
     const GridBuildStats& gs = engine_.buildStats();
     stats->timeTessellate = gs.secondsTessellate;
     stats->timeKdBuild = gs.secondsTree;

@@ -358,7 +358,7 @@ CaseResult caseDegeneratePatches(int rays) {
       Stopwatch clock;
       EngineProbe probe(huge, defaultProbe());
       const RayCounts c = sanityRays(probe, Bounds3f({-1, -1, -1}, {11, 7, 7}), rays, 32, 8);
-      const FrameStats stats = probe.finish();
+      const EngineStats stats = probe.finish();
       r.details["huge_patches"] = {{"rays", c.toJson()}, {"micropolygons", stats.micropolygons}, {"seconds", clock.seconds()}};
       r.counts.add(c);
     }

@@ -126,7 +126,7 @@ struct FrameEngineFor {
     engine->beginFrame(scene, cameraFrameContext(camera, s));
   }
   ~FrameEngineFor() {
-    FrameStats discarded;
+    EngineStats discarded;
     engine->endFrame(&discarded);
   }
   FrameEngineFor(const FrameEngineFor&) = delete;
@@ -376,8 +376,8 @@ CaseResult caseTemporalStability() {
     };
     compare(f0.image, f1.image, "consecutive_frames", r.details);  // measured: motion and level of detail
     const double popping = compare(f1AtFrame0Lod.image, f1.image, "lod_popping", r.details);
-    r.details["micropolygons_frame1"] = f1.stats.micropolygons;
-    r.details["micropolygons_frame1_at_frame0_lod"] = f1AtFrame0Lod.stats.micropolygons;
+    r.details["micropolygons_frame1"] = f1.stats.engine.micropolygons;
+    r.details["micropolygons_frame1_at_frame0_lod"] = f1AtFrame0Lod.stats.engine.micropolygons;
     r.details["pixels"] = f1.image.pixels.size();
     r.nanPixels = f0.stats.nanPixels + f1.stats.nanPixels + f1AtFrame0Lod.stats.nanPixels;
     // Bound: measured values with margin (a regression bound, not a perceptual threshold).

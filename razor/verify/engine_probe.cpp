@@ -122,8 +122,8 @@ EngineProbe::~EngineProbe() {
   if (!finished_) finish();
 }
 
-FrameStats EngineProbe::finish() {
-  FrameStats stats;
+EngineStats EngineProbe::finish() {
+  EngineStats stats;
   if (!finished_) engine_->endFrame(&stats);
   finished_ = true;
   return stats;

@@ -122,7 +122,7 @@ class EngineProbe {
   // Bytes the frame holds so far (what the rays made).
   size_t memoryBytes() const { return engine_->memoryBytes(); }
   // Ends the frame and returns its statistics (micropolygons, lattices per level).
-  FrameStats finish();
+  EngineStats finish();
 
  private:
   const Scene& scene_;

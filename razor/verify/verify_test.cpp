@@ -118,7 +118,7 @@ class LeakyEngine final : public FrameEngine {
  public:
   LeakyEngine() : inner_(makeFrameEngine()) {}
   void beginFrame(const Scene& s, const FrameContext& c) override { inner_->beginFrame(s, c); }
-  void endFrame(FrameStats* st) override { inner_->endFrame(st); }
+  void endFrame(EngineStats* st) override { inner_->endFrame(st); }
   size_t memoryBytes() const override { return inner_->memoryBytes(); }
   const char* name() const override { return "leaky"; }
   bool crossings(const Ray& r, const RayDifferential& d, std::vector<SurfaceCrossing>* out) const override {
