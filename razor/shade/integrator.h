@@ -1,7 +1,8 @@
-// Phase two of shading (paper 4.3) and the effects it runs: the surface's view-independent
-// values (albedo from a texture, bumped normal) come from phase one (shade/phase_one.h),
-// interpolated from the grid's vertices (split-phase shading) or evaluated at the hit
-// (hit-point shading, the hit_shading variant); then Lambertian and Schlick BRDFs, mirror
+// Phase two of shading (paper 4.3), the Integrator, and the effects it runs: the surface's
+// view-independent values (albedo from a texture, bumped normal) come from the surface shader
+// (shade/surface_shader.h), interpolated from phase one's cache at the grid's vertices
+// (split-phase shading, shade/phase_one.h) or evaluated at the hit (hit-point shading, the
+// hit_shading variant); then Lambertian and Schlick BRDFs, mirror
 // reflection, quad area lights sampled with stratified shadow rays (soft shadows), point lights
 // (hard shadows), and ambient occlusion against a uniform sky. Only the frame's effects run
 // (EffectSet): a material's texture or bump map is read only when the effect is on. Values
