@@ -179,14 +179,7 @@ void MultiresEngine::endFrame() {
 void MultiresEngine::build(const Scene& scene, const MultiresSettings& settings) {
   // Catmull-Clark surfaces persist across frames (their topology does); the frame's cage moves
   // their points.
-  std::vector<const CatmullClarkMesh*> surfaces(scene.meshes.size(), nullptr);
-  if (catmullClark_.size() < scene.meshes.size()) catmullClark_.resize(scene.meshes.size());
-  for (size_t m = 0; m < scene.meshes.size(); ++m) {
-    if (scene.meshes[m].scheme != SubdivisionScheme::CatmullClark) continue;
-    if (!catmullClark_[m]) catmullClark_[m] = std::make_unique<CatmullClarkMesh>(scene.meshes[m]);
-    else catmullClark_[m]->setPositions(scene.meshes[m].positions);
-    surfaces[m] = catmullClark_[m].get();
-  }
+  const std::vector<const CatmullClarkMesh*> surfaces = catmullClark_.surfaces(scene);
   const Vec3f d = scene.bounds().diagonal();
   const float diagonal = scene.bounds().empty() ? 0.f : length(d);
   // Local origins (ScenePatchSource): a node gets its own where float world coordinates would

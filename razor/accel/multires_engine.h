@@ -45,6 +45,7 @@
 #include "razor/accel/lazy_scene_hierarchy.h"
 #include "razor/geometry/levels.h"
 #include "razor/geometry/lod.h"
+#include "razor/geometry/scene_patches.h"
 #include "razor/scene/scene.h"
 
 namespace razor {
@@ -228,7 +229,7 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   LevelSet levels_;
   LevelScales scales_;
   std::shared_ptr<const PatchSource> source_;
-  std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;  // per mesh, across frames
+  CatmullClarkCache catmullClark_;  // geometry/scene_patches.h: per mesh, across frames
   size_t patchCount_ = 0;
   std::unique_ptr<std::atomic<PatchSlots*>[]> slots_;
   std::unique_ptr<std::atomic<int8_t>[]> wholeLevel_;  // finestWholeLevel per patch; -2: not yet

@@ -206,44 +206,17 @@ void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
 // tests' oracle makes, razor/testing/uniform_grid_engine.cpp), then one quad per grid cell.
 void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, bool keepRates) {
   const bool subdivision = settings_.geometry == EmbreeGeometry::Subdivision;
-  if (catmullClark_.size() < scene.meshes.size()) catmullClark_.resize(scene.meshes.size());
-  std::vector<const CatmullClarkMesh*> surfaces(scene.meshes.size(), nullptr);
-  for (size_t m = 0; m < scene.meshes.size(); ++m) {
-    const Mesh& mesh = scene.meshes[m];
-    if (mesh.scheme != SubdivisionScheme::CatmullClark || subdivision) continue;
-    if (!catmullClark_[m]) catmullClark_[m] = std::make_unique<CatmullClarkMesh>(mesh);
-    else catmullClark_[m]->setPositions(mesh.positions);
-    surfaces[m] = catmullClark_[m].get();
-  }
-  auto displacementOf = [&](const PatchRef& r) -> const Displacement* {
-    const Material& material = scene.materials[scene.meshes[r.mesh].material];
-    const bool displaced = context.displacement && material.displacement.kind != Displacement::Kind::None;
-    return displaced ? &material.displacement : nullptr;
-  };
-  auto patchOf = [&](const PatchRef& r) {
-    const SceneNode& node = scene.nodes[r.node];
-    const Mesh& mesh = scene.meshes[r.mesh];
-    PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], node.world, scene.materials[mesh.material]);
-    patch.displacement = displacementOf(r);
-    return patch;
-  };
-
+  // With Embree's subdivision surfaces the Catmull-Clark meshes are Embree's (not tessellated here).
+  const std::vector<const CatmullClarkMesh*> surfaces =
+      subdivision ? std::vector<const CatmullClarkMesh*>(scene.meshes.size(), nullptr) : catmullClark_.surfaces(scene);
   if (!keepRates) {
-    refs_.clear();
-    for (uint32_t n = 0; n < scene.nodes.size(); ++n) {
-      const int mesh = scene.nodes[n].mesh;
-      if (mesh < 0) continue;
-      const bool catmullClark = scene.meshes[mesh].scheme == SubdivisionScheme::CatmullClark;
-      if (catmullClark && subdivision) continue;  // an Embree subdivision surface instead
-      const uint32_t count = catmullClark ? uint32_t(surfaces[mesh]->patchCount()) : uint32_t(scene.meshes[mesh].patches.size());
-      for (uint32_t p = 0; p < count; ++p) refs_.push_back({n, p, mesh});
-    }
+    // The Catmull-Clark meshes left out are Embree subdivision surfaces instead.
+    refs_ = scenePatches(scene, surfaces, [&](int mesh) {
+      return subdivision && scene.meshes[mesh].scheme == SubdivisionScheme::CatmullClark;
+    });
     rates_.assign(refs_.size(), PatchRates{});
     tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
-      const PatchRef& r = refs_[i];
-      const CatmullClarkMesh* surface = surfaces[r.mesh];
-      rates_[i] = surface ? catmullClarkRates(*surface, int(r.patch), scene.nodes[r.node].world, context.edgeTarget)
-                          : planarRates(patchOf(r), context.edgeTarget);
+      rates_[i] = uniformRates(scene, refs_[i], context.edgeTarget, context.displacement);
     });
     firstGrid_ = layoutGrids(rates_, &store_);
     firstQuad_.assign(store_.grids.size() + 1, 0);
@@ -257,15 +230,8 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
   }
 
   tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
-    const PatchRef& r = refs_[i];
-    const SceneNode& node = scene.nodes[r.node];
-    const int material = scene.meshes[r.mesh].material;
-    const CatmullClarkMesh* surface = surfaces[r.mesh];
     for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) {
-      store_.grids[g].material = material;
-      const SubPatch sub = subPatchOfGrid(rates_[i], int(g - firstGrid_[i]));
-      if (surface) tessellateCatmullClarkGrid(*surface, int(r.patch), node.world, rates_[i], sub, &store_, g, displacementOf(r));
-      else tessellatePlanarGrid(patchOf(r), rates_[i], sub, &store_, g);
+      tessellateUniformGrid(scene, refs_[i], rates_[i], int(g - firstGrid_[i]), context.displacement, &store_, g);
       if (keepRates) continue;
       // Quad (10, 11, 01, 00): Embree splits a quad (a, b, c, d) into (a, b, d) and (c, d, b),
       // which are the grid's own triangles (00, 10, 11) and (00, 11, 01).

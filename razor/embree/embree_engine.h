@@ -32,6 +32,7 @@
 #include "razor/accel/frame_engine.h"
 #include "razor/geometry/grid.h"
 #include "razor/geometry/planar.h"
+#include "razor/geometry/scene_patches.h"
 
 namespace razor {
 
@@ -117,14 +118,10 @@ class EmbreeEngine final : public FrameEngine {
   GridStore store_;
   std::vector<uint32_t> quadIndices_;  // 4 per quad
   std::vector<uint32_t> firstQuad_;    // per grid, and the total at the end
-  struct PatchRef {
-    uint32_t node, patch;
-    int mesh;
-  };
-  std::vector<PatchRef> refs_;
+  std::vector<ScenePatch> refs_;   // geometry/scene_patches.h
   std::vector<PatchRates> rates_;  // per ref (kept for refits)
   std::vector<uint32_t> firstGrid_;
-  std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;
+  CatmullClarkCache catmullClark_;
 
   std::vector<std::unique_ptr<SubdivisionGeometry>> subdivision_;  // per geometry id, or null
   BuildStats stats_;

@@ -53,20 +53,16 @@ ScenePatchSource::ScenePatchSource(const Scene& scene, bool displacement,
         frame.toFrame.m[r][3] = float(t - double(frame.origin[r]));
       }
     }
-    const CatmullClarkMesh* surface = size_t(mesh) < surfaces.size() ? surfaces[mesh] : nullptr;
-    const uint32_t count = surface ? uint32_t(surface->patchCount()) : uint32_t(scene.meshes[mesh].patches.size());
-    for (uint32_t p = 0; p < count; ++p) refs_.push_back({n, p, surface});
   }
+  refs_ = scenePatches(scene, surfaces);
 }
 
-const Displacement* ScenePatchSource::displacementOf(const Ref& r) const {
-  const Material& material = scene_.materials[scene_.meshes[scene_.nodes[r.node].mesh].material];
-  const bool displaced = displacement_ && material.displacement.kind != Displacement::Kind::None;
-  return displaced ? &material.displacement : nullptr;
+const Displacement* ScenePatchSource::displacementOf(const ScenePatch& r) const {
+  return meshDisplacement(scene_, r.mesh, displacement_);
 }
 
 PlanarPatch ScenePatchSource::planarPatch(size_t i) const {
-  const Ref& r = refs_[i];
+  const ScenePatch& r = refs_[i];
   const SceneNode& node = scene_.nodes[r.node];
   const Mesh& mesh = scene_.meshes[node.mesh];
   PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], frames_[r.node].toFrame,
@@ -81,7 +77,7 @@ Bounds3f ScenePatchSource::bounds(size_t i) const {
   // points. Displacement moves them at most its amplitude. Both are bounded in the node's frame
   // (conservative there) and moved to world space rounded outward; world-scale rounding margin on
   // top, for rays whose origins round when moved into the frame (MultiresEngine's query).
-  const Ref& r = refs_[i];
+  const ScenePatch& r = refs_[i];
   const Frame& f = frames_[r.node];
   const Bounds3f local = r.surface ? catmullClarkWorldBounds(*r.surface, int(r.patch), f.toFrame, displacementOf(r))
                                    : planarPatch(i).worldBounds();
@@ -90,7 +86,7 @@ Bounds3f ScenePatchSource::bounds(size_t i) const {
 }
 
 void ScenePatchSource::visit(size_t i, const std::function<void(const LevelPatch&)>& use) const {
-  const Ref& r = refs_[i];
+  const ScenePatch& r = refs_[i];
   if (r.surface) {
     const SceneNode& node = scene_.nodes[r.node];
     const Frame& f = frames_[r.node];

@@ -22,6 +22,7 @@
 
 #include "razor/geometry/catmull_clark.h"
 #include "razor/geometry/planar.h"
+#include "razor/geometry/scene_patches.h"
 #include "razor/scene/scene.h"
 
 namespace razor {
@@ -182,19 +183,15 @@ class ScenePatchSource final : public PatchSource {
   Vec3f origin(size_t patch) const { return frames_[refs_[patch].node].origin; }
 
  private:
-  struct Ref {
-    uint32_t node, patch;
-    const CatmullClarkMesh* surface;  // null: planar
-  };
   // Per scene node: its local origin and the transform from object space into that frame.
   struct Frame {
     Vec3f origin{0.f};
     Transform toFrame;
   };
-  const Displacement* displacementOf(const Ref& r) const;
+  const Displacement* displacementOf(const ScenePatch& r) const;
   const Scene& scene_;
   bool displacement_;
-  std::vector<Ref> refs_;
+  std::vector<ScenePatch> refs_;  // scene_patches.h: the one enumeration every engine uses
   std::vector<Frame> frames_;
 };
 

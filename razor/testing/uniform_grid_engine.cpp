@@ -6,82 +6,26 @@
 
 namespace razor {
 
-namespace {
-
-struct PatchRef {
-  uint32_t node, patch;
-  const CatmullClarkMesh* surface;  // null: a planar patch of the mesh
-};
-
-}  // namespace
-
-const CatmullClarkMesh* UniformGridEngine::catmullClark(const Scene& scene, int mesh) {
-  const Mesh& m = scene.meshes[mesh];
-  if (m.scheme != SubdivisionScheme::CatmullClark) return nullptr;
-  if (catmullClark_.size() < scene.meshes.size()) catmullClark_.resize(scene.meshes.size());
-  if (!catmullClark_[mesh]) catmullClark_[mesh] = std::make_unique<CatmullClarkMesh>(m);
-  else catmullClark_[mesh]->setPositions(m.positions);  // the frame's (deformed) cage
-  return catmullClark_[mesh].get();
-}
-
 void UniformGridEngine::build(const Scene& scene, const GridBuildSettings& settings) {
   Stopwatch clock;
   store_.clear();
   stats_ = {};
 
-  // Every base patch instance of the frame, and its tessellation rates.
-  std::vector<const CatmullClarkMesh*> surfaces(scene.meshes.size());
-  for (size_t m = 0; m < scene.meshes.size(); ++m) surfaces[m] = catmullClark(scene, int(m));
-  std::vector<PatchRef> refs;
-  for (uint32_t n = 0; n < scene.nodes.size(); ++n) {
-    const int mesh = scene.nodes[n].mesh;
-    if (mesh < 0) continue;
-    const CatmullClarkMesh* surface = surfaces[mesh];
-    const uint32_t count = surface ? uint32_t(surface->patchCount()) : uint32_t(scene.meshes[mesh].patches.size());
-    for (uint32_t p = 0; p < count; ++p) refs.push_back({n, p, surface});
-  }
-  auto displacementOf = [&](const PatchRef& r) -> const Displacement* {
-    const Material& material = scene.materials[scene.meshes[scene.nodes[r.node].mesh].material];
-    const bool displaced = settings.displacement && material.displacement.kind != Displacement::Kind::None;
-    return displaced ? &material.displacement : nullptr;
-  };
-  auto patchOf = [&](const PatchRef& r) {
-    const SceneNode& node = scene.nodes[r.node];
-    const Mesh& mesh = scene.meshes[node.mesh];
-    PlanarPatch patch = PlanarPatch::fromMesh(mesh, mesh.patches[r.patch], node.world, scene.materials[mesh.material]);
-    patch.displacement = displacementOf(r);
-    return patch;
-  };
+  // Every base patch instance of the frame (geometry/scene_patches.h), and its rates.
+  const std::vector<ScenePatch> refs = scenePatches(scene, catmullClark_.surfaces(scene));
   std::vector<PatchRates> rates(refs.size());
   tbb::parallel_for(size_t(0), refs.size(), [&](size_t i) {
-    const PatchRef& r = refs[i];
-    rates[i] = r.surface ? catmullClarkRates(*r.surface, int(r.patch), scene.nodes[r.node].world, settings.edgeTarget)
-                         : planarRates(patchOf(r), settings.edgeTarget);
+    rates[i] = uniformRates(scene, refs[i], settings.edgeTarget, settings.displacement);
   });
 
   // Grids, vertices and BVH nodes laid out per patch, then filled in parallel.
   const std::vector<uint32_t> firstGrid = layoutGrids(rates, &store_);
   tbb::parallel_for(size_t(0), refs.size(), [&](size_t i) {
-    const PatchRef& r = refs[i];
-    const SceneNode& node = scene.nodes[r.node];
-    const int material = scene.meshes[node.mesh].material;
-    if (r.surface) {
-      const Displacement* displacement = displacementOf(r);
-      for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
-        store_.grids[g].material = material;
-        tessellateCatmullClarkGrid(*r.surface, int(r.patch), node.world, rates[i],
-                                   subPatchOfGrid(rates[i], int(g - firstGrid[i])), &store_, g, displacement);
-      }
-      return;
-    }
-    const PlanarPatch patch = patchOf(r);
-    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
-      store_.grids[g].material = material;
-      tessellatePlanarGrid(patch, rates[i], subPatchOfGrid(rates[i], int(g - firstGrid[i])), &store_, g);
-    }
+    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g)
+      tessellateUniformGrid(scene, refs[i], rates[i], int(g - firstGrid[i]), settings.displacement, &store_, g);
   });
   stats_.basePatches = refs.size();
-  for (const PatchRef& r : refs) stats_.catmullClarkPatches += r.surface != nullptr;
+  for (const ScenePatch& r : refs) stats_.catmullClarkPatches += r.surface != nullptr;
   stats_.grids = store_.grids.size();
   stats_.micropolygons = store_.micropolygonCount();
   stats_.vertices = store_.positions.size();

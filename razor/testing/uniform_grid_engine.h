@@ -16,6 +16,7 @@
 #include "razor/geometry/catmull_clark.h"
 #include "razor/geometry/grid.h"
 #include "razor/geometry/planar.h"
+#include "razor/geometry/scene_patches.h"
 #include "razor/scene/scene.h"
 
 namespace razor {
@@ -46,10 +47,7 @@ class UniformGridEngine final : public Accelerator {
   SurfaceHit surfaceHit(const GridHit& h) const;
 
  private:
-  // The persistent Catmull-Clark surface of each catmull-clark mesh (null for bilinear ones).
-  const CatmullClarkMesh* catmullClark(const Scene& scene, int mesh);
-
-  std::vector<std::unique_ptr<CatmullClarkMesh>> catmullClark_;
+  CatmullClarkCache catmullClark_;
   GridStore store_;
   KdTree tree_;
   GridBuildStats stats_;
