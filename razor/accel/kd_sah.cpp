@@ -6,12 +6,6 @@
 
 namespace razor::kd {
 
-namespace {
-// The empty bonus needs the empty child to take this share of the node's surface area away
-// from the full child (see splitCost()).
-constexpr float kMinEmptyAreaShare = 0.02f;
-}  // namespace
-
 void makeEvents(const std::vector<BuildItem>& items, size_t first, Events* out, bool parallel) {
   for (int a = 0; a < 3; ++a) {
     std::vector<Event>& ev = (*out)[a];
@@ -32,6 +26,12 @@ void makeEvents(const std::vector<BuildItem>& items, size_t first, Events* out, 
   }
 }
 
+namespace {
+// The empty bonus needs the empty child to take this share of the node's surface area away
+// from the full child (see splitCost()).
+constexpr float kMinEmptyAreaShare = 0.02f;
+
+// The SAH cost of splitting `box` at p on `axis` with item weights `below` and `above`.
 float splitCost(const KdBuildOptions& opt, const Bounds3f& box, int axis, float p, float below, float above) {
   const Vec3f d = box.diagonal();
   const int a1 = (axis + 1) % 3, a2 = (axis + 2) % 3;
@@ -50,8 +50,6 @@ float splitCost(const KdBuildOptions& opt, const Bounds3f& box, int axis, float 
   return opt.traversalCost +
          opt.intersectionCost * (1 - bonus) * (areaBelow * invArea * below + areaAbove * invArea * above);
 }
-
-namespace {
 
 // The exact SAH sweep over one axis's sorted events.
 void sweep(const KdBuildOptions& opt, const std::vector<Event>& ev, int axis, const std::vector<BuildItem>& items,

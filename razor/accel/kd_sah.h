@@ -32,9 +32,6 @@ struct Split {
 // Events of items [first, end) of `items` (indices into `items`), sorted per axis.
 void makeEvents(const std::vector<BuildItem>& items, size_t first, Events* out, bool parallel);
 
-// The SAH cost of splitting `box` at p on `axis` with item weights `below` and `above`.
-float splitCost(const KdBuildOptions& opt, const Bounds3f& box, int axis, float p, float below, float above);
-
 // The best split by the exact sweep over `events` (the items' events, sorted), `total` the
 // items' weight.
 Split sortedSplit(const KdBuildOptions& opt, const std::vector<BuildItem>& items, const Events& events,

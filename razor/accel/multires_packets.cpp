@@ -70,13 +70,10 @@ struct MultiresEngine::PacketQuery {
 
   F limit() const { return L::load(packet.limit); }
 
-  // The packet's rays, loaded: origins (world space), directions and their reciprocals.
-  void load(F* origin, F* direction, F* inverse) const {
-    for (int a = 0; a < 3; ++a) {
-      origin[a] = L::load(packet.origin[a]);
-      direction[a] = L::load(packet.direction[a]);
-      inverse[a] = L::load(packet.inverse[a]);
-    }
+  // One of the packet's per-axis arrays (origins in world space, directions, their
+  // reciprocals), loaded.
+  static void load(const float (&lanes)[3][W], F* out) {
+    for (int a = 0; a < 3; ++a) out[a] = L::load(lanes[a]);
   }
 
   // The lanes of `m` whose rays test `key` for the first time (each lane's mailbox).
@@ -109,8 +106,9 @@ struct MultiresEngine::PacketQuery {
   // subtree at `start`); lanes whose next segment has the same level are tested together.
   template <typename Serves, typename SlotOf>
   void testSegments(const Bounds3f& box, Vec3f frame, Mask m, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
-    F enter, exit, o[3], direction[3], inverse[3];
-    load(o, direction, inverse);
+    F enter, exit, o[3], inverse[3];
+    load(packet.origin, o);
+    load(packet.inverse, inverse);
     for (int a = 0; a < 3; ++a) o[a] = o[a] - frame[a];  // Query::originIn, lane-wise
     const Mask live = boxLanes<W>(box, o, inverse, L::load(packet.tMin), kAnyHit ? L::load(packet.tMax) : limit(), m,
                                   &enter, &exit);
@@ -152,7 +150,9 @@ struct MultiresEngine::PacketQuery {
     const bool blend = geomorph && !s.identity;
     const float invCoarseScale2 = blend ? 1 / engine.scales_.scale2[coarseLevel] : 0.f;
     F origin[3], direction[3], inverse[3];
-    load(origin, direction, inverse);
+    load(packet.origin, origin);
+    load(packet.direction, direction);
+    load(packet.inverse, inverse);
     const LatticeLanes<W> rays{origin, direction, inverse, &wray, &lod};
     intersectGeomorphLatticePacket<W, kAnyHit>(
         lattice, start, rays, blend, invCoarseScale2, lo, hi, m, &blocked, [&](const LatticeLaneCrossings<W>& x) {

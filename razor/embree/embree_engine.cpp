@@ -230,9 +230,9 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
   }
 
   tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
+    tessellateUniformPatch(scene, refs_[i], rates_[i], firstGrid_[i], context.displacement, &store_);
+    if (keepRates) return;
     for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) {
-      tessellateUniformGrid(scene, refs_[i], rates_[i], int(g - firstGrid_[i]), context.displacement, &store_, g);
-      if (keepRates) continue;
       // Quad (10, 11, 01, 00): Embree splits a quad (a, b, c, d) into (a, b, d) and (c, d, b),
       // which are the grid's own triangles (00, 10, 11) and (00, 11, 01).
       const Grid& grid = store_.grids[g];

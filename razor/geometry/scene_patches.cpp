@@ -47,15 +47,19 @@ PatchRates uniformRates(const Scene& scene, const ScenePatch& p, const EdgeTarge
   return planarRates(worldPlanarPatch(scene, p, displacement), target);
 }
 
-void tessellateUniformGrid(const Scene& scene, const ScenePatch& p, const PatchRates& rates, int gridIndex,
-                           bool displacement, GridStore* store, uint32_t g) {
-  store->grids[g].material = scene.meshes[p.mesh].material;
-  const SubPatch sub = subPatchOfGrid(rates, gridIndex);
-  if (p.surface)
-    tessellateCatmullClarkGrid(*p.surface, int(p.patch), scene.nodes[p.node].world, rates, sub, store, g,
-                               meshDisplacement(scene, p.mesh, displacement));
-  else
-    tessellatePlanarGrid(worldPlanarPatch(scene, p, displacement), rates, sub, store, g);
+void tessellateUniformPatch(const Scene& scene, const ScenePatch& p, const PatchRates& rates, uint32_t firstGrid,
+                            bool displacement, GridStore* store) {
+  const int material = scene.meshes[p.mesh].material;
+  const Transform& toWorld = scene.nodes[p.node].world;
+  const Displacement* displaced = meshDisplacement(scene, p.mesh, displacement);
+  const PlanarPatch planar = p.surface ? PlanarPatch{} : worldPlanarPatch(scene, p, displacement);
+  for (int k = 0; k < rates.gridCount(); ++k) {
+    const uint32_t g = firstGrid + uint32_t(k);
+    store->grids[g].material = material;
+    const SubPatch sub = subPatchOfGrid(rates, k);
+    if (p.surface) tessellateCatmullClarkGrid(*p.surface, int(p.patch), toWorld, rates, sub, store, g, displaced);
+    else tessellatePlanarGrid(planar, rates, sub, store, g);
+  }
 }
 
 }  // namespace razor

@@ -46,11 +46,11 @@ const Displacement* meshDisplacement(const Scene& scene, int mesh, bool displace
 // A planar patch in world space (its node's world transform), with its displacement.
 PlanarPatch worldPlanarPatch(const Scene& scene, const ScenePatch& p, bool displacement);
 
-// The uniform tessellation: the patch's rates for the world-space edge target, and grid
-// `gridIndex` of it (subPatchOfGrid) tessellated into grid `g` of `store` (laid out by
-// layoutGrids), in world space.
+// The uniform tessellation: the patch's rates for the world-space edge target, and all its
+// grids (rates.gridCount(), subPatchOfGrid) tessellated in world space into grids
+// firstGrid.. of `store` (laid out by layoutGrids).
 PatchRates uniformRates(const Scene& scene, const ScenePatch& p, const EdgeTarget& target, bool displacement);
-void tessellateUniformGrid(const Scene& scene, const ScenePatch& p, const PatchRates& rates, int gridIndex,
-                           bool displacement, GridStore* store, uint32_t g);
+void tessellateUniformPatch(const Scene& scene, const ScenePatch& p, const PatchRates& rates, uint32_t firstGrid,
+                            bool displacement, GridStore* store);
 
 }  // namespace razor

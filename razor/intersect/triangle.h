@@ -81,31 +81,26 @@ inline bool intersectTriangle(const WatertightRay& r, Vec3f v0, Vec3f v1, Vec3f 
   // below; applied to every triangle it rejected true hits at grazing angles from far away
   // (t's bound grows with the distance over det, and det -> 0 at grazing), so a ray entering a
   // closed surface there could miss the way out.
-  const float nearest = std::min(az, std::min(bz, cz));
-  if (nearest > gamma(3) * maxComponent(abs(Vec3f(az, bz, cz))) && t > 0) {
-    hit->t = t;
-    hit->b0 = u * inv;
-    hit->b1 = v * inv;
-    hit->b2 = w * inv;
-    return t > tMin && t <= tMax;
-  }
-  // A ray that starts on the triangle (a spawned ray whose origin carries no error to offset,
-  // e.g. on a plane through 0) may compute a tiny positive t from rounding alone: accept t only
-  // beyond its own error bound (pbrt-v4, 6.8.4).
-  // Units matter when directions are not unit length: the sheared x and y are lengths, the
-  // scaled z is in units of t, so the error of x' = x - sx z is bounded with the unscaled z
-  // (pbrt adds the scaled z there, which rejects true hits on tiny scenes with short directions).
   const float maxZ = maxComponent(abs(Vec3f(az, bz, cz)));
-  const float maxZLength = maxComponent(abs(Vec3f(a[r.kz], b[r.kz], c[r.kz])));
-  const float maxX = maxComponent(abs(Vec3f(ax, bx, cx)));
-  const float maxY = maxComponent(abs(Vec3f(ay, by, cy)));
   const float deltaZ = gamma(3) * maxZ;
-  const float deltaX = gamma(5) * (maxX + std::abs(r.sx) * maxZLength);
-  const float deltaY = gamma(5) * (maxY + std::abs(r.sy) * maxZLength);
-  const float deltaE = 2 * (gamma(2) * maxX * maxY + deltaY * maxX + deltaX * maxY);
-  const float maxE = maxComponent(abs(Vec3f(u, v, w)));
-  const float deltaT = 3 * (gamma(3) * maxE * maxZ + deltaE * maxZ + deltaZ * maxE) * std::abs(inv);
-  if (!(t > deltaT)) return false;
+  const bool ahead = std::min(az, std::min(bz, cz)) > deltaZ && t > 0;
+  if (!ahead) {
+    // A ray that starts on the triangle (a spawned ray whose origin carries no error to offset,
+    // e.g. on a plane through 0) may compute a tiny positive t from rounding alone: accept t
+    // only beyond its own error bound (pbrt-v4, 6.8.4).
+    // Units matter when directions are not unit length: the sheared x and y are lengths, the
+    // scaled z is in units of t, so the error of x' = x - sx z is bounded with the unscaled z
+    // (pbrt adds the scaled z there, which rejects true hits on tiny scenes with short directions).
+    const float maxZLength = maxComponent(abs(Vec3f(a[r.kz], b[r.kz], c[r.kz])));
+    const float maxX = maxComponent(abs(Vec3f(ax, bx, cx)));
+    const float maxY = maxComponent(abs(Vec3f(ay, by, cy)));
+    const float deltaX = gamma(5) * (maxX + std::abs(r.sx) * maxZLength);
+    const float deltaY = gamma(5) * (maxY + std::abs(r.sy) * maxZLength);
+    const float deltaE = 2 * (gamma(2) * maxX * maxY + deltaY * maxX + deltaX * maxY);
+    const float maxE = maxComponent(abs(Vec3f(u, v, w)));
+    const float deltaT = 3 * (gamma(3) * maxE * maxZ + deltaE * maxZ + deltaZ * maxE) * std::abs(inv);
+    if (!(t > deltaT)) return false;
+  }
   hit->t = t;
   hit->b0 = u * inv;
   hit->b1 = v * inv;

@@ -21,8 +21,7 @@ void UniformGridEngine::build(const Scene& scene, const GridBuildSettings& setti
   // Grids, vertices and BVH nodes laid out per patch, then filled in parallel.
   const std::vector<uint32_t> firstGrid = layoutGrids(rates, &store_);
   tbb::parallel_for(size_t(0), refs.size(), [&](size_t i) {
-    for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g)
-      tessellateUniformGrid(scene, refs[i], rates[i], int(g - firstGrid[i]), settings.displacement, &store_, g);
+    tessellateUniformPatch(scene, refs[i], rates[i], firstGrid[i], settings.displacement, &store_);
   });
   stats_.basePatches = refs.size();
   for (const ScenePatch& r : refs) stats_.catmullClarkPatches += r.surface != nullptr;
