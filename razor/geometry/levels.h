@@ -215,11 +215,17 @@ struct CoarsePoint {
 };
 
 // Where fine lattice vertex (i, j) at `fine` rates corresponds on the coarse lattice at
-// `coarse` rates: the coarse cell's triangle (00,10,11) or (00,11,01) by the parametric
-// diagonal, barycentric, in the interior; on the boundary, the edge's coarse lattice segment
-// at the vertex's (snapped) edge parameter, in the edge's canonical orientation.
+// `coarse` rates: the one-to-one piecewise-linear map of the parameter domain onto the coarse
+// lattice, each coarse vertex at its domain position (the border's snapped edge parameter
+// included), with each cell split into triangles (00,10,11) and (00,11,01). Inside, the coarse
+// triangle holding the fine vertex's parameters, barycentric; on the boundary, the edge's coarse
+// lattice segment at the vertex's (snapped) edge parameter, in the edge's canonical orientation.
+// A collapsed edge's vertices keep their lattice parameters (every parameter is the same point).
+// One to one, so a blend of the two lattices cannot fold over itself.
+// `collapsed` says which coarse edges have zero length (a fanned triangle's fourth side).
+using EdgeFlags = std::array<bool, 4>;
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
-                               const PatchRates& coarse, int i, int j);
+                               const PatchRates& coarse, const EdgeFlags& collapsed, int i, int j);
 
 // Which edge lattice vertex (i, j) lies on (-1: interior) and its index along that edge's own
 // lattice (the snapped index), as planarVertex decides it.

@@ -179,6 +179,92 @@ TEST(Levels, CorrespondingPointsLieOnTheCoarseSurface) {
   EXPECT_LT(worst, 1e-5) << "of " << checked;  // patches about 1 m across
 }
 
+namespace {
+
+// Flat polygons whose patches snap hard: n-gons fanned into thin triangles (degenerate quads,
+// one collapsed edge), wound both ways, and a trapezoid whose top is 1/24 of its base; rotated.
+Scene flatPolygonsScene() {
+  Scene scene;
+  const int mat = scene.addMaterial(Material{});
+  Mesh m;
+  m.name = "flat";
+  auto addFace = [&](const std::vector<Vec3f>& corners) {
+    m.faceVertexCounts.push_back(int(corners.size()));
+    for (Vec3f p : corners) {
+      m.faceVertexIndices.push_back(int(m.restPositions.size()));
+      m.restPositions.push_back(p);
+    }
+  };
+  float x = 0;
+  for (int sides : {7, 24})
+    for (bool reversed : {false, true}) {
+      std::vector<Vec3f> corners;
+      for (int k = 0; k < sides; ++k) {
+        const double a = 2 * M_PI * (reversed ? sides - 1 - k : k) / sides;
+        corners.push_back({x + float(std::cos(a)), float(std::sin(a)), 0});
+      }
+      addFace(corners);
+      x += 2.5f;
+    }
+  addFace({{x, -1, 0}, {x + 3, -1, 0}, {x + 1.5625f, 0.7f, 0}, {x + 1.4375f, 0.7f, 0}});
+  m.material = mat;
+  scene.addNode(Scene::kRoot, "flat", Transform::rotate(23, {1, 2, 3}), scene.addMesh(m));
+  scene.updateWorld();
+  return scene;
+}
+
+}  // namespace
+
+TEST(Levels, BlendsOfFlatPatchesNeverFold) {
+  // On a flat patch every level lies in one plane, so a blend of two levels can only go wrong
+  // in that plane: by folding, a triangle turning over onto its neighbours (double hits). Each
+  // micro-triangle, at every blend weight, must keep the face's orientation.
+  Scene scene = flatPolygonsScene();
+  ScenePatchSource source(scene, false);
+  LevelSet levels{2.f, 8};
+  LatticeArena arena;
+  size_t triangles = 0, snappedPairs = 0;
+  double worst = 0;
+  for (size_t p = 0; p < source.size(); ++p)
+    source.visit(p, [&](const LevelPatch& patch) {
+      const Vec3f* face = nullptr;
+      Vec3f normal;
+      for (int l = 1; l < levels.count; ++l) {
+        const LevelLattice* L = makeLevelLattice(patch, levels, l, &arena);
+        const PatchRates& c = L->coarseRates;
+        snappedPairs += c.edge[1] < c.nv || c.edge[3] < c.nv || c.edge[0] < c.nu || c.edge[2] < c.nu;
+        if (!face) {
+          face = L->position;
+          normal = normalize(cross(L->position[L->rates.nu] - L->position[0],
+                                   L->position[L->vertexCount() - 1] - L->position[0]));
+        }
+        const int row = L->row();
+        for (int j = 0; j < L->rates.nv; ++j)
+          for (int i = 0; i < L->rates.nu; ++i) {
+            const int v00 = j * row + i;
+            const int tri[2][3] = {{v00, v00 + 1, v00 + row + 1}, {v00, v00 + row + 1, v00 + row}};
+            for (const auto& t : tri)
+              for (int step = 0; step <= 8; ++step) {
+                const float w = float(step) / 8;
+                Vec3f q[3];
+                for (int k = 0; k < 3; ++k)
+                  q[k] = L->position[t[k]] + (L->coarsePosition[t[k]] - L->position[t[k]]) * w;
+                // Relative to its edges: a fold turns the sine negative (the old
+                // correspondence reached -2.6e-4 here), rounding of a collapsed triangle leaves
+                // it near 0.
+                const Vec3f e1 = q[1] - q[0], e2 = q[2] - q[0];
+                const double scale = double(length(e1)) * length(e2);
+                if (scale > 0) worst = std::min(worst, dot(cross(e1, e2), normal) / scale);
+                ++triangles;
+              }
+          }
+      }
+    });
+  EXPECT_GT(snappedPairs, 4u);   // the level pairs met snapped coarse borders
+  EXPECT_GT(triangles, 10000u);
+  EXPECT_GT(worst, -1e-5) << "a blended micro-triangle turned over (sine of its angle: " << worst << ")";
+}
+
 TEST(Levels, NeighboursShareBoundaryCorrespondenceBitForBit) {
   for (bool displaced : {false, true}) {
     Scene scene = sheetScene(displaced);
