@@ -1,6 +1,7 @@
 #include "razor/geometry/levels.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include "razor/core/error.h"
@@ -12,6 +13,20 @@ namespace razor {
 
 PatchRates PlanarLevelPatch::rates(float edgeThreshold) const {
   return planarRates(patch_, [edgeThreshold](const Bounds3f&) { return edgeThreshold; });
+}
+
+bool PlanarLevelPatch::flat() const {
+  if (patch_.displacement && patch_.displacement->kind != Displacement::Kind::None) return false;
+  if (patch_.vertex[2] == patch_.vertex[3]) return true;  // a fanned triangle
+  // Coplanar corners, to a relative 1e-6 (the rounding of a flat polygon's float corners).
+  double e[3][3];
+  for (int k = 0; k < 3; ++k)
+    for (int a = 0; a < 3; ++a) e[k][a] = double(patch_.p[k + 1][a]) - double(patch_.p[0][a]);
+  const double volume = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) -
+                        e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                        e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
+  auto length = [](const double* v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); };
+  return std::abs(volume) <= 1e-6 * length(e[0]) * length(e[1]) * length(e[2]);
 }
 
 PatchRates CatmullClarkLevelPatch::rates(float edgeThreshold) const {
@@ -133,7 +148,7 @@ int edgeLatticeVertex(const PatchRates& r, int e, int k) {
 
 namespace {
 CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coarse,
-                                   const EdgeFlags& collapsed, int i, int j);
+                                   const EdgeFlags* collapsed, int i, int j);
 }
 
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
@@ -167,7 +182,7 @@ CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
     }
     return c;
   }
-  return interiorCorrespondence(fine, coarse, collapsed, i, j);
+  return interiorCorrespondence(fine, coarse, patch.flat() ? &collapsed : nullptr, i, j);
 }
 
 namespace {
@@ -221,22 +236,21 @@ bool locateInCell(const PatchRates& coarse, const EdgeFlags& collapsed, int cu, 
   return false;
 }
 
+// `collapsed`: the coarse edges of zero length, on a flat patch; null elsewhere.
 CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coarse,
-                                   const EdgeFlags& collapsed, int i, int j) {
+                                   const EdgeFlags* collapsed, int i, int j) {
   // The parameters (i / nu, j / nv) on the coarse lattice, exactly (powers of two).
   const float x = float(i) * float(coarse.nu) / float(fine.nu);
   const float y = float(j) * float(coarse.nv) / float(fine.nv);
   const int cu = std::min(int(x), coarse.nu - 1), cv = std::min(int(y), coarse.nv - 1);
   CoarsePoint c;
-  if (touchesBorder(coarse, cu, cv)) {
-    // Beside the border the coarse lattice's vertices may be snapped along their edge (an edge
-    // rate below the interior rate), which bends or collapses the cells there: the point is
-    // found in the coarse triangulation as it lies on the domain, so that the map to the coarse
-    // lattice stays one to one and the blend cannot fold. Snapping moves a vertex only along its
-    // edge, so the triangle holding the point lies in the cell's own border column or row, or
-    // in a corner cell.
+  if (collapsed && touchesBorder(coarse, cu, cv)) {
+    // A flat patch beside its border, where the coarse vertices may snap along their edge: the
+    // point is found in the coarse triangulation as it lies on the domain (levels.h). Snapping
+    // moves a vertex only along its edge, so the triangle holding the point lies in the cell's
+    // own border column or row, or in a corner cell.
     const double d[2] = {double(i) / fine.nu, double(j) / fine.nv};
-    auto found = [&](int a, int b) { return locateInCell(coarse, collapsed, a, b, d, &c); };
+    auto found = [&](int a, int b) { return locateInCell(coarse, *collapsed, a, b, d, &c); };
     if (found(cu, cv)) return c;
     if (cu == 0 || cu == coarse.nu - 1)
       for (int b = 0; b < coarse.nv; ++b)

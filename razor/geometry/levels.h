@@ -81,6 +81,9 @@ class LevelPatch {
   virtual CanonicalEdge canonicalEdge(int edge) const = 0;
   // Whether shading normals come from the lattice's own micro-geometry (displaced patches).
   virtual bool normalsFromLattice() const = 0;
+  // Whether every level of the patch lies in one plane (an undisplaced flat polygon): there a
+  // blend may map a fine vertex anywhere on the coarse lattice without leaving its surface.
+  virtual bool flat() const { return false; }
   virtual int material() const = 0;
 };
 
@@ -113,6 +116,7 @@ class PlanarLevelPatch final : public LevelPatch {
     return {reversed, false, uint8_t(reversed ? 2 : 0)};
   }
   bool normalsFromLattice() const override { return patch_.displacement != nullptr; }
+  bool flat() const override;
   int material() const override { return patch_.material; }
   const PlanarPatch& patch() const { return patch_; }
 
@@ -215,13 +219,16 @@ struct CoarsePoint {
 };
 
 // Where fine lattice vertex (i, j) at `fine` rates corresponds on the coarse lattice at
-// `coarse` rates: the one-to-one piecewise-linear map of the parameter domain onto the coarse
-// lattice, each coarse vertex at its domain position (the border's snapped edge parameter
-// included), with each cell split into triangles (00,10,11) and (00,11,01). Inside, the coarse
-// triangle holding the fine vertex's parameters, barycentric; on the boundary, the edge's coarse
-// lattice segment at the vertex's (snapped) edge parameter, in the edge's canonical orientation.
-// A collapsed edge's vertices keep their lattice parameters (every parameter is the same point).
-// One to one, so a blend of the two lattices cannot fold over itself.
+// `coarse` rates. On the boundary: the edge's coarse lattice segment at the vertex's (snapped)
+// edge parameter, in the edge's canonical orientation. Inside: the coarse cell's triangle
+// (00,10,11) or (00,11,01) by the parametric diagonal, barycentric, so that each fine triangle
+// lies in one coarse triangle and the fully coarse blend IS the coarse lattice (pairs of levels
+// meet without a seam). Beside a border whose coarse vertices snap along the edge that map can
+// fold (a snapped cell collapses, and the fine vertices mapped into it cross on their way); on a
+// flat patch (LevelPatch::flat) it is replaced there by the one-to-one piecewise-linear map of
+// the parameter domain onto the coarse lattice, each coarse vertex at its domain position
+// (snapped edge parameters; a collapsed edge's vertices at their lattice parameters, as every
+// parameter is the same point), which stays on the coarse surface because that is one plane.
 // `collapsed` says which coarse edges have zero length (a fanned triangle's fourth side).
 using EdgeFlags = std::array<bool, 4>;
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
