@@ -152,7 +152,7 @@ CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coa
 }
 
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
-                               const PatchRates& coarse, const EdgeFlags& collapsed, int i, int j) {
+                               const PatchRates& coarse, const EdgeFlags* flatCollapsed, int i, int j) {
   CoarsePoint c;
   int k = 0;
   const int e = boundaryEdge(fine, i, j, &k);
@@ -182,7 +182,7 @@ CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
     }
     return c;
   }
-  return interiorCorrespondence(fine, coarse, patch.flat() ? &collapsed : nullptr, i, j);
+  return interiorCorrespondence(fine, coarse, flatCollapsed, i, j);
 }
 
 namespace {
@@ -236,7 +236,6 @@ bool locateInCell(const PatchRates& coarse, const EdgeFlags& collapsed, int cu, 
   return false;
 }
 
-// `collapsed`: the coarse edges of zero length, on a flat patch; null elsewhere.
 CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coarse,
                                    const EdgeFlags* collapsed, int i, int j) {
   // The parameters (i / nu, j / nv) on the coarse lattice, exactly (powers of two).
@@ -447,10 +446,11 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
     EdgeFlags collapsed;
     for (int e = 0; e < 4; ++e)
       collapsed[e] = cp[cornerVertex[kEdgeCorners[e][0]]] == cp[cornerVertex[kEdgeCorners[e][1]]];
+    const EdgeFlags* flatCollapsed = patch.flat() ? &collapsed : nullptr;
     const int row = fr.nu + 1;
     for (int j = 0; j <= fr.nv; ++j)
       for (int i = 0; i <= fr.nu; ++i) {
-        const CoarsePoint c = correspondingPoint(patch, fr, cr, collapsed, i, j);
+        const CoarsePoint c = correspondingPoint(patch, fr, cr, flatCollapsed, i, j);
         const int v = j * row + i;
         L->coarsePosition[v] = c.evaluate(cp.data());
         L->coarseNormal[v] = unitOr(c.evaluate(cn.data()), L->normal[v]);

@@ -229,10 +229,11 @@ struct CoarsePoint {
 // the parameter domain onto the coarse lattice, each coarse vertex at its domain position
 // (snapped edge parameters; a collapsed edge's vertices at their lattice parameters, as every
 // parameter is the same point), which stays on the coarse surface because that is one plane.
-// `collapsed` says which coarse edges have zero length (a fanned triangle's fourth side).
+// `flatCollapsed`: null unless the patch is flat; then which coarse edges have zero length (a
+// fanned triangle's fourth side).
 using EdgeFlags = std::array<bool, 4>;
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
-                               const PatchRates& coarse, const EdgeFlags& collapsed, int i, int j);
+                               const PatchRates& coarse, const EdgeFlags* flatCollapsed, int i, int j);
 
 // Which edge lattice vertex (i, j) lies on (-1: interior) and its index along that edge's own
 // lattice (the snapped index), as planarVertex decides it.
