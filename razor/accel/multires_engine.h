@@ -2,7 +2,7 @@
 // lazily, a continuous level along each ray, and the per-vertex blend of two adjacent levels.
 //
 // A ray's continuous level is lambda(t) = log2(E_0 / (m s(t))), clamped to [0, L - 1], with
-// s(t) the isotropic world-space scale of its beam (RayScale, paper 4.1.1) and m the wanted
+// s(t) the isotropic world-space scale of its beam (BeamWidth, paper 4.1.1) and m the wanted
 // micropolygon edge in units of that scale (pixels for camera rays). The ray's [tMin, tMax]
 // is cut into segments where ceil(lambda) is constant; in the segment of fine level f every
 // patch met is intersected with the SAME level pair (f - 1, f): each level-f triangle becomes a

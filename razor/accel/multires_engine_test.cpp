@@ -237,7 +237,7 @@ TEST(MultiresEngine, CameraRaySegmentsRunFromTheFinestToTheCoarsestLevel) {
   }
   // lambda at t: the level whose edge is m pixels wide there.
   const float t = 3;
-  const float pixel = RayScale(ray, diff).at(t);
+  const float pixel = BeamWidth(ray, diff).at(t);
   EXPECT_NEAR(engine.lambda(ray, diff, t), std::log2(engine.levels().e0 / (4 * pixel)), 1e-4f);
   EXPECT_EQ(engine.levelForScale(pixel), int(std::ceil(std::log2(engine.levels().e0 / (4 * pixel)))));
 }
@@ -1015,7 +1015,7 @@ FrameRun traceFrame(const Scene& scene, const PinholeCamera& camera, const Accel
         RayDifferential sd;
         sd.dDirectionX = light.edge0 * 0.25f;
         sd.dDirectionY = light.edge1 * 0.25f;
-        sd.originScale = RayScale(ray, diff).at(h.t);
+        sd.originScale = BeamWidth(ray, diff).at(h.t);
         run.blocked += engine.occluded(shadow, sd);
       }
     }

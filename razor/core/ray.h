@@ -2,6 +2,9 @@
 // picks the level of detail (paper 4.1.1).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+
 #include "razor/core/vecmath.h"
 
 namespace razor {
@@ -31,29 +34,35 @@ struct RayDifferential {
   float originScale = 0;
 };
 
-// The isotropic world-space scale of a ray's beam at parameter t: the smaller of the two
-// footprint widths, measured perpendicular to the ray, and never below the origin's scale. By
-// taking the smaller width we tessellate at or above the rate each direction asks for.
-struct RayScale {
-  Vec3f unitDirection;
-  float directionLength = 1;
-  RayDifferential diff;
+// The isotropic world-space scale of a ray's beam at parameter t (paper 4.1.1): the smaller of
+// the two footprint widths, measured perpendicular to the ray, and never below the origin's
+// scale. By taking the smaller width we tessellate at or above the rate each direction asks
+// for. Each width is |a + b t|, with a and b the parts of the differential's origin and
+// direction offsets perpendicular to the ray: the one formula that picks the level of detail
+// (geometry/lod.h builds on it) and sizes shading footprints.
+struct BeamWidth {
+  Vec3f ax, bx, ay, by;  // perpendicular parts of dOriginX, dDirectionX, dOriginY, dDirectionY
+  float originScale = 0;
+  float originScale2 = 0;
 
-  RayScale() = default;
-  RayScale(const Ray& ray, const RayDifferential& d)
-      : unitDirection(normalize(ray.direction)), directionLength(length(ray.direction)), diff(d) {}
-
-  float widthAlong(Vec3f dOrigin, Vec3f dDirection, float t) const {
-    // Neighbour offset at the same parameter t, with the component along the ray removed.
-    Vec3f offset = dOrigin + dDirection * t;
-    Vec3f perpendicular = offset - unitDirection * dot(offset, unitDirection);
-    return length(perpendicular);
+  BeamWidth() = default;
+  BeamWidth(const Ray& ray, const RayDifferential& d) : originScale(d.originScale) {
+    const Vec3f u = normalize(ray.direction);
+    auto perp = [&](Vec3f v) { return v - u * dot(v, u); };
+    ax = perp(d.dOriginX); bx = perp(d.dDirectionX);
+    ay = perp(d.dOriginY); by = perp(d.dDirectionY);
+    originScale2 = d.originScale * d.originScale;
+  }
+  // The square of the width at t (no square root where only levels are compared).
+  float squared(float t) const {
+    const Vec3f x = ax + bx * t, y = ay + by * t;
+    float w2 = std::min(dot(x, x), dot(y, y));
+    if (std::isnan(w2)) w2 = originScale2;
+    return std::max(w2, originScale2);
   }
   float at(float t) const {
-    float w = std::min(widthAlong(diff.dOriginX, diff.dDirectionX, t),
-                       widthAlong(diff.dOriginY, diff.dDirectionY, t));
-    w = std::max(w, diff.originScale);
-    return std::isfinite(w) ? w : diff.originScale;
+    const float w2 = squared(t);
+    return std::isfinite(w2) ? std::sqrt(w2) : originScale;
   }
 };
 

@@ -33,36 +33,21 @@ struct LodSegment {
 };
 constexpr int kMaxLodSegments = 2 * 2 * (kMaxLevels - 1) + 2;
 
-// lambda(t) = log2(E_0 / m) - log2(s(t)), with s(t) as RayScale computes it: the smaller of the
-// two differential widths perpendicular to the ray, never below the origin's scale. Each width
-// is |a + b t| for the perpendicular parts a, b of the differential's origin and direction.
-struct RayLod {
+// lambda(t) = log2(E_0 / m) - log2(s(t)), with s(t) the ray's BeamWidth (core/ray.h).
+struct RayLod : BeamWidth {
   Vec3f origin, direction;
   float invDirectionLength2;
-  Vec3f ax, bx, ay, by;
-  float originScale2;
   float logE0m;
   float maxLevel;
 
   RayLod(const Ray& ray, const RayDifferential& d, const LevelScales& scales)
-      : origin(ray.origin), direction(ray.direction) {
+      : BeamWidth(ray, d), origin(ray.origin), direction(ray.direction) {
     invDirectionLength2 = 1 / dot(ray.direction, ray.direction);
-    const Vec3f u = normalize(ray.direction);
-    auto perp = [&](Vec3f v) { return v - u * dot(v, u); };
-    ax = perp(d.dOriginX); bx = perp(d.dDirectionX);
-    ay = perp(d.dOriginY); by = perp(d.dDirectionY);
-    originScale2 = d.originScale * d.originScale;
     logE0m = scales.logE0m;
     maxLevel = float(scales.count - 1);
   }
-  float scale2(float t) const {
-    const Vec3f x = ax + bx * t, y = ay + by * t;
-    float w2 = std::min(dot(x, x), dot(y, y));
-    if (std::isnan(w2)) w2 = originScale2;
-    return std::max(w2, originScale2);
-  }
   float lambda(float t) const {
-    const float l = logE0m - 0.5f * std::log2(scale2(t));
+    const float l = logE0m - 0.5f * std::log2(squared(t));
     if (std::isnan(l)) return maxLevel;  // no usable scale: full detail
     return std::clamp(l, 0.f, maxLevel);
   }
@@ -72,7 +57,7 @@ struct RayLod {
   // the ends exact (w = 0 at the ratio 1, w = 1 at 1/4), so the fast logarithm keeps the weight
   // continuous where the pair starts and ends.
   float weight(float t, float invCoarseScale2) const {
-    const float r = scale2(t) * invCoarseScale2;
+    const float r = squared(t) * invCoarseScale2;
     if (r >= 1) return 0;         // lambda <= c
     if (r <= 0.25f) return 1;     // lambda >= c + 1
     const float w = -0.5f * fastLog2(r);

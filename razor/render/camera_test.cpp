@@ -25,7 +25,7 @@ TEST(RayDifferentials, MatchFiniteDifferencesOfNeighbouringPixels) {
       EXPECT_NEAR(distance(fdy, d.dDirectionY), 0, 1e-5);
       EXPECT_NEAR(distance(rx.origin - r.origin, d.dOriginX), 0, 1e-6);
       // Scale at t: the smaller perpendicular distance to the neighbour rays.
-      RayScale scale(r, d);
+      BeamWidth scale(r, d);
       for (float t : {0.5f, 3.f, 40.f}) {
         Vec3f u = normalize(r.direction);
         auto perpDistance = [&](const Ray& n) {
@@ -45,7 +45,7 @@ TEST(RayDifferentials, ScaleNeverFallsBelowTheOriginScale) {
   d.dDirectionX = {0.01f, 0, 0};
   d.dDirectionY = {0, 0.02f, 0};
   d.originScale = 0.5f;
-  RayScale s(r, d);
+  BeamWidth s(r, d);
   EXPECT_FLOAT_EQ(s.at(1), 0.5f);
   EXPECT_FLOAT_EQ(s.at(100), 1.f);  // min(1, 2) once the beam outgrows the origin's footprint
 }

@@ -29,7 +29,7 @@ GeometricError measureGeometricError(const Scene& scene, const Accelerator& engi
       const bool h = engine.intersect(ray, diff, &hit), r = reference.engine->intersect(ray, diff, &ref);
       if (h != r) ++out.silhouetteMisses;
       if (!h || !r) continue;
-      const float footprint = RayScale(ray, diff).at(ref.t);
+      const float footprint = BeamWidth(ray, diff).at(ref.t);
       if (!(footprint > 0)) continue;
       // Distance off the reference surface (along its normal): along the ray it would grow
       // without bound at grazing angles for the same surface deviation.

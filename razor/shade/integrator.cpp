@@ -126,7 +126,7 @@ Vec3f Integrator::shade(const Ray& ray, const RayDifferential& diff, const Surfa
   }
 
   // The beam's width at the hit: the scale at which rays leaving it start.
-  const float footprint = RayScale(ray, diff).at(hit.t);
+  const float footprint = BeamWidth(ray, diff).at(hit.t);
   if (maxComponent(diffuseWeight) > 0) {
     if (effects_.anyShadows()) color += direct(hit, n, footprint, diffuseWeight, stream, counters);
     if (effects_.ambientOcclusion) {

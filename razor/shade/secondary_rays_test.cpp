@@ -21,7 +21,7 @@ TEST(SecondaryRays, AreaLightRaysStartAtTheFootprintAndEndAtTheSampleSpacing) {
   ray.origin = {0, 0, 0};
   ray.direction = {0, 0, 10};
   const RayDifferential d = areaLightDifferential(0.01f, {0.5f, 0, 0}, {0, 0.25f, 0});
-  const RayScale scale(ray, d);
+  const BeamWidth scale(ray, d);
   EXPECT_FLOAT_EQ(scale.at(0), 0.01f);     // leaving the surface: its footprint
   EXPECT_FLOAT_EQ(scale.at(1), 0.25f);     // at the light: the smaller sample spacing
   EXPECT_NEAR(scale.at(0.5f), 0.125f, 1e-6f);  // the pair takes over, linearly
@@ -33,7 +33,7 @@ TEST(SecondaryRays, HemisphereRaysWidenByTheAngularSpacingOfTheSamples) {
   ray.direction = normalize(Vec3f(1, 2, 3)) * 2.f;  // any length: the spacing is per unit t
   const int count = 16;
   const RayDifferential d = hemisphereDifferential(0.001f, ray.direction, count);
-  const RayScale scale(ray, d);
+  const BeamWidth scale(ray, d);
   const float angle = std::sqrt(2 * kPi / count);
   // At distance D = 2t from the origin the beam is about D * angle wide.
   EXPECT_NEAR(scale.at(5), 10 * angle, 1e-4f);
