@@ -867,7 +867,10 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
   constexpr int kRaysPerBundle = 30;
   for (int level = 0; level < bands; ++level) {
     const int raysHere = ex.rays / bands + (level < ex.rays % bands ? 1 : 0);
+    // Bundles until the band has shot its rays (a shape whose lines leave fewer rays from
+    // inside, or none, takes more bundles), at most a bounded number of them.
     const int bundles = std::max(1, (raysHere + kRaysPerBundle - 1) / kRaysPerBundle);
+    const int maxBundles = 16 * bundles + 64;
     // The engine's frame: when what the rays made outgrows the memory budget, the frame ends
     // (its lattices are freed) and the next chunk of bundles starts a new one.
     auto probePtr = std::make_unique<EngineProbe>(scene, ex.probe);
@@ -887,10 +890,15 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
     const float focusRadius = float(std::sqrt(share)) * 2 * radius;
     const double coneAngle = share >= 1 ? M_PI : std::max(0.02, std::sqrt(share) * M_PI / 2);
     tbb::combinable<LevelCounts> sums;
+    auto shotInBand = [&] {
+      uint64_t n = 0;
+      sums.combine_each([&](const LevelCounts& c) { n += c.scalarTotal().rays; });
+      return n;
+    };
     constexpr int kChunk = 16;
-    for (int chunk = 0; chunk < bundles; chunk += kChunk) {
+    for (int chunk = 0; chunk < maxBundles && shotInBand() < uint64_t(raysHere); chunk += kChunk) {
     const EngineProbe& probe = *probePtr;
-    tbb::parallel_for(chunk, std::min(bundles, chunk + kChunk), [&](int b) {
+    tbb::parallel_for(chunk, std::min(maxBundles, chunk + kChunk), [&](int b) {
       Rng u(ex.seed, uint64_t(level) << 40 | uint64_t(b));
       // The level at the aim: within the band's pair, a tenth of them right at its ends (the
       // windows' boundaries).
@@ -1015,7 +1023,7 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
     });
     const size_t bytes = probePtr->memoryBytes();
     peakBytes = std::max(peakBytes, bytes);
-    if (ex.memoryBudgetBytes > 0 && bytes > ex.memoryBudgetBytes && chunk + kChunk < bundles) {
+    if (ex.memoryBudgetBytes > 0 && bytes > ex.memoryBudgetBytes && shotInBand() < uint64_t(raysHere)) {
       micropolygons += probePtr->finish().micropolygons;
       probePtr = std::make_unique<EngineProbe>(scene, ex.probe);
       ++frames;
