@@ -4,8 +4,6 @@
 #include <cmath>
 #include <cstring>
 
-#include "razor/core/error.h"
-
 namespace razor {
 
 // ---------------------------------------------------------------------------------------------
@@ -146,13 +144,8 @@ int edgeLatticeVertex(const PatchRates& r, int e, int k) {
 
 }  // namespace
 
-namespace {
-CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coarse,
-                                   const EdgeFlags* collapsed, int i, int j);
-}
-
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
-                               const PatchRates& coarse, const EdgeFlags* flatCollapsed, int i, int j) {
+                               const PatchRates& coarse, int i, int j) {
   CoarsePoint c;
   int k = 0;
   const int e = boundaryEdge(fine, i, j, &k);
@@ -182,86 +175,10 @@ CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
     }
     return c;
   }
-  return interiorCorrespondence(fine, coarse, flatCollapsed, i, j);
-}
-
-namespace {
-
-// Exact for the lattices' dyadic parameters (rates <= 2^10): every product fits a double.
-double orient(const double a[2], const double b[2], const double c[2]) {
-  return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-}
-
-// Where lattice vertex (i, j) lies on the parameter domain: (i / nu, j / nv) inside, the
-// snapped edge parameter on the border (as planarVertex and latticeVertex place it). A
-// collapsed edge is one point at every parameter: its vertices keep their lattice parameters,
-// so that the collapse is not taken for a bend.
-void domainPoint(const PatchRates& r, const EdgeFlags& collapsed, int i, int j, double out[2]) {
-  int k = 0;
-  const int e = boundaryEdge(r, i, j, &k);
-  out[0] = double(i) / r.nu;
-  out[1] = double(j) / r.nv;
-  if (e < 0 || collapsed[e]) return;
-  if (e == 0 || e == 2) out[0] = double(k) / r.edge[e];
-  if (e == 1 || e == 3) out[1] = double(k) / r.edge[e];
-}
-
-bool touchesBorder(const PatchRates& r, int cu, int cv) {
-  return cu == 0 || cv == 0 || cu == r.nu - 1 || cv == r.nv - 1;
-}
-
-// The coarse cell's triangle (00,10,11) or (00,11,01) holding domain point d, at its vertices'
-// domain positions; false if neither does.
-bool locateInCell(const PatchRates& coarse, const EdgeFlags& collapsed, int cu, int cv, const double d[2],
-                  CoarsePoint* c) {
-  const int row = coarse.nu + 1;
-  const int corner[4][2] = {{cu, cv}, {cu + 1, cv}, {cu + 1, cv + 1}, {cu, cv + 1}};
-  double p[4][2];
-  for (int k = 0; k < 4; ++k) domainPoint(coarse, collapsed, corner[k][0], corner[k][1], p[k]);
-  static constexpr int kTriangles[2][3] = {{0, 1, 2}, {0, 2, 3}};
-  for (const auto& t : kTriangles) {
-    const double area = orient(p[t[0]], p[t[1]], p[t[2]]);
-    if (area <= 0) continue;  // collapsed by snapping: covers nothing
-    const double w[3] = {orient(d, p[t[1]], p[t[2]]), orient(p[t[0]], d, p[t[2]]), orient(p[t[0]], p[t[1]], d)};
-    if (w[0] < 0 || w[1] < 0 || w[2] < 0) continue;
-    c->count = 0;
-    for (int a = 0; a < 3; ++a)
-      if (w[a] != 0) {
-        c->vertex[c->count] = corner[t[a]][1] * row + corner[t[a]][0];
-        c->weight[c->count] = float(w[a] / area);
-        ++c->count;
-      }
-    return true;
-  }
-  return false;
-}
-
-CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coarse,
-                                   const EdgeFlags* collapsed, int i, int j) {
-  // The parameters (i / nu, j / nv) on the coarse lattice, exactly (powers of two).
+  // Inside: the parameters (i / nu, j / nv) on the coarse lattice, exactly (powers of two).
   const float x = float(i) * float(coarse.nu) / float(fine.nu);
   const float y = float(j) * float(coarse.nv) / float(fine.nv);
   const int cu = std::min(int(x), coarse.nu - 1), cv = std::min(int(y), coarse.nv - 1);
-  CoarsePoint c;
-  if (collapsed && touchesBorder(coarse, cu, cv)) {
-    // A flat patch beside its border, where the coarse vertices may snap along their edge: the
-    // point is found in the coarse triangulation as it lies on the domain (levels.h). Snapping
-    // moves a vertex only along its edge, so the triangle holding the point lies in the cell's
-    // own border column or row, or in a corner cell.
-    const double d[2] = {double(i) / fine.nu, double(j) / fine.nv};
-    auto found = [&](int a, int b) { return locateInCell(coarse, *collapsed, a, b, d, &c); };
-    if (found(cu, cv)) return c;
-    if (cu == 0 || cu == coarse.nu - 1)
-      for (int b = 0; b < coarse.nv; ++b)
-        if (found(cu, b)) return c;
-    if (cv == 0 || cv == coarse.nv - 1)
-      for (int a = 0; a < coarse.nu; ++a)
-        if (found(a, cv)) return c;
-    for (int b : {0, coarse.nv - 1})
-      for (int a : {0, coarse.nu - 1})
-        if (found(a, b)) return c;
-    throw Error("lattice correspondence: fine vertex ({}, {}) lies in no coarse triangle", i, j);
-  }
   const float fu = x - float(cu), fv = y - float(cv);
   const int row = coarse.nu + 1;
   const int v00 = cv * row + cu, v10 = v00 + 1, v01 = v00 + row, v11 = v01 + 1;
@@ -285,8 +202,6 @@ CoarsePoint interiorCorrespondence(const PatchRates& fine, const PatchRates& coa
   if (c.count == 0) { c.count = 1; c.vertex[0] = v00; c.weight[0] = 1; }
   return c;
 }
-
-}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 // Lattices
@@ -441,17 +356,24 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
     cn.resize(coarseVertices);
     ct.resize(coarseVertices);
     evaluateLattice(patch, cr, cp.data(), cn.data(), ct.data());
-    const int crow = cr.nu + 1;
-    const int cornerVertex[4] = {0, cr.nu, cr.nv * crow + cr.nu, cr.nv * crow};
-    EdgeFlags collapsed;
-    for (int e = 0; e < 4; ++e)
-      collapsed[e] = cp[cornerVertex[kEdgeCorners[e][0]]] == cp[cornerVertex[kEdgeCorners[e][1]]];
-    const EdgeFlags* flatCollapsed = patch.flat() ? &collapsed : nullptr;
+    // A flat patch is the same plane region at every level: its interior vertices are their
+    // own corresponding points (the blend moves only border vertices, along their straight
+    // edges). Mapped onto the coarse lattice instead, they would fold where snapping collapses
+    // coarse cells, and a fanned triangle's 1 x 1 lattice squashes half of them onto an edge
+    // shared with the neighbour, a rounding away from overlapping it.
+    const bool flat = patch.flat();
     const int row = fr.nu + 1;
     for (int j = 0; j <= fr.nv; ++j)
       for (int i = 0; i <= fr.nu; ++i) {
-        const CoarsePoint c = correspondingPoint(patch, fr, cr, flatCollapsed, i, j);
         const int v = j * row + i;
+        int k;
+        if (flat && boundaryEdge(fr, i, j, &k) < 0) {
+          L->coarsePosition[v] = L->position[v];
+          L->coarseNormal[v] = L->normal[v];
+          L->coarseUv[v] = L->uv[v];
+          continue;
+        }
+        const CoarsePoint c = correspondingPoint(patch, fr, cr, i, j);
         L->coarsePosition[v] = c.evaluate(cp.data());
         L->coarseNormal[v] = unitOr(c.evaluate(cn.data()), L->normal[v]);
         L->coarseUv[v] = c.evaluate(ct.data());

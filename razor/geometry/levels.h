@@ -81,8 +81,8 @@ class LevelPatch {
   virtual CanonicalEdge canonicalEdge(int edge) const = 0;
   // Whether shading normals come from the lattice's own micro-geometry (displaced patches).
   virtual bool normalsFromLattice() const = 0;
-  // Whether every level of the patch lies in one plane (an undisplaced flat polygon): there a
-  // blend may map a fine vertex anywhere on the coarse lattice without leaving its surface.
+  // Whether every level of the patch lies in one plane and covers the same region of it (an
+  // undisplaced flat polygon): there no blend is needed inside the patch.
   virtual bool flat() const { return false; }
   virtual int material() const = 0;
 };
@@ -219,21 +219,14 @@ struct CoarsePoint {
 };
 
 // Where fine lattice vertex (i, j) at `fine` rates corresponds on the coarse lattice at
-// `coarse` rates. On the boundary: the edge's coarse lattice segment at the vertex's (snapped)
-// edge parameter, in the edge's canonical orientation. Inside: the coarse cell's triangle
-// (00,10,11) or (00,11,01) by the parametric diagonal, barycentric, so that each fine triangle
-// lies in one coarse triangle and the fully coarse blend IS the coarse lattice (pairs of levels
-// meet without a seam). Beside a border whose coarse vertices snap along the edge that map can
-// fold (a snapped cell collapses, and the fine vertices mapped into it cross on their way); on a
-// flat patch (LevelPatch::flat) it is replaced there by the one-to-one piecewise-linear map of
-// the parameter domain onto the coarse lattice, each coarse vertex at its domain position
-// (snapped edge parameters; a collapsed edge's vertices at their lattice parameters, as every
-// parameter is the same point), which stays on the coarse surface because that is one plane.
-// `flatCollapsed`: null unless the patch is flat; then which coarse edges have zero length (a
-// fanned triangle's fourth side).
-using EdgeFlags = std::array<bool, 4>;
+// `coarse` rates: the coarse cell's triangle (00,10,11) or (00,11,01) by the parametric
+// diagonal, barycentric, in the interior (so each fine triangle lies in one coarse triangle and
+// the fully coarse blend IS the coarse lattice: pairs of levels meet without a seam); on the
+// boundary, the edge's coarse lattice segment at the vertex's (snapped) edge parameter, in the
+// edge's canonical orientation. (makeLevelLattice keeps a flat patch's interior vertices as
+// their own corresponding points.)
 CoarsePoint correspondingPoint(const LevelPatch& patch, const PatchRates& fine,
-                               const PatchRates& coarse, const EdgeFlags* flatCollapsed, int i, int j);
+                               const PatchRates& coarse, int i, int j);
 
 // Which edge lattice vertex (i, j) lies on (-1: interior) and its index along that edge's own
 // lattice (the snapped index), as planarVertex decides it.
