@@ -980,9 +980,16 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
         };
         for (size_t k = 0; k < interior.size(); ++k) lineAt(interior[k], aimHolds(k));
         for (const Vec3f& t : corners) lineAt(t, false);
-        // From the chord's midpoint, with the scout's beam there; only where the chord is long
-        // enough for the midpoint to lie well inside (other rays' blends move the surface a little).
-        if (exit && exit->t - entry->t > 1e-2f * radius) {
+        // From the chord's midpoint, with the scout's beam there; only where the midpoint lies
+        // well inside (other rays' blends move the surface a little): as far from the planes of
+        // the entry and exit triangles as a perpendicular chord of 1e-2 radius would put it. (A
+        // long chord of a scout grazing a face, its line nearly in the face's plane, has its
+        // midpoint on that face: rays from there along the face may rightly cross nothing.)
+        auto cosine = [&](const SurfaceCrossing& c) {
+          const float len = length(c.normal);
+          return len > 0 ? std::abs(dot(c.normal, d)) / len : 0.f;
+        };
+        if (exit && 0.5f * (exit->t - entry->t) * std::min(cosine(*entry), cosine(*exit)) > 0.5e-2f * radius) {
           const float tp = 0.5f * (entry->t + exit->t);
           const Vec3f origin = scout.ray.origin + d * tp;
           // Rounded to float the midpoint may leave the shape (far from the origin the spacing
