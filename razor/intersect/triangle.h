@@ -7,6 +7,7 @@
 // triangle of a fan, so a ray through a shared edge or vertex hits exactly one triangle there.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 
 #include "razor/core/ray.h"
@@ -37,6 +38,36 @@ struct TriangleHit {
   float t;
   float b0, b1, b2;  // barycentric weights of v0, v1, v2
 };
+
+// Whether the ray's origin lies off the triangle's plane, on the side the ray leaves from, by
+// more than a point placed on the plane in float could (a ray spawned at a hit point is such a
+// point: it must not hit the triangle it left). Decided in double from the same float vertices,
+// origin and shear: for the rays whose float error bound on t cannot tell, which grows with the
+// vertices' spread over det and so rejects a sliver's true hits from close by (a 1e-2-thick
+// box's side face, 4e-3 away: a bound of 5e-3).
+inline bool originClearOfPlane(const WatertightRay& r, Vec3f v0, Vec3f v1, Vec3f v2) {
+  double a[3], e1[3], e2[3], d[3];
+  double scale = 0;
+  for (int k = 0; k < 3; ++k) {
+    a[k] = double(v0[k]) - double(r.origin[k]);  // exact: a difference of two floats
+    e1[k] = double(v1[k]) - double(v0[k]);
+    e2[k] = double(v2[k]) - double(v0[k]);
+    scale = std::max({scale, double(std::abs(v0[k])), double(std::abs(v1[k])), double(std::abs(v2[k])),
+                      double(std::abs(r.origin[k]))});
+  }
+  // The direction the sheared test traces: (sx, sy, 1) / sz in the (kx, ky, kz) axes.
+  d[r.kx] = double(r.sx) / r.sz;
+  d[r.ky] = double(r.sy) / r.sz;
+  d[r.kz] = 1.0 / r.sz;
+  const double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
+  const double nd = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
+  if (!(std::abs(nd) > 0)) return false;
+  const double t = (n[0] * a[0] + n[1] * a[1] + n[2] * a[2]) / nd;  // to the plane along the ray
+  // A point put on the plane in float is off it by a few half-ulps of the coordinates' scale in
+  // each axis: along the ray, that over the cosine.
+  const double placed = 4 * 0x1p-24 * scale * (std::abs(n[0]) + std::abs(n[1]) + std::abs(n[2])) / std::abs(nd);
+  return t > placed;
+}
 
 // Intersects the triangle (v0, v1, v2) within (tMin, tMax). Both sides count as hits;
 // degenerate (zero-area) triangles never hit.
@@ -99,7 +130,7 @@ inline bool intersectTriangle(const WatertightRay& r, Vec3f v0, Vec3f v1, Vec3f 
     const float deltaE = 2 * (gamma(2) * maxX * maxY + deltaY * maxX + deltaX * maxY);
     const float maxE = maxComponent(abs(Vec3f(u, v, w)));
     const float deltaT = 3 * (gamma(3) * maxE * maxZ + deltaE * maxZ + deltaZ * maxE) * std::abs(inv);
-    if (!(t > deltaT)) return false;
+    if (!(t > deltaT) && !originClearOfPlane(r, v0, v1, v2)) return false;
   }
   hit->t = t;
   hit->b0 = u * inv;

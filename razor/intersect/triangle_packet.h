@@ -94,7 +94,7 @@ template <int W>
   const I outOfRange = L::select(det < 0.f, (tScaled >= tMin * det) | (tScaled < tMax * det),
                                  (tScaled <= tMin * det) | (tScaled > tMax * det));
   Mask candidates = active & ~onEdge & ~L::mask(outside | badDet | outOfRange);
-  Mask hits = 0;
+  Mask hits = 0, unsure = 0;
   if (candidates) {
     const F inv = 1.f / det;
     const F t = tScaled * inv;
@@ -112,7 +112,10 @@ template <int W>
     // As the scalar test: the bound only for triangles the origin may lie on.
     const F nearest = L::min(az, L::min(bz, cz));
     const I ahead = (nearest > deltaZ) & (t > 0.f);
-    hits = candidates & L::mask((ahead | (t > deltaT)) & (t > tMin) & (t <= tMax));
+    const I inRange = (t > tMin) & (t <= tMax);
+    hits = candidates & L::mask((ahead | (t > deltaT)) & inRange);
+    // Lanes the bound cannot tell go to the scalar test (its double-precision look at the plane).
+    unsure = candidates & ~hits & L::mask(inRange);
     if (hits) {
       const I take = L::fromMask(hits);
       *tOut = L::select(take, t, *tOut);
@@ -121,7 +124,7 @@ template <int W>
       *b2 = L::select(take, w * inv, *b2);
     }
   }
-  for (Mask m = onEdge; m; m &= m - 1) {
+  for (Mask m = onEdge | unsure; m; m &= m - 1) {
     const int i = std::countr_zero(m);
     auto vertex = [&](const F* p) { return Vec3f(p[0][i], p[1][i], p[2][i]); };
     TriangleHit h;

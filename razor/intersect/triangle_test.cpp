@@ -205,4 +205,79 @@ TEST(WatertightTriangle, GrazingCrossingsFarFromTheOriginAreKept) {
   EXPECT_EQ(packetWrong, 0) << "of " << rays << " lines under the ridge did not cross it twice";
 }
 
+// The float error bound on t (pbrt-v4 6.8.4) grows with the vertices' spread in depth over det,
+// so it rejected true hits on slivers seen almost edge-on from close by: the verifier's sweep at
+// 1e6 rays found a ray from inside a 1e-2-thick box with no way out through its side face (this
+// micro-triangle, 0.0041 ahead, bound 0.0050). Where the bound cannot tell, the plane is looked
+// at in double. Scalar and packet tests alike.
+TEST(WatertightTriangle, ASliverSeenAlmostEdgeOnFromCloseByIsHit) {
+  const Tri sliver{{-0x1.4032bep-1f, -0x1.447b28p+0f, 0x1.8d06fap-5f},
+                   {0x1.3403dap-2f, -0x1.e2bf54p-1f, -0x1.259722p-3f},
+                   {0x1.365402p-2f, -0x1.e31b8cp-1f, -0x1.11b11ap-3f}};
+  const Ray ray{{0x1.3147f4p-3f, -0x1.fe32b4p-1f, -0x1.bcca52p-4f}, {0x1.78d7b4p-1f, 0x1.f89e54p-4f, 0x1.54d0aap-1f}};
+  WatertightRay w(ray);
+  TriangleHit h;
+  ASSERT_TRUE(intersectTriangle(w, sliver.a, sliver.b, sliver.c, 0, kInfinity, &h));
+  EXPECT_NEAR(h.t, 0.0040766, 1e-6);
+  constexpr int W = 8;
+  using L = Lanes<W>;
+  WatertightRays<W> packet;
+  for (int k = 0; k < W; ++k) packet.set(k, w);
+  typename L::F p[3][3];
+  for (int a = 0; a < 3; ++a)
+    for (int k = 0; k < W; ++k) p[0][a][k] = sliver.a[a], p[1][a][k] = sliver.b[a], p[2][a][k] = sliver.c[a];
+  const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
+  typename L::F tOut{}, b0{}, b1{}, b2{}, tMin{}, tMax{};
+  for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
+  const typename L::Mask all = (1u << W) - 1;
+  EXPECT_EQ(intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, &tOut, &b0, &b1, &b2), all);
+  EXPECT_EQ(tOut[3], h.t);
+}
+
+// The guard beside it: slivers 2 long and 2^-7 high in random frames, met at 1 degree from their
+// plane from 1e-4 in front (hit), and left from a point put on them in float (never hit).
+TEST(WatertightTriangle, SliversAreHitFromInFrontAndNeverByRaysLeavingThem) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0, 1);
+  constexpr int W = 8;
+  using L = Lanes<W>;
+  int missed = 0, selfHits = 0, packetDisagrees = 0, trials = 0;
+  for (int i = 0; i < 2000; ++i) {
+    // A random frame (Gram-Schmidt of random vectors) and place, so no axis lines up.
+    auto randomUnit = [&] { return normalize(Vec3f(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f)); };
+    const Vec3f x = randomUnit(), yRaw = randomUnit();
+    const Vec3f y = normalize(yRaw - x * dot(yRaw, x)), z = cross(x, y);
+    const Vec3f centre(u(rng), u(rng), u(rng));
+    auto at = [&](float a, float b, float c) { return centre + x * a + y * b + z * c; };
+    const float h = 0x1p-7f;
+    const Tri sliver{at(-1, 0, 0), at(1, 0, 0), at(1, h, 0)};
+    // Aimed at an interior point, from 1e-4 in front of the plane (far beyond float rounding).
+    const float s = -0.6f + 1.4f * u(rng);
+    const Vec3f target = at(s, 0.5f * h * (s + 1) * (0.2f + 0.6f * u(rng)), 0);
+    const Vec3f d = normalize(x * 0.9998f + z * -0.02f);
+    Ray in{target - d * (1e-4f / 0.02f), d};
+    // And a ray leaving the sliver from that point as a hit there would give it, rounded to float.
+    Ray out{target, normalize(x * 0.9998f + z * 0.02f)};
+    for (const Ray* r : {&in, &out}) {
+      const bool hit = countHits({sliver}, *r) == 1;
+      (r == &in ? missed : selfHits) += r == &in ? !hit : hit;
+      WatertightRays<W> packet;
+      for (int k = 0; k < W; ++k) packet.set(k, WatertightRay(*r));
+      typename L::F p[3][3];
+      for (int a = 0; a < 3; ++a)
+        for (int k = 0; k < W; ++k) p[0][a][k] = sliver.a[a], p[1][a][k] = sliver.b[a], p[2][a][k] = sliver.c[a];
+      const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
+      typename L::F tOut{}, b0{}, b1{}, b2{}, tMin{}, tMax{};
+      for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
+      const typename L::Mask all = (1u << W) - 1;
+      const typename L::Mask lanes = intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, &tOut, &b0, &b1, &b2);
+      packetDisagrees += lanes != (hit ? all : 0);
+    }
+    ++trials;
+  }
+  EXPECT_EQ(missed, 0) << "of " << trials << " rays from 1e-4 in front of a sliver missed it";
+  EXPECT_EQ(selfHits, 0) << "of " << trials << " rays leaving a sliver hit it";
+  EXPECT_EQ(packetDisagrees, 0);
+}
+
 }  // namespace razor
