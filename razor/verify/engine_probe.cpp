@@ -896,9 +896,20 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
       return n;
     };
     constexpr int kChunk = 16;
-    for (int chunk = 0; chunk < maxBundles && shotInBand() < uint64_t(raysHere); chunk += kChunk) {
+    // Chunks of at most kChunk bundles: the estimate first, then as many as the rays still
+    // missing need at the rate the band's bundles have yielded so far.
+    auto nextChunk = [&](int done, uint64_t shot) {
+      if (done == 0) return std::min(bundles, kChunk);
+      const double perBundle = std::max(1.0, double(shot) / done);
+      const int want = int(std::ceil(double(uint64_t(raysHere) - shot) / perBundle));
+      return std::clamp(want, 1, kChunk);
+    };
+    for (int chunk = 0, size = 0; chunk < maxBundles; chunk += size) {
+    const uint64_t shotSoFar = shotInBand();
+    if (shotSoFar >= uint64_t(raysHere)) break;
+    size = std::min(nextChunk(chunk, shotSoFar), maxBundles - chunk);
     const EngineProbe& probe = *probePtr;
-    tbb::parallel_for(chunk, std::min(maxBundles, chunk + kChunk), [&](int b) {
+    tbb::parallel_for(chunk, chunk + size, [&](int b) {
       Rng u(ex.seed, uint64_t(level) << 40 | uint64_t(b));
       // The level at the aim: within the band's pair, a tenth of them right at its ends (the
       // windows' boundaries).
