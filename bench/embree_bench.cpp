@@ -78,7 +78,7 @@ RaySet makeRays(const BenchScene& b, const EmbreeEngine& engine) {
             s.tMin = 0;
             s.tMax = 1 - 1e-4f;
             set.shadow.push_back(s);
-            set.shadowDiffs.push_back(areaLightDifferential(RayScale(ray, diff).at(hit.t), light.edge0, light.edge1));
+            set.shadowDiffs.push_back(areaLightDifferential(BeamWidth(ray, diff).at(hit.t), light.edge0, light.edge1));
           }
         }
   return set;
