@@ -299,11 +299,17 @@ T* allocateArray(LatticeArena* arena, size_t n, size_t* bytes) {
 }
 
 // Evaluates every vertex of the lattice at `rates` into the three arrays.
-void evaluateLattice(const LevelPatch& patch, const PatchRates& rates, Vec3f* p, Vec3f* n, Vec2f* t) {
+// `borderOnly`: the border vertices alone (the interior left as it was), for a lattice whose
+// normals are not its own micro-geometry's.
+void evaluateLattice(const LevelPatch& patch, const PatchRates& rates, Vec3f* p, Vec3f* n, Vec2f* t,
+                     bool borderOnly = false) {
   const int row = rates.nu + 1;
-  for (int j = 0; j <= rates.nv; ++j)
-    for (int i = 0; i <= rates.nu; ++i)
+  for (int j = 0; j <= rates.nv; ++j) {
+    const bool borderRow = j == 0 || j == rates.nv;
+    const int step = borderOnly && !borderRow ? std::max(rates.nu, 1) : 1;
+    for (int i = 0; i <= rates.nu; i += step)
       patch.vertex(rates, i, j, &p[j * row + i], &n[j * row + i], &t[j * row + i]);
+  }
   if (patch.normalsFromLattice()) latticeNormalsFromPositions(rates.nu, rates.nv, p, n);
 }
 
@@ -355,13 +361,14 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
     cp.resize(coarseVertices);
     cn.resize(coarseVertices);
     ct.resize(coarseVertices);
-    evaluateLattice(patch, cr, cp.data(), cn.data(), ct.data());
     // A flat patch is the same plane region at every level: its interior vertices are their
     // own corresponding points (the blend moves only border vertices, along their straight
-    // edges). Mapped onto the coarse lattice instead, they would fold where snapping collapses
-    // coarse cells, and a fanned triangle's 1 x 1 lattice squashes half of them onto an edge
-    // shared with the neighbour, a rounding away from overlapping it.
+    // edges), so only the coarse border is needed. Mapped onto the coarse lattice instead, they
+    // would fold where snapping collapses coarse cells, and a fanned triangle's 1 x 1 lattice
+    // squashes half of them onto an edge shared with the neighbour, a rounding away from
+    // overlapping it.
     const bool flat = patch.flat();
+    evaluateLattice(patch, cr, cp.data(), cn.data(), ct.data(), flat && !patch.normalsFromLattice());
     const int row = fr.nu + 1;
     for (int j = 0; j <= fr.nv; ++j)
       for (int i = 0; i <= fr.nu; ++i) {

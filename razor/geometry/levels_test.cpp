@@ -227,14 +227,12 @@ TEST(Levels, BlendsOfFlatPatchesNeverFold) {
   double worst = 0;
   for (size_t p = 0; p < source.size(); ++p)
     source.visit(p, [&](const LevelPatch& patch) {
-      const Vec3f* face = nullptr;
-      Vec3f normal;
+      Vec3f normal(0.f);  // the face's, from the first lattice
       for (int l = 1; l < levels.count; ++l) {
         const LevelLattice* L = makeLevelLattice(patch, levels, l, &arena);
         const PatchRates& c = L->coarseRates;
         snappedPairs += c.edge[1] < c.nv || c.edge[3] < c.nv || c.edge[0] < c.nu || c.edge[2] < c.nu;
-        if (!face) {
-          face = L->position;
+        if (normal == Vec3f(0.f)) {
           normal = normalize(cross(L->position[L->rates.nu] - L->position[0],
                                    L->position[L->vertexCount() - 1] - L->position[0]));
         }

@@ -33,6 +33,21 @@ int countHits(const std::vector<Tri>& tris, const Ray& ray) {
   return hits;
 }
 
+// The packet test of one triangle, the same in every lane, for every lane of `packet` within
+// (0, infinity): the lanes that hit, and their t in *tOut.
+template <int W>
+typename Lanes<W>::Mask packetHits(const WatertightRays<W>& packet, const Tri& tri, typename Lanes<W>::F* tOut) {
+  using L = Lanes<W>;
+  typename L::F p[3][3];
+  for (int a = 0; a < 3; ++a)
+    for (int k = 0; k < W; ++k) p[0][a][k] = tri.a[a], p[1][a][k] = tri.b[a], p[2][a][k] = tri.c[a];
+  const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
+  typename L::F b0{}, b1{}, b2{}, tMin{}, tMax{};
+  for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
+  const typename L::Mask all = (1u << W) - 1;
+  return intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, tOut, &b0, &b1, &b2);
+}
+
 }  // namespace
 
 TEST(WatertightTriangle, HitsInteriorWithCorrectBarycentrics) {
@@ -187,19 +202,13 @@ TEST(WatertightTriangle, GrazingCrossingsFarFromTheOriginAreKept) {
       scalarWrong += countHits(ridge, r) != 2;
       ++rays;
     }
-    int packetHits[W] = {};
+    int hitsPerLane[W] = {};
     for (const Tri& t : ridge) {
-      typename L::F p[3][3];
-      for (int a = 0; a < 3; ++a)
-        for (int k = 0; k < W; ++k) p[0][a][k] = t.a[a], p[1][a][k] = t.b[a], p[2][a][k] = t.c[a];
-      const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
-      typename L::F tOut{}, b0{}, b1{}, b2{}, tMin{}, tMax{};
-      for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
-      const typename L::Mask all = (1u << W) - 1;
-      const typename L::Mask hit = intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, &tOut, &b0, &b1, &b2);
-      for (int k = 0; k < W; ++k) packetHits[k] += (hit >> k) & 1;
+      typename L::F tOut{};
+      const typename L::Mask hit = packetHits<W>(packet, t, &tOut);
+      for (int k = 0; k < W; ++k) hitsPerLane[k] += (hit >> k) & 1;
     }
-    for (int k = 0; k < W; ++k) packetWrong += packetHits[k] != 2;
+    for (int k = 0; k < W; ++k) packetWrong += hitsPerLane[k] != 2;
   }
   EXPECT_EQ(scalarWrong, 0) << "of " << rays << " lines under the ridge did not cross it twice";
   EXPECT_EQ(packetWrong, 0) << "of " << rays << " lines under the ridge did not cross it twice";
@@ -223,14 +232,8 @@ TEST(WatertightTriangle, ASliverSeenAlmostEdgeOnFromCloseByIsHit) {
   using L = Lanes<W>;
   WatertightRays<W> packet;
   for (int k = 0; k < W; ++k) packet.set(k, w);
-  typename L::F p[3][3];
-  for (int a = 0; a < 3; ++a)
-    for (int k = 0; k < W; ++k) p[0][a][k] = sliver.a[a], p[1][a][k] = sliver.b[a], p[2][a][k] = sliver.c[a];
-  const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
-  typename L::F tOut{}, b0{}, b1{}, b2{}, tMin{}, tMax{};
-  for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
-  const typename L::Mask all = (1u << W) - 1;
-  EXPECT_EQ(intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, &tOut, &b0, &b1, &b2), all);
+  typename L::F tOut{};
+  EXPECT_EQ(packetHits<W>(packet, sliver, &tOut), typename L::Mask((1u << W) - 1));
   EXPECT_EQ(tOut[3], h.t);
 }
 
@@ -263,15 +266,9 @@ TEST(WatertightTriangle, SliversAreHitFromInFrontAndNeverByRaysLeavingThem) {
       (r == &in ? missed : selfHits) += r == &in ? !hit : hit;
       WatertightRays<W> packet;
       for (int k = 0; k < W; ++k) packet.set(k, WatertightRay(*r));
-      typename L::F p[3][3];
-      for (int a = 0; a < 3; ++a)
-        for (int k = 0; k < W; ++k) p[0][a][k] = sliver.a[a], p[1][a][k] = sliver.b[a], p[2][a][k] = sliver.c[a];
-      const ShearedVertex<W> s0 = shear(packet, p[0]), s1 = shear(packet, p[1]), s2 = shear(packet, p[2]);
-      typename L::F tOut{}, b0{}, b1{}, b2{}, tMin{}, tMax{};
-      for (int k = 0; k < W; ++k) tMin[k] = 0, tMax[k] = kInfinity;
+      typename L::F tOut{};
       const typename L::Mask all = (1u << W) - 1;
-      const typename L::Mask lanes = intersectTriangles<W>(packet, p[0], p[1], p[2], s0, s1, s2, tMin, tMax, all, &tOut, &b0, &b1, &b2);
-      packetDisagrees += lanes != (hit ? all : 0);
+      packetDisagrees += packetHits<W>(packet, sliver, &tOut) != (hit ? all : 0);
     }
     ++trials;
   }
