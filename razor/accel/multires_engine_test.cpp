@@ -281,6 +281,50 @@ TEST(MultiresEngine, SegmentsKeepTheLevelPairOfEveryPointInside) {
   EXPECT_GT(multi, 500);
 }
 
+TEST(MultiresEngine, ARayFromTMinSeesWhatTheWholeRaySeesBeyondIt) {
+  // tMin only clips a ray: where the ray starts inside a window's overlap past its segment's
+  // end, that window's pair still holds (the line from the origin is inside the earlier pair's
+  // blend there, and leaves through it). Rays with the crossing that window met beyond its
+  // segment must find it again from a start between the segment's end and the crossing.
+  Mesh cage = cubeCage(3, true, 0.2f, 7);
+  cage.scheme = SubdivisionScheme::CatmullClark;
+  const Scene scene = sceneOf(cage, Transform::rotate(31, {1, -2, 3}));
+  MultiresEngine engine;
+  MultiresSettings settings;
+  settings.micropolygonPixels = 1;
+  engine.build(scene, settings);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<float> unit(0, 1);
+  int checked = 0;
+  for (int r = 0; r < 20000 && checked < 200; ++r) {
+    Ray ray;
+    ray.origin = randomDirection(rng) * 4;
+    ray.direction = normalize(randomDirection(rng) * 0.8f - ray.origin);
+    RayDifferential diff;  // a pinhole whose levels change inside the shape
+    Vec3f u, v;
+    coordinateSystem(ray.direction, &u, &v);
+    const float k = std::exp2(-1 - 6 * unit(rng));
+    diff.dDirectionX = u * k;
+    diff.dDirectionY = v * k;
+    std::vector<SurfaceCrossing> all;
+    engine.crossings(ray, diff, &all);
+    std::sort(all.begin(), all.end(), [](const SurfaceCrossing& a, const SurfaceCrossing& b) { return a.t < b.t; });
+    for (const SurfaceCrossing& c : all) {
+      if (!(c.t > c.segmentT1)) continue;  // met in its window's overlap past the segment
+      Ray clipped = ray;
+      clipped.tMin = 0.5f * (c.segmentT1 + c.t);
+      const SurfaceCrossing* next = nullptr;
+      for (const SurfaceCrossing& x : all)
+        if (x.t > clipped.tMin) { next = &x; break; }
+      SurfaceHit hit;
+      ASSERT_TRUE(engine.intersect(clipped, diff, &hit)) << r;
+      EXPECT_NEAR(hit.t, next->t, 1e-6f * next->t) << r;
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 50);
+}
+
 TEST(MultiresEngine, BadRaysMissQuietly) {
   Scene scene = sceneOf(cubeCage(2, false, 0.1f, 1), Transform());
   MultiresEngine engine;

@@ -79,14 +79,17 @@ struct MultiresEngine::Query {
     // widened window and the closest one wins, so the overlap cannot add a wrong hit in front
     // of a right one by more than the window's width; it only closes the seam between pairs.
     const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
-    n = segmentsInScene(e, fixedLevel, overlap);
+    const int all = segmentsInScene(e, fixedLevel, overlap);
     auto widening = [&](float t) { return overlap > 0 ? overlap * lod.apexDistance(t) : 0.f; };
-    for (int k = 0; k < n; ++k) {
-      lo[k] = k > 0 ? segs[k].t0 - widening(segs[k].t0) : segs[k].t0;
-      hi[k] = k + 1 < n ? segs[k].t1 + widening(segs[k].t1) : segs[k].t1;
-      lo[k] = std::max(lo[k], ray.tMin);
-      hi[k] = std::min(hi[k], ray.tMax);
-      levelOf[k] = segs[k].fine;
+    for (int k = 0; k < all; ++k) {
+      float a = k > 0 ? segs[k].t0 - widening(segs[k].t0) : segs[k].t0;
+      float b = k + 1 < all ? segs[k].t1 + widening(segs[k].t1) : segs[k].t1;
+      a = std::max(a, ray.tMin);
+      b = std::min(b, ray.tMax);
+      // A segment before tMin is kept only where its window reaches past tMin (segmentsInScene).
+      if (!(b > a) && n == 0 && k + 1 < all) continue;
+      segs[n] = segs[k], lo[n] = a, hi[n] = b, levelOf[n] = segs[k].fine;
+      ++n;
     }
     std::fill(mailbox, mailbox + kMailboxSize, ~uint64_t(0));
     best->t = ray.tMax;
@@ -97,17 +100,29 @@ struct MultiresEngine::Query {
   // outside which nothing can be hit). The span is the box's interval [e0, e1] widened so that
   // every segment whose window (widened by `overlap`) reaches into it is kept: the same
   // segments there, so the same hits. Returns their count.
+  // A ray is the half-line from its origin, and tMin only clips it: a ray from tMin > 0 keeps
+  // the segment it starts in and the one before it where that one's window reaches past tMin,
+  // so it sees beyond tMin exactly what the whole ray sees (a ray from inside a shape, started
+  // in the overlap where the line there is inside the earlier pair's blend, finds its way out
+  // through that blend as the line does). Nothing lies before the origin.
   // Rays whose beam has a width at its origin widen by a part of apexDistance, which may grow
-  // without bound backwards along the ray (towards the beam's narrowest point): their span keeps
-  // the ray's own start. Forwards apexDistance grows by at most 1 per unit t, so a segment that
-  // starts beyond e1 + overlap apexDistance(e1) / (1 - overlap) has a window beyond e1.
+  // without bound backwards along the ray (towards the beam's narrowest point): their span
+  // reaches back from a start s > 0 by overlap apexDistance(s) / (1 - overlap), not before the
+  // origin. Forwards apexDistance grows by at most 1 per unit t, so a segment that starts beyond
+  // e1 + overlap apexDistance(e1) / (1 - overlap) has a window beyond e1.
   int segmentsInScene(const MultiresEngine& e, int fixedLevel, float overlap) {
     Ray span = ray;
     float e0, e1;
     if (!intersectBox(e.tree_.bounds(), ray, invDir, ray.tMax, &e0, &e1)) return 0;
     constexpr float kRounding = 1e-5f;
     const bool pinhole = lod.ax == Vec3f(0.f) && lod.ay == Vec3f(0.f);
-    if (e0 > 0 && pinhole) span.tMin = std::max(ray.tMin, e0 / (1 + overlap) * (1 - kRounding));
+    const float start = std::max(ray.tMin, e0);  // where the ray can first meet the scene
+    if (start > 0 && pinhole) {
+      span.tMin = start / (1 + overlap) * (1 - kRounding);
+    } else if (ray.tMin > 0 && overlap > 0) {
+      const float back = overlap * lod.apexDistance(ray.tMin) / (1 - overlap) * (1 + kRounding);
+      span.tMin = std::max(0.f, ray.tMin - (std::isfinite(back) ? back : ray.tMin));
+    }
     if (e1 > 0 && overlap < 1) {
       const float reach = pinhole ? e1 / (1 - overlap) : e1 + overlap * lod.apexDistance(e1) / (1 - overlap);
       if (reach >= e1) span.tMax = std::min(ray.tMax, reach * (1 + kRounding));

@@ -245,6 +245,15 @@ RayCounts judge(const Shot& s, const Answer& a) {
 
 int levelOf(const SurfaceCrossing& x) { return x.level; }
 
+// o + t d computed in double and rounded to float, each coordinate a float the optimizer must
+// keep: under -fexcess-precision=fast (the GNU dialects' default) GCC 12 at -O3 reused the
+// unrounded doubles where the floats were widened again (q - p in placeOnItsLine came out as if
+// q were exact: the line from q missed p by 6e-3 at 1.5e5).
+Vec3f pointAlong(Vec3f o, Vec3f d, double t) {
+  volatile float x = float(double(o.x) + t * d.x), y = float(double(o.y) + t * d.y), z = float(double(o.z) + t * d.z);
+  return Vec3f(x, y, z);
+}
+
 // Double hits within each window: a cluster of crossings at the same t (each window's own)
 // whose senses add up to 2 or more in magnitude. The whole cluster counts, in any order: a ray
 // through a vertex where the surface folds (a strongly non-planar cell) crosses three sheets
@@ -484,6 +493,10 @@ struct Placement {
   // NoLine: the ray's beam comes from no pinhole behind it; judged as it is.
   enum Kind { Inside, Elsewhere, NotPlaced, LineNotClosed, NoLine } kind = NotPlaced;
   std::string why;
+  // The direction from the line's start q through the ray's origin p: q is a float point, off
+  // the exact line through p by up to a spacing (1/64 at 1.5e5), so the ray judged is the one
+  // along the line q -> p (the given direction turned by up to spacing / |q - p|).
+  Vec3f direction;
 };
 
 Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDifferential& diff, int orientation) {
@@ -494,18 +507,24 @@ Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDiff
     out.kind = Placement::NoLine;
     return out;
   }
-  const Vec3f d = ray.direction;
+  out.direction = ray.direction;
   // Back out of the scene's bounds (and at least t_p, so the floor below holds up to p).
   const Bounds3f box = probe.bounds();
   const float reach = length(box.diagonal()) + length(ray.origin - (box.lower + box.upper) * 0.5f);
   const float back = std::max(tp, reach);
-  const Vec3f q(float(double(ray.origin.x) - double(back) * d.x), float(double(ray.origin.y) - double(back) * d.y),
-                float(double(ray.origin.z) - double(back) * d.z));
+  const Vec3f q = pointAlong(ray.origin, ray.direction, -double(back));
+  // The line from q through p (the float difference of two floats is exact in double), so that
+  // it passes p to the rounding of its direction, not to q's.
+  const double qp[3] = {double(ray.origin.x) - q.x, double(ray.origin.y) - q.y, double(ray.origin.z) - q.z};
+  const double qpLength = std::sqrt(qp[0] * qp[0] + qp[1] * qp[1] + qp[2] * qp[2]);
+  const Vec3f d(float(qp[0] / qpLength), float(qp[1] / qpLength), float(qp[2] / qpLength));
+  const float at = float(qpLength);  // p along the line
+  out.direction = d;
   RayDifferential same;
   same.dDirectionX = diff.dDirectionX;
   same.dDirectionY = diff.dDirectionY;
-  same.dOriginX = diff.dDirectionX * (tp - back);  // the apex t_p behind p
-  same.dOriginY = diff.dDirectionY * (tp - back);
+  same.dOriginX = diff.dDirectionX * (tp - at);  // the apex t_p behind p
+  same.dOriginY = diff.dDirectionY * (tp - at);
   same.originScale = std::min(length(diff.dOriginX), length(diff.dOriginY));  // the scale at p, behind it
   const std::vector<SurfaceCrossing> x = probe.crossings(Ray{q, d}, same);
   const std::vector<int> sense = sensesOf(x, d, orientation);
@@ -515,21 +534,21 @@ Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDiff
     debugCrossings("the line from the beam's apex", x, sense);
     return out;
   }
-  // p on the line: `back` from q, up to q's rounding off it; a crossing that close leaves p's side open.
+  // p on the line at `at` from q; a crossing that close leaves p's side open.
   const float spacing = maxComponent(abs(q)) * 0x1p-23f;
   int depth = 0;
   for (const Seen& e : seen) {
     const SurfaceCrossing& c = x[e.index];
     const float t = c.t;
-    // q rounds off the exact line by at most sqrt(3)/2 spacings, so the line passes p that far
-    // off, which moves a crossing along it by that over the cosine to the surface.
+    // The crossings' own rounding at q's scale, over the cosine to the surface (the line passes
+    // p to its direction's rounding only).
     const float n = length(c.normal), cosine = n > 0 ? std::abs(dot(c.normal, d)) / n : 0.f;
-    const float margin = 1.5f * spacing / std::max(cosine, 0.05f) + 1e-5f * back + tRounding(c, d);
-    if (std::abs(t - back) <= margin) {
+    const float margin = 1.5f * spacing / std::max(cosine, 0.05f) + 1e-5f * at + tRounding(c, d);
+    if (std::abs(t - at) <= margin) {
       out.why = "the origin lies within the float line's rounding of the surface";
       return out;
     }
-    if (t < back) depth += e.sense;
+    if (t < at) depth += e.sense;
   }
   out.kind = depth == 1 ? Placement::Inside : Placement::Elsewhere;
   out.why = depth == 0 ? "the origin lies outside the blend this ray sees (the line of its beam)"
@@ -540,10 +559,12 @@ Placement placeOnItsLine(const EngineProbe& probe, const Ray& ray, const RayDiff
 // The shot of a ray from an origin meant to lie at `depth`, where its own blend puts it there
 // (placeOnItsLine, for depth 1): none where the origin lies elsewhere for that blend (counted as
 // not placed, with the reason); a winding error where the line of its blend is itself not closed.
-bool insideRay(const EngineProbe& probe, const Ray& ray, const RayDifferential& diff, int depth, int emptyLevel,
+bool insideRay(const EngineProbe& probe, const Ray& given, const RayDifferential& diff, int depth, int emptyLevel,
                const LineCheckOptions& o, LevelCounts* counts, Shot* shot) {
+  Ray ray = given;
   if (depth == 1) {
     const Placement where = placeOnItsLine(probe, ray, diff, o.orientation);
+    ray.direction = where.direction;  // along the line that placed it
     if (where.kind == Placement::LineNotClosed) {
       *shot = Shot{};
       shot->ray = ray;
@@ -616,12 +637,12 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   if (first + 1 >= seen.size()) first = 0;
   const float tA = x[seen[first].index].t, tB = x[seen[first + 1].index].t;
   const float tMid = 0.5f * (tA + tB);
-  // The ray from tMin = t has the line's windows of the segments that end after t (the one
-  // holding t starts there): a window of an earlier segment, reaching past t by its overlap, is
-  // not among them.
+  // The ray from tMin = t has the line's windows that reach past t, clipped there (an earlier
+  // segment's among them where its overlap does: tMin only clips a ray), so the line's
+  // crossings beyond t.
   auto nextAfter = [&](float t) -> const SurfaceCrossing* {
     for (const SurfaceCrossing& c : x)
-      if (c.t > t && c.segmentT1 > t) return &c;
+      if (c.t > t) return &c;
     return nullptr;
   };
   if (!(tMid > tA && tMid < tB) || sameT(tA, tB)) {
@@ -643,8 +664,7 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   // (b) A ray whose origin is the midpoint itself, rounded to float, with the line's beam there
   // (its differentials shifted so that every point sees the same scale, so the same blend).
   const Vec3f o0 = line.ray.origin, d = line.ray.direction;
-  const Vec3f p(float(double(o0.x) + double(tMid) * d.x), float(double(o0.y) + double(tMid) * d.y),
-                float(double(o0.z) + double(tMid) * d.z));
+  const Vec3f p = pointAlong(o0, d, tMid);
   const double tp = (double(p.x) - o0.x) * d.x + (double(p.y) - o0.y) * d.y + (double(p.z) - o0.z) * d.z;
   // The chord must leave room for the origin's rounding and the ulps by which this ray's blend
   // may differ from the line's.
@@ -975,7 +995,9 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
           }
           return true;
         };
-        auto lineAt = [&](Vec3f target, bool mustCross) {
+        // Lines from the scout's origin through the triangle's vertices and edges: convergent
+        // rays meeting where micro-triangles meet.
+        auto lineAt = [&](Vec3f target) {
           const Vec3f dir = target - scout.ray.origin;
           if (!(length(dir) > 0)) return;
           LineRay line;
@@ -986,11 +1008,26 @@ WatertightReport runWatertightExperiment(const Scene& scene, const WatertightExp
           line.diff.dDirectionX = du * length(scout.diff.dDirectionX);
           line.diff.dDirectionY = dv * length(scout.diff.dDirectionY);
           line.targetLevel = lambda;
-          line.mustCross = mustCross && std::abs(dot(n, line.ray.direction)) > 0.2f;
           lines.push_back(line);
         };
-        for (size_t k = 0; k < interior.size(); ++k) lineAt(interior[k], aimHolds(k));
-        for (const Vec3f& t : corners) lineAt(t, false);
+        // Lines through the triangle's interior that must cross it: parallel to the scout, from
+        // the origin's foot on the scout's plane through the aim, with the scout's beam. Each
+        // vertex projects onto them where it projects onto the scout, so they see the triangle
+        // blended exactly as the scout saw it. (A line from the scout's origin sees its own
+        // blend: a coarse beam moves the triangle by more than the aim's margin, and near a
+        // silhouette (a cube's sharp corner) that line rightly crosses nothing.) The aim must lie
+        // within the window where the scout crossed the triangle: a steep triangle entered in a
+        // window's overlap may reach beyond it, where the line sees the next pair's blend (which
+        // it may pass by).
+        auto parallelLineAt = [&](Vec3f target, bool mustCross) {
+          LineRay line = scout;
+          const float along = dot(target - scout.ray.origin, d);
+          line.ray.origin = target - d * along;
+          line.mustCross = mustCross && std::abs(dot(n, d)) > 0.2f && along > entry->windowLo && along < entry->windowHi;
+          lines.push_back(line);
+        };
+        for (size_t k = 0; k < interior.size(); ++k) parallelLineAt(interior[k], aimHolds(k));
+        for (const Vec3f& t : corners) lineAt(t);
         // From the chord's midpoint, with the scout's beam there; only where the midpoint lies
         // well inside (other rays' blends move the surface a little): as far from the planes of
         // the entry and exit triangles as a perpendicular chord of 1e-2 radius would put it. (A
