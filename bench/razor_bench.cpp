@@ -5,6 +5,7 @@
 #include <random>
 
 #include "razor/geometry/planar.h"
+#include "razor/intersect/grid_intersect.h"
 #include "razor/intersect/triangle.h"
 #include "razor/render/renderer.h"
 #include "razor/scene/generators.h"
@@ -73,7 +74,7 @@ static void BM_GridIntersect(benchmark::State& state) {
   for (auto _ : state) {
     const Ray& r = rays[i++ & 1023];
     GridHit h;
-    hits += store.intersect(0, r, WatertightRay(r), reciprocal(r.direction), &h);
+    hits += intersectGrid(store, 0, r, WatertightRay(r), reciprocal(r.direction), &h);
   }
   benchmark::DoNotOptimize(hits);
   state.SetItemsProcessed(state.iterations());

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "razor/accel/multires_engine.h"
+#include "razor/intersect/box.h"
 #include "razor/render/camera.h"
 #include "razor/scene/generators.h"
 

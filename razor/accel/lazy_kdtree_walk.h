@@ -6,6 +6,7 @@
 #pragma once
 
 #include "razor/accel/lazy_kdtree.h"
+#include "razor/intersect/box.h"
 
 namespace razor {
 

@@ -10,6 +10,7 @@
 #include <random>
 #include <thread>
 
+#include "razor/intersect/triangle.h"
 #include "razor/testing/uniform_grid_engine.h"
 #include "razor/core/stats.h"
 #include "razor/render/camera.h"

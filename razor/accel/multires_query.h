@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "razor/accel/multires_engine.h"
+#include "razor/intersect/box.h"
 #include "razor/intersect/geomorph.h"
 
 namespace razor {

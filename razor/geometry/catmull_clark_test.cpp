@@ -21,6 +21,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "razor/intersect/grid_intersect.h"
 #include "razor/testing/kdtree.h"
 #include "razor/core/error.h"
 #include "razor/scene/obj_reader.h"
@@ -582,7 +583,7 @@ WatertightResult shootFromInside(const Mesh& mesh, const Transform& placement, s
     const float t = tr.tree.intersect(ray, invDir, [&](uint32_t g, float tMax) {
       GridHit h;
       h.t = tMax;
-      return tr.store.intersect(g, ray, wray, invDir, &h) ? h.t : kInfinity;
+      return intersectGrid(tr.store, g, ray, wray, invDir, &h) ? h.t : kInfinity;
     });
     ++res.rays;
     if (!(t < kInfinity)) {

@@ -7,7 +7,6 @@
 #include <vector>
 
 #include "razor/core/ray.h"
-#include "razor/intersect/triangle.h"
 
 namespace razor {
 
@@ -61,35 +60,10 @@ class GridStore {
   void buildBvh(uint32_t g);
   static int bvhNodeCount(int nu, int nv);
 
-  // Closest hit of the ray with grid g within (ray.tMin, hit->t); updates hit when closer.
-  bool intersect(uint32_t g, const Ray& ray, const WatertightRay& wray, const Vec3f& invDir,
-                 GridHit* hit) const;
-  // Any hit within (ray.tMin, ray.tMax).
-  bool occluded(uint32_t g, const Ray& ray, const WatertightRay& wray, const Vec3f& invDir) const;
+  // Rays against a grid: intersect/grid_intersect.h.
 
  private:
   int buildNode(uint32_t g, int u0, int v0, int u1, int v1, uint32_t* next);
 };
-
-// Slab test against a box; the far distance is grown by 1 + 2 gamma(3) so that rounding cannot
-// reject a box the ray touches (pbrt-v4, 6.1.2).
-inline bool intersectBox(const Bounds3f& b, const Ray& ray, const Vec3f& invDir, float tMax,
-                         float* tEnter, float* tExit) {
-  // All three slabs, then one comparison: no branch per axis (this runs for every node and
-  // patch a ray meets). NaN (0 * inf, a ray in the slab's plane) must not shrink the interval:
-  // each max/min below keeps its left operand when the comparison fails.
-  float t0 = ray.tMin, t1 = tMax;
-  for (int a = 0; a < 3; ++a) {
-    const float tLower = (b.lower[a] - ray.origin[a]) * invDir[a];
-    const float tUpper = (b.upper[a] - ray.origin[a]) * invDir[a];
-    const float tNear = invDir[a] >= 0 ? tLower : tUpper;
-    const float tFar = (invDir[a] >= 0 ? tUpper : tLower) * (1 + 2 * gamma(3));
-    t0 = tNear > t0 ? tNear : t0;
-    t1 = tFar < t1 ? tFar : t1;
-  }
-  *tEnter = t0;
-  *tExit = t1;
-  return t0 <= t1;
-}
 
 }  // namespace razor

@@ -9,6 +9,7 @@
 #include "razor/geometry/grid.h"
 #include "razor/geometry/levels.h"
 #include "razor/geometry/lod.h"
+#include "razor/intersect/box.h"
 #include "razor/intersect/triangle.h"
 
 namespace razor {

@@ -10,6 +10,7 @@
 #include "razor/core/lanes.h"
 #include "razor/geometry/levels.h"
 #include "razor/geometry/lod.h"
+#include "razor/intersect/box.h"
 #include "razor/intersect/triangle_packet.h"
 
 namespace razor {

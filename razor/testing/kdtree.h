@@ -11,6 +11,7 @@
 
 #include "razor/core/ray.h"
 #include "razor/geometry/grid.h"
+#include "razor/intersect/box.h"
 
 namespace razor {
 

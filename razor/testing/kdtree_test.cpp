@@ -1,3 +1,4 @@
+#include "razor/intersect/triangle.h"
 #include "razor/testing/kdtree.h"
 
 #include <gtest/gtest.h>

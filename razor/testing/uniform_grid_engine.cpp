@@ -1,3 +1,4 @@
+#include "razor/intersect/grid_intersect.h"
 #include "razor/testing/uniform_grid_engine.h"
 
 #include <tbb/parallel_for.h>
@@ -45,7 +46,7 @@ bool UniformGridEngine::intersect(const Ray& ray, const RayDifferential&, Surfac
   tree_.intersect(ray, invDir, [&](uint32_t g, float tMax) {
     GridHit h = best;
     h.t = std::min(h.t, tMax);
-    if (store_.intersect(g, ray, wray, invDir, &h) && h.t < best.t) best = h;
+    if (intersectGrid(store_, g, ray, wray, invDir, &h) && h.t < best.t) best = h;
     return best.valid() ? best.t : kInfinity;
   });
   if (!best.valid()) return false;
@@ -56,7 +57,7 @@ bool UniformGridEngine::intersect(const Ray& ray, const RayDifferential&, Surfac
 bool UniformGridEngine::occluded(const Ray& ray, const RayDifferential&) const {
   const Vec3f invDir = reciprocal(ray.direction);
   const WatertightRay wray(ray);
-  return tree_.occluded(ray, invDir, [&](uint32_t g) { return store_.occluded(g, ray, wray, invDir); });
+  return tree_.occluded(ray, invDir, [&](uint32_t g) { return occludedGrid(store_, g, ray, wray, invDir); });
 }
 
 SurfaceHit UniformGridEngine::surfaceHit(const GridHit& h) const {
