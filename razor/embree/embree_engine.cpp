@@ -140,7 +140,7 @@ size_t EmbreeEngine::memoryBytes() const {
   size_t bytes = size_t(std::max<int64_t>(0, deviceBytes_.load()));
   bytes += store_.positions.capacity() * sizeof(Vec3f) + store_.normals.capacity() * sizeof(Vec3f) +
            store_.uvs.capacity() * sizeof(Vec2f) + store_.grids.capacity() * sizeof(Grid);
-  bytes += quadIndices_.capacity() * sizeof(uint32_t) + firstQuad_.capacity() * sizeof(uint32_t);
+  bytes += (quadIndices_.capacity() + firstQuad_.capacity() + gridOfQuad_.capacity()) * sizeof(uint32_t);
   for (const auto& s : subdivision_)
     if (s) bytes += s->positions.capacity() * sizeof(Vec3f) + s->levels.capacity() * sizeof(float) +
                     (s->indices.capacity() + s->faceCounts.capacity() + s->uvIndices.capacity()) * 4;
@@ -227,6 +227,7 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
       throw Error("Embree engine: {} tessellated vertices exceed 32-bit indices", vertices);
     store_.positions.resize(vertices + 1);  // one padding element: Embree reads 16 bytes per vertex
     quadIndices_.resize(4 * cells);
+    gridOfQuad_.resize(cells);
   }
 
   tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
@@ -238,6 +239,7 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
       const Grid& grid = store_.grids[g];
       const uint32_t row = grid.nu + 1;
       uint32_t* q = &quadIndices_[4 * size_t(firstQuad_[g])];
+      std::fill_n(gridOfQuad_.begin() + firstQuad_[g], size_t(grid.nu) * grid.nv, g);
       for (uint32_t j = 0; j < grid.nv; ++j)
         for (uint32_t k = 0; k < grid.nu; ++k, q += 4) {
           const uint32_t v00 = grid.firstVertex + j * row + k;
@@ -504,7 +506,7 @@ bool EmbreeEngine::occluded(const Ray& ray, const RayDifferential&) const {
 }
 
 void EmbreeEngine::quadTriangle(uint32_t quad, float u, float v, uint32_t* gridOut, uint32_t idx[3], float w[3]) const {
-  const uint32_t g = uint32_t(std::upper_bound(firstQuad_.begin(), firstQuad_.end(), quad) - firstQuad_.begin()) - 1;
+  const uint32_t g = gridOfQuad_[quad];
   const Grid& grid = store_.grids[g];
   const uint32_t cell = quad - firstQuad_[g], row = grid.nu + 1;
   const uint32_t v00 = (cell / grid.nu) * row + cell % grid.nu, v10 = v00 + 1, v01 = v00 + row, v11 = v01 + 1;

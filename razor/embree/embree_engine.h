@@ -77,6 +77,11 @@ class EmbreeEngine final : public FrameEngine {
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
   void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                        bool* found) const override;
+  // Shadow and AO bundles go ray by ray (Accelerator::occludedPacket: rtcOccluded1), the fastest
+  // here for one point's 4 rays per light: measured against it (forest --size 4, 256x256,
+  // balanced, 1 thread, trace time; Embree 3.13.5, AVX2): rtcOccluded4/8/16 hybrid 1.5x, the
+  // same coherent 1.6-2x, rtcOccluded1M coherent 1.6x.
+
   // Every primitive hit along the ray (a context filter that records and rejects each hit);
   // needs FrameContext::enumerateCrossings at beginFrame.
   bool crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const override;
@@ -118,6 +123,7 @@ class EmbreeEngine final : public FrameEngine {
   GridStore store_;
   std::vector<uint32_t> quadIndices_;  // 4 per quad
   std::vector<uint32_t> firstQuad_;    // per grid, and the total at the end
+  std::vector<uint32_t> gridOfQuad_;   // per quad: its grid (a hit's grid without a search)
   std::vector<ScenePatch> refs_;   // geometry/scene_patches.h
   std::vector<PatchRates> rates_;  // per ref (kept for refits)
   std::vector<uint32_t> firstGrid_;

@@ -275,8 +275,8 @@ void packetTestRays(const Rig& rig, int width, std::vector<Ray>* rays, std::vect
   diffs->insert(diffs->begin() + 21, 2, RayDifferential{});
 }
 
-// intersectPacket against intersect() (rtcIntersect1) ray by ray, in packets of 1 to 40 rays (a
-// partial packet, several rtcIntersect16 calls). Hybrid packets must give the very same hits;
+// intersectPacket against intersect() (rtcIntersect1) and occludedPacket against occluded()
+// (rtcOccluded1) ray by ray, in packets of 1 to 40 rays (a partial packet, several 16-wide calls). Hybrid packets must give the very same hits;
 // coherent ones the same hits up to the rounding of Embree's packet kernels.
 void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geometry, EmbreePackets packets) {
   SCOPED_TRACE(testing::Message() << name << (packets == EmbreePackets::Coherent ? " coherent" : " hybrid"));
@@ -291,16 +291,27 @@ void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geo
   std::vector<RayDifferential> diffs;
   packetTestRays(rig, width, &rays, &diffs);
   const int counts[] = {16, 23, 5, 1, 40, 16, 9};
-  int hits = 0;
+  int hits = 0, freed = 0, freedBlocked = 0;
   for (size_t first = 0, c = 0; first < rays.size(); first += counts[c], c = (c + 1) % std::size(counts)) {
     const int count = int(std::min(rays.size() - first, size_t(counts[c])));
     SurfaceHit packetHits[40];
     bool found[40];
     embree.intersectPacket(&rays[first], &diffs[first], count, packetHits, found);
+    // The same rays as occlusion queries, shortened to end halfway to their hits so that about
+    // half of the hitting rays are free (rtcOccluded16 against rtcOccluded1).
+    Ray shortened[40];
+    bool blocked[40];
+    for (int k = 0; k < count; ++k) {
+      shortened[k] = rays[first + k];
+      if (found[k] && k % 2) shortened[k].tMax = 0.5f * packetHits[k].t;
+    }
+    embree.occludedPacket(shortened, &diffs[first], count, blocked);
     for (int k = 0; k < count; ++k) {
       SurfaceHit hit;
       const bool single = embree.intersect(rays[first + k], diffs[first + k], &hit);
       ASSERT_EQ(found[k], single) << "ray " << first + k;
+      ASSERT_EQ(blocked[k], embree.occluded(shortened[k], diffs[first + k])) << "ray " << first + k;
+      if (found[k] && k % 2) ++freed, freedBlocked += blocked[k];
       if (!single) continue;
       ++hits;
       SCOPED_TRACE(testing::Message() << "ray " << first + k);
@@ -315,6 +326,7 @@ void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geo
     }
   }
   EXPECT_GT(hits, width * width / 4);
+  EXPECT_LT(freedBlocked, freed);  // the shortened rays are not all blocked
 }
 
 }  // namespace
