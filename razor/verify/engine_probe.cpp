@@ -660,7 +660,14 @@ void shotsAlongLine(const EngineProbe& probe, const LineRay& line, const LineChe
   a.expectedT = next ? next->t : 0;
   a.level = next ? levelOf(*next) : s.level;
   if (!next) a.base.misses = 1;
-  shots->push_back(a);
+  if (next && next->t - tMid <= tRounding(*next, line.ray.direction)) {
+    // Another pair's crossing in an overlap within the triangle test's rounding of tMin: the
+    // test may rightly take it for one behind the start.
+    counts->insideNotPlaced += 1;
+    counts->insideNotPlacedBecause["tMin within the rounding of a crossing (another level's, in an overlap)"] += 1;
+  } else {
+    shots->push_back(a);
+  }
   // (b) A ray whose origin is the midpoint itself, rounded to float, with the line's beam there
   // (its differentials shifted so that every point sees the same scale, so the same blend).
   const Vec3f o0 = line.ray.origin, d = line.ray.direction;
