@@ -61,8 +61,22 @@ int lodSegments(const Ray& ray, const RayLod& lod, const LevelScales& scales, in
     const double B = double(a.x) * b.x + double(a.y) * b.y + double(a.z) * b.z;
     const double C0 = double(a.x) * a.x + double(a.y) * a.y + double(a.z) * a.z;
     if (!(A > 0) || !std::isfinite(A) || !std::isfinite(B) || !std::isfinite(C0)) continue;
+    // The width's square f(t) = A t^2 + 2 B t + C0 spans [low, high] over (tMin, tMax), so only
+    // the levels whose S^2 lies in that span can have a root there: most rays cross a few of the
+    // 13 (a shadow ray from a hit point to a light one or two), so the others' square roots are
+    // skipped. The span is widened by far more than the rounding of f, disc and the roots, so a
+    // level whose computed root would land inside is never skipped (the same roots as before).
+    auto f = [&](double t) { return (A * t + 2 * B) * t + C0; };
+    const double vertex = -B / A;
+    const double atMin = f(tMin), atMax = std::isfinite(tMax) ? f(tMax) : kInfinity;
+    const double low = vertex > tMin && vertex < tMax ? C0 - B * B / A : std::min(atMin, atMax);
+    const double high = std::max(atMin, atMax);
+    const double slack =
+        1e-9 * std::max({B * B / A, std::abs(C0), std::abs(atMin), std::isfinite(atMax) ? std::abs(atMax) : 0.0}) +
+        1e-300;
     for (int l = 0; l + 1 < scales.count; ++l) {
       const double S = scales.scale[l];
+      if (S * S < low - slack || S * S > high + slack) continue;
       const double C = C0 - S * S;
       const double disc = B * B - A * C;
       if (!(disc >= 0)) continue;
