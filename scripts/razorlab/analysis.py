@@ -82,6 +82,40 @@ def speedup(df: pd.DataFrame, time_col: str = "time_total_s",
     return out.drop(columns="_t1").sort_values(keys + ["threads"]).reset_index(drop=True)
 
 
+def _scene_text(scene: object, size: object) -> str:
+    return f"{scene} size {int(size)}" if pd.notna(size) else str(scene)
+
+
+def _distinct(values) -> list:
+    """The distinct values in first-seen order, missing ones left out."""
+    return list(dict.fromkeys(v for v in values if not (v is None or (isinstance(v, float) and math.isnan(v)))))
+
+
+def scale_text(rows: pd.DataFrame, preset: str | None = None) -> str:
+    """Where rows were measured, for the reader to set beside the paper's scale: scene and
+    --size, resolution, preset, e.g. 'courtyard size 4, 256x256, quick' (several values joined
+    by ' / '). preset stands in where the rows carry none (a table of medians)."""
+    if rows.empty:
+        return ""
+    size = rows["scene_size"] if "scene_size" in rows else pd.Series([math.nan] * len(rows), index=rows.index)
+    scenes = _distinct(_scene_text(a, b) for a, b in zip(rows.get("scene", ["?"] * len(rows)), size))
+    parts = [" / ".join(scenes)]
+    if {"width", "height"} <= set(rows.columns):
+        parts.append(" / ".join(_distinct(f"{int(w)}x{int(h)}" for w, h in zip(rows["width"], rows["height"])
+                                          if pd.notna(w) and pd.notna(h))))
+    presets = _distinct(rows["preset"]) if "preset" in rows else []
+    parts.append(" / ".join(str(p) for p in presets) or (preset or ""))
+    return ", ".join(p for p in parts if p)
+
+
+def scale_of(df: pd.DataFrame, row: pd.Series, keys: tuple[str, ...] = ("scene", "scene_size", "width", "height")) -> str:
+    """The scale of the CSV rows (df) that a table row stands for: those matching it on keys."""
+    present = [k for k in keys if k in df.columns and k in row.index]
+    want = row_key(row, present)
+    match = df[[row_key(r, present) == want for _, r in df[present].iterrows()]] if present else df
+    return scale_text(match if not match.empty else df)
+
+
 def other_load(df: pd.DataFrame) -> tuple[float, float] | None:
     """Median and maximum of the cores other processes kept busy during the jobs (the runner's
     host_other_busy_cores, one value per job), None where the CSV does not record it."""
@@ -123,6 +157,16 @@ def machine_summary(df: pd.DataFrame) -> dict[str, object]:
 # MODEL_PREFIX, so no reader mistakes a projection for a measurement.
 MODEL_PREFIX = "model_"
 MODEL_PROJECT_THREADS = (8, 16)  # the paper's 8 cores, and a 16-core machine
+# One free parameter (c) fitted to one point passes through it: its RMS error is 0 by
+# construction (or only the clamp at 0), no measure of fit quality, so none is reported.
+MODEL_MIN_FIT_POINTS = 2
+
+
+def fit_quality_text(points: float, rms: float) -> str:
+    """The model fit's quality in words: its RMS error, or why there is none."""
+    if pd.isna(points) or points < MODEL_MIN_FIT_POINTS or pd.isna(rms):
+        return f"fitted to {0 if pd.isna(points) else int(points)} thread count(s): one point, no fit quality"
+    return f"fitted to {int(points)} thread counts, RMS error {rms:.3f}x"
 
 
 def model_speedup(s: float, c: float, threads: float) -> float:
@@ -158,9 +202,10 @@ def _fit_group(group: pd.DataFrame, project: tuple[int, ...], time_col: str) -> 
     c = fit_overhead(s, multi["threads"].tolist(), multi["speedup"].tolist())
     fit = {"serial_fraction": s, "overhead_per_thread": c, "fit_points": float(len(multi))}
     if not math.isnan(c) and len(multi):
+        fit["peak_threads"] = model_peak_threads(s, c)
+    if not math.isnan(c) and len(multi) >= MODEL_MIN_FIT_POINTS:
         resid = [model_speedup(s, c, p) - sp for p, sp in zip(multi["threads"], multi["speedup"])]
         fit["fit_rms_speedup"] = math.sqrt(sum(r * r for r in resid) / len(resid))
-        fit["peak_threads"] = model_peak_threads(s, c)
     for p in project:
         fit[f"speedup_at_{p}"] = model_speedup(s, c, p) if not math.isnan(c) else math.nan
         fit[f"amdahl_bound_at_{p}"] = model_speedup(s, 0.0, p)  # no overhead: what s alone allows

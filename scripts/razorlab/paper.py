@@ -3,7 +3,10 @@
 The numbers are facts of the paper (Djeu et al., "Razor", on a 2007 dual Xeon X5355, 8 cores,
 2.66 GHz; see /work/shared/notes/anchors.md), not results of ours. A Comparison holds our
 measured value, the conditions of both, and says in words whether we reproduce, beat or miss
-the paper's number, marking plainly when the two were not measured alike.
+the paper's number, marking plainly when the two were not measured alike. Two kinds of number
+get no such score, and say why (one way for every experiment: the Comparison's `kind` and
+`flag`): a model's projection (kind=PROJECTION), and a measurement that cannot be what it
+claims (flag, e.g. superlinear_flag: a parallel efficiency above 1 is timing noise, not scaling).
 """
 
 from __future__ import annotations
@@ -78,6 +81,20 @@ ANCHORS.update({
 RAYS_PER_PIXEL_COURTYARD64 = 72
 TOLERANCE = 0.10  # within 10% of a point value counts as reproduced
 
+MEASURED = "measured"      # a number our runs measured: scored against the paper's
+PROJECTION = "projection"  # a number a model computed from them: labelled, never scored
+NOISE = "noise"            # the verdict of a measurement flagged as unscoreable
+
+
+def superlinear_flag(speedup: float, threads: int) -> str:
+    """Why a speedup cannot be scored ('' when it can): above its thread count (efficiency above
+    1) it says more about timing noise on a shared machine than about scaling, since no thread
+    can do more than its share of one frame's work here."""
+    if threads < 2 or speedup is None or math.isnan(speedup) or speedup <= threads:
+        return ""
+    return (f"efficiency {speedup / threads:.2f} above 1 ({threads}-thread speedup "
+            f"{speedup:.2f}x > {threads}): timing noise, not scaling")
+
 
 def anchor(name: str) -> dict:
     """One paper number by name (KeyError lists the known names)."""
@@ -122,6 +139,13 @@ class Comparison:
     source: str
     like_for_like: bool = True
     caveats: list[str] = field(default_factory=list)
+    scale: str = ""       # where ours was measured: scene and --size, resolution, preset
+    kind: str = MEASURED  # PROJECTION: a model's number, never scored as a measurement
+    flag: str = ""        # why this measurement cannot be scored (superlinear_flag, ...)
+
+    def scored(self) -> bool:
+        """Whether the numbers may be scored: a measurement, not flagged."""
+        return self.kind == MEASURED and not self.flag
 
     def _range(self) -> tuple[float, float]:
         if isinstance(self.paper, tuple):
@@ -150,9 +174,14 @@ class Comparison:
         return f"{fmt(lo)}-{fmt(hi, self.unit)}"
 
     def verdict(self) -> str:
-        """reproduce / beat / miss / differ / no data, from the numbers alone."""
+        """reproduce / beat / miss / differ from the numbers; no data, projection or noise where
+        they may not be scored."""
         if self.ours is None or math.isnan(self.ours):
             return "no data"
+        if self.kind == PROJECTION:
+            return PROJECTION
+        if self.flag:
+            return NOISE
         lo, hi = self._range()
         if lo == hi:
             lo, hi = lo * (1 - TOLERANCE), hi * (1 + TOLERANCE)
@@ -165,9 +194,28 @@ class Comparison:
         return "beat" if better else "miss"
 
     def verdict_text(self) -> str:
-        """The verdict, marked indicative when the conditions differ."""
+        """The verdict, marked indicative when the conditions differ; an unscored one says why."""
         v = self.verdict()
+        if v == PROJECTION:
+            return f"{v}, not scored" + (f" (rests on a noisy point: {self.flag})" if self.flag else "")
+        if v == NOISE:
+            return f"{v}, not scored ({self.flag})"
         return v if self.like_for_like or v == "no data" else f"{v} (indicative)"
+
+    def _ours_text(self) -> str:
+        """Our value with its conditions and the scale it was measured at."""
+        where = "; ".join(x for x in (self.ours_conditions, self.scale and f"at {self.scale}") if x)
+        return f"{fmt(self.ours, self.unit)} ({where})" if where else fmt(self.ours, self.unit)
+
+    def _unscored_sentence(self, v: str) -> str:
+        """The sentence of a projection or a flagged measurement: the numbers, no score."""
+        what = "projected" if v == PROJECTION else "measured"
+        why = ("a model's projection is not a measurement, so it is not scored"
+               if v == PROJECTION else f"not scored: {self.flag}")
+        if v == PROJECTION and self.flag:
+            why += f" (and it rests on a flagged point: {self.flag})"
+        return (f"{self.quantity}: ours {what} {self._ours_text()} beside the paper's "
+                f"{self.paper_text()} ({self.paper_conditions}), ratio {self.ratio_text()}: {why}.")
 
     def sentence(self) -> str:
         """One sentence a reader can quote, with the caveats that qualify it."""
@@ -175,9 +223,12 @@ class Comparison:
         if v == "no data":
             return (f"{self.quantity}: no measurement of ours under these conditions "
                     f"(paper: {self.paper_text()}, {self.paper_conditions}).")
+        if v in (PROJECTION, NOISE):
+            text = self._unscored_sentence(v)
+            return text + (" " + " ".join(self.caveats) if self.caveats else "")
         verb = {"reproduce": "reproduce", "beat": "beat", "miss": "miss",
                 "differ": "differ from"}[v]
-        text = (f"{self.quantity}: ours {fmt(self.ours, self.unit)} ({self.ours_conditions}) "
+        text = (f"{self.quantity}: ours {self._ours_text()} "
                 f"vs the paper's {self.paper_text()} ({self.paper_conditions}), ratio "
                 f"{self.ratio_text()}: we {verb} it")
         if not self.like_for_like:

@@ -6,6 +6,7 @@ changes when the numbers change; nothing in it is written by hand.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import math
 from pathlib import Path
@@ -45,11 +46,21 @@ def markdown_table(df: pd.DataFrame) -> str:
 
 
 def comparisons_table(comparisons: list[paper.Comparison]) -> str:
-    """Quantity, paper, ours, ratio, verdict and whether the conditions were alike."""
+    """Quantity, paper, ours and where it was measured, ratio, verdict and whether the
+    conditions were alike."""
     rows = [{"quantity": c.quantity, "paper": c.paper_text(), "ours": paper.fmt(c.ours, c.unit),
-             "ratio (ours/paper)": c.ratio_text(), "verdict": c.verdict_text(),
-             "like for like": "yes" if c.like_for_like else "no"} for c in comparisons]
+             "ours measured at": c.scale or "?", "ratio (ours/paper)": c.ratio_text(),
+             "verdict": c.verdict_text(), "like for like": "yes" if c.like_for_like else "no"}
+            for c in comparisons]
     return markdown_table(pd.DataFrame(rows))
+
+
+def with_scale(comparisons: list[paper.Comparison], df: pd.DataFrame) -> list[paper.Comparison]:
+    """Every comparison with the scale it was measured at: its own where its experiment knows
+    the rows it came from, else the whole CSV's (why: a reader must see 'courtyard size 4,
+    256x256, quick' beside a paper number measured at Courtyard64, 1024x1024)."""
+    whole = analysis.scale_text(analysis.ok_rows(df))
+    return [c if c.scale else dataclasses.replace(c, scale=whole) for c in comparisons]
 
 
 def busy_machine(df: pd.DataFrame) -> list[str]:
@@ -112,7 +123,7 @@ def experiment_section(name: str, csv: Path, figures_dir: Path,
     if not ok.empty:
         parts += ["### Our numbers (medians over repetitions)", "",
                   markdown_table(module.table(df)), ""]
-        comps = module.compare(df)
+        comps = with_scale(module.compare(df), df)
         parts += ["### Against the paper", ""]
         if comps:
             parts += [comparisons_table(comps), ""] + [f"- {c.sentence()}" for c in comps]
@@ -144,7 +155,9 @@ def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None =
              f"The paper's numbers were measured on a {paper.PAPER_MACHINE}. A verdict is "
              f"'reproduce' within {paper.TOLERANCE:.0%} of a paper value (or inside a paper "
              "range), 'beat' or 'miss' outside it, and 'indicative' where the conditions "
-             "differ.", ""]
+             "differ. A model's projection is labelled 'projection' and a measurement that cannot "
+             "be what it claims (a parallel efficiency above 1) 'noise': neither is scored. "
+             "Every row names the scale ours was measured at (scene, size, resolution, preset).", ""]
     for name in names:
         if name not in csvs:
             parts += [f"## {name}", "", f"No results: `{results_dir}/{name}.csv` is missing.", ""]

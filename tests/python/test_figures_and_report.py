@@ -106,7 +106,8 @@ def test_report_marks_fewer_cores_and_compares_efficiency(tmp_path):
     s, c = 0.02, 1 / 1.9 - 0.02 - 0.98 / 2
     at8 = 1 / (s + (1 - s) / 8 + 7 * c)
     model = _ratio_line(text, "Model-projected speedup on 8 threads, courtyard size 2, 256x256, balanced")
-    assert f"| {at8:.3g}x |" in model and "(indicative)" in model and model.endswith("| no |")
+    assert f"| {at8:.3g}x |" in model and "| projection, not scored |" in model and model.endswith("| no |")
+    assert "(indicative)" not in model and "| miss" not in model  # a projection gets no score
     assert "A model's projection, not a measurement" in text
     assert "model_speedup_at_16" in text and f"{1 / (s + (1 - s) / 16 + 15 * c):.2f}x at 16" in text
 

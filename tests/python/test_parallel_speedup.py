@@ -51,8 +51,8 @@ def test_the_figure_and_the_report_say_model(run, tmp_path):
     s = SERIAL_FRACTION["balanced"]
     line = [l for l in text.splitlines()
             if l.startswith("| Model-projected speedup on 8 threads, courtyard size 2, 128x128, balanced")]
-    assert line and f"| {1 / (s + (1 - s) / 8):.3g}x |" in line[0] and "(indicative)" in line[0]
-    assert "Model, forest size 1, 128x128, fast: serial fraction 0.250" in text
+    assert line and f"| {1 / (s + (1 - s) / 8):.3g}x |" in line[0] and "| projection, not scored" in line[0]
+    assert "Model (a projection), forest size 1, 128x128, fast: serial fraction 0.250" in text
     assert "fast speedup" in text and "as the paper reports" in text
 
 

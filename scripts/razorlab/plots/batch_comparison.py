@@ -55,7 +55,7 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
             paper=ref["value"], ours=float(r["razor_speedup_over_this"]), unit="x", sense="higher",
             ours_conditions=f"{int(r['width'])}x{int(r['height'])}, {r.get('spp')} spp, high, "
             f"{int(r['threads'])} threads, vs Embree 3", paper_conditions=ref["conditions"],
-            source=ref["source"], like_for_like=False,
+            source=ref["source"], like_for_like=False, scale=analysis.scale_of(df, r),
             caveats=["The paper's baseline is Mental Ray (2007), ours is an Embree 3 tracer with "
                      "Razor's shading: a faster baseline than the paper's."]
             + ([] if like else ["Smaller image than the paper's 1024x1024."])))

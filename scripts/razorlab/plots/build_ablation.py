@@ -136,9 +136,55 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
                     paper=ref["value"], ours=r, unit="x", sense="match",
                     ours_conditions=f"courtyard size {size}, eager trees, 1 thread, medians",
                     paper_conditions=ref["conditions"], source=ref["source"],
-                    like_for_like=size == 64,
+                    like_for_like=size == 64, scale=analysis.scale_text(ok),
                     caveats=[] if size == 64 else [f"Courtyard size {size}, not Courtyard64."]))
     return out
+
+
+# (scan variant, sorting variant, what the pair shares): the same tree but for the SAH's planes.
+SCAN_SORT_PAIRS = [("full", "sort_build", "lazy+hier"), ("no_hier", "no_hier_sort_build", "lazy+flat"),
+                   ("no_lazy", "no_lazy_sort_build", "eager+hier"), ("no_lazy_no_hier", BASELINE, "eager+flat")]
+
+
+def faster_text(name_a: str, time_a: float, name_b: str, time_b: float) -> str:
+    """Which of two measured times is faster, with both and their ratio: said whichever wins."""
+    if time_a == time_b:
+        return f"{name_a} {time_a:.3f} s, {name_b} {time_b:.3f} s: equal"
+    fast, slow = ((name_a, time_a), (name_b, time_b)) if time_a < time_b else ((name_b, time_b), (name_a, time_a))
+    return (f"{name_a} {time_a:.3f} s, {name_b} {time_b:.3f} s: {fast[0]} faster "
+            f"({slow[0]} takes {slow[1] / fast[1]:.2f}x its time)")
+
+
+def scan_vs_sort(tab: pd.DataFrame, scale: str) -> list[str]:
+    """Per frame and pair, the scan SAH build's time against the sorting SAH build's, and per
+    frame whether the lazy pairs agree with the paper's 'much faster than a sorting build'
+    (Section 5.3): the statement follows the measurement, in both directions."""
+    lines = []
+    for frame in sorted(tab["frame"].unique()):
+        part = tab[tab["frame"] == frame].set_index("variant")["time_frame_build_s"]
+        lazy_wins = []
+        for scan, sort, shared in SCAN_SORT_PAIRS:
+            if scan not in part.index or sort not in part.index:
+                continue
+            t_scan, t_sort = float(part[scan]), float(part[sort])
+            lines.append(f"Frame {frame}, {shared} build time ({scale}, medians): "
+                         f"{faster_text('scan SAH', t_scan, 'sorting SAH', t_sort)}.")
+            if shared.startswith("lazy"):
+                lazy_wins.append(t_scan < t_sort)
+        if lazy_wins:
+            lines.append(f"Frame {frame}: " + _lazy_summary(lazy_wins))
+    return lines
+
+
+def _lazy_summary(scan_wins: list[bool]) -> str:
+    """The lazy pairs' scan-vs-sort outcome against the paper's claim, in one sentence."""
+    n, won = len(scan_wins), sum(scan_wins)
+    if won == n:
+        return f"the scan SAH builds faster than the sorting SAH in every lazy pair ({n}), as the paper says."
+    if won == 0:
+        return (f"the scan SAH builds slower than the sorting SAH in every lazy pair ({n}), unlike the "
+                "paper's 'much faster than a sorting build'.")
+    return f"the scan SAH builds faster in {won} of {n} lazy pairs: no clear winner, unlike the paper's claim."
 
 
 def notes(df: pd.DataFrame) -> list[str]:
@@ -147,16 +193,17 @@ def notes(df: pd.DataFrame) -> list[str]:
     tab = table(df)
     if tab.empty:
         return []
+    scale = analysis.scale_text(analysis.ok_rows(df))
     lines = []
     for frame in sorted(tab["frame"].unique()):
         part = tab[tab["frame"] == frame].set_index("variant")
         if "full" in part.index and BASELINE in part.index:
             s = part.loc["full", "build_speedup_vs_eager_sort_flat"]
             aim = " (aim: at least 5x at frame 0: " + ("met)" if s >= 5 else "not met)") if frame == 0 else ""
-            lines.append(f"Frame {frame}: lazy+hier+scan builds {s:.1f}x faster than eager+flat+sort{aim}.")
+            lines.append(f"Frame {frame} ({scale}): lazy+hier+scan builds {s:.1f}x faster than eager+flat+sort{aim}.")
         if "full" in part.index:
             r = part.loc["full"]
             lines.append(f"Frame {frame}, lazy+hier+scan: scene-graph nodes opened {r.get('scene_nodes_share', math.nan):.1%}, "
                          f"base patches bounded {r.get('patches_bounded_share', math.nan):.1%}, "
                          f"kD nodes made {r.get('kd_nodes_share', math.nan):.1%} of the eager tree's.")
-    return lines
+    return lines + scan_vs_sort(tab, scale)

@@ -86,7 +86,7 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
         ours=float(row.get("base_patches", math.nan)), unit=patches["unit"], sense="match",
         ours_conditions="our courtyard generator at size 64",
         paper_conditions=patches["conditions"], source=patches["source"],
-        caveats=["Our courtyard is a procedural stand-in for the paper's model, so its patch "
+        scale=analysis.scale_of(df, row), caveats=["Our courtyard is a procedural stand-in for the paper's model, so its patch "
                  "count agrees only as far as the generator was designed to."]))
     micro = paper.anchor("courtyard64_micropolygons")
     res_ok = int(row["width"]) == 1024 and int(row["height"]) == 1024
@@ -104,5 +104,5 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
         ours_conditions=f"{int(row['width'])}x{int(row['height'])}, {row['quality']}, "
                         f"{int(row['threads'])} threads",
         paper_conditions=micro["conditions"], source=micro["source"],
-        like_for_like=res_ok and one_core, caveats=caveats))
+        like_for_like=res_ok and one_core, caveats=caveats, scale=analysis.scale_of(df, row)))
     return out

@@ -4,9 +4,10 @@
 Compared with the paper: the 8-core speedup at balanced/high (6.21-7.17), the ordering of
 fast below balanced/high, and Courtyard64's rays/s on one and eight cores. Where our machine
 has fewer than 8 cores, the measured comparison is made as parallel efficiency at our largest
-thread count, and the model's projection to 8 threads is set beside the paper's 8-core
-speedup; both are marked indicative: efficiency usually falls as cores are added, so a match
-on 2 cores does not show a match on 8, and a projection is not a measurement. The model
+thread count (marked indicative: efficiency usually falls as cores are added, so a match on 2
+cores does not show a match on 8), and the model's projection to 8 threads is set beside the
+paper's 8-core speedup labelled a projection and never scored. A speedup above its thread count
+(efficiency above 1) is flagged as noise, not scored (paper.superlinear_flag). The model
 (razorlab/analysis.py, speedup_model) is documented in experiments/parallel_speedup.py.
 """
 
@@ -110,8 +111,14 @@ def plot(df: pd.DataFrame, ctx: FigureContext) -> list[Path]:
     return save(fig, ctx)
 
 
-def _speedup_comparisons(tab: pd.DataFrame, cores: int | None) -> list[paper.Comparison]:
-    """Balanced/high speedup at 8 threads if measured, else efficiency at our most threads."""
+def _flag(row: pd.Series) -> str:
+    """The reason a row's speedup cannot be scored ('' when it can): superlinear is noise."""
+    return paper.superlinear_flag(float(row["speedup"]), int(row["threads"]))
+
+
+def _speedup_comparisons(tab: pd.DataFrame, cores: int | None, df: pd.DataFrame) -> list[paper.Comparison]:
+    """Balanced/high speedup at 8 threads if measured, else efficiency at our most threads;
+    either flagged, not scored, when above its thread count."""
     ref = paper.anchor("speedup_8_cores_balanced_high")
     lo, hi = ref["value"]
     out = []
@@ -121,7 +128,8 @@ def _speedup_comparisons(tab: pd.DataFrame, cores: int | None) -> list[paper.Com
             quantity=f"Speedup on 8 threads, {_scene_label(row)}, {row['quality']}",
             paper=(lo, hi), ours=float(row["speedup"]), unit="x", sense="higher",
             ours_conditions="8 threads, median of repetitions",
-            paper_conditions=ref["conditions"], source=ref["source"]))
+            paper_conditions=ref["conditions"], source=ref["source"],
+            scale=analysis.scale_of(df, row), flag=_flag(row)))
     if out:
         return out
     for _, group in bh.groupby(["scene", "scene_size", "quality"], dropna=False, sort=False):
@@ -136,6 +144,7 @@ def _speedup_comparisons(tab: pd.DataFrame, cores: int | None) -> list[paper.Com
             ours_conditions=f"{t} threads (speedup {row['speedup']:.2f}x)",
             paper_conditions=f"8 cores (speedup {lo}-{hi}x), balanced and high",
             source=ref["source"], like_for_like=False,
+            scale=analysis.scale_of(df, row), flag=_flag(row),
             caveats=[f"Our machine has {cores} usable cores, fewer than the paper's "
                      f"{paper.PAPER_CORES}: this compares efficiency at {t} threads with the "
                      "paper's at 8, and efficiency usually falls as cores are added, so it "
@@ -173,7 +182,7 @@ def _threads_text(t: int) -> str:
 
 
 def _rays_comparison(row: pd.Series, cpu: str, paper_value: float, per_core: bool,
-                     ref: dict) -> paper.Comparison:
+                     ref: dict, df: pd.DataFrame) -> paper.Comparison:
     """One courtyard rays/s comparison, its caveats saying every way the runs differ."""
     t = int(row["threads"])
     size = row.get("scene_size")
@@ -200,7 +209,9 @@ def _rays_comparison(row: pd.Series, cpu: str, paper_value: float, per_core: boo
         ours_conditions=f"{_scene_label(row)}, {_threads_text(t)}",
         paper_conditions=ref["conditions"] + (", divided by 8" if per_core else ""),
         source=ref["source"],
-        like_for_like=same_scene and same_res and same_rpp and not per_core, caveats=caveats)
+        like_for_like=same_scene and same_res and same_rpp and not per_core, caveats=caveats,
+        # a per-thread rate above the 1-thread one rests on the same noisy timing as its speedup
+        scale=analysis.scale_of(df, row), flag=_flag(row) if per_core and pd.notna(row.get("speedup")) else "")
 
 
 def _rays_comparisons(tab: pd.DataFrame, df: pd.DataFrame) -> list[paper.Comparison]:
@@ -211,21 +222,26 @@ def _rays_comparisons(tab: pd.DataFrame, df: pd.DataFrame) -> list[paper.Compari
     cpu = str(analysis.machine_summary(df)["cpu"])
     one = paper.anchor("rays_per_s_1_core_courtyard64")
     eight = paper.anchor("rays_per_s_8_cores_courtyard64")
-    out = [_rays_comparison(r, cpu, one["value"], False, one)
+    out = [_rays_comparison(r, cpu, one["value"], False, one, df)
            for _, r in court[court["threads"] == 1].iterrows()]
     at_eight = court[court["threads"] == paper.PAPER_CORES]
     if not at_eight.empty:
-        out += [_rays_comparison(r, cpu, eight["value"], False, eight)
+        out += [_rays_comparison(r, cpu, eight["value"], False, eight, df)
                 for _, r in at_eight.iterrows()]
     else:
         most = court[court["threads"] == court["threads"].max()]
         most = most[most["threads"] > 1]
-        out += [_rays_comparison(r, cpu, eight["value"] / paper.PAPER_CORES, True, eight)
+        out += [_rays_comparison(r, cpu, eight["value"] / paper.PAPER_CORES, True, eight, df)
                 for _, r in most.iterrows()]
     return out
 
 
-def _model_comparisons(tab: pd.DataFrame) -> list[paper.Comparison]:
+def _noisy_points(group: pd.DataFrame) -> str:
+    """The flags of a configuration's measured points (the ones a projection rests on)."""
+    return "; ".join(f for f in (_flag(r) for _, r in group[group["speedup"].notna()].iterrows()) if f)
+
+
+def _model_comparisons(tab: pd.DataFrame, df: pd.DataFrame) -> list[paper.Comparison]:
     """The model's 8-thread projection at balanced/high beside the paper's 8-core speedup, where
     fewer than 8 threads were measured (with 8 measured, the measurement speaks instead)."""
     ref = paper.anchor("speedup_8_cores_balanced_high")
@@ -238,20 +254,21 @@ def _model_comparisons(tab: pd.DataFrame) -> list[paper.Comparison]:
         measured = int(group["threads"].max())
         if measured >= paper.PAPER_CORES:
             continue
+        scale, noisy = analysis.scale_of(df, row), _noisy_points(group)
         out.append(paper.Comparison(
             quantity=f"Model-projected speedup on 8 threads, {_scene_label(row)}, {row['quality']}",
             paper=ref["value"], ours=float(row[col]), unit="x", sense="higher",
             ours_conditions=f"model fitted to 1-{measured} threads", paper_conditions=ref["conditions"],
-            source=ref["source"], like_for_like=False,
+            source=ref["source"], like_for_like=False, scale=scale, kind=paper.PROJECTION, flag=noisy,
             caveats=[f"A model's projection, not a measurement: serial fraction "
                      f"{row[f'{MODEL}serial_fraction']:.3f} from the 1-thread stats, overhead "
-                     f"{row[f'{MODEL}overhead_per_thread']:.3f} of T(1) per added thread fitted to "
-                     f"{int(row[f'{MODEL}fit_points'])} measured thread count(s) at most {measured}."]))
+                     f"{row[f'{MODEL}overhead_per_thread']:.3f} of T(1) per added thread "
+                     f"{_fit_text(row)}, at most {measured} threads measured."]))
         out.append(paper.Comparison(
             quantity=f"Model's Amdahl bound on 8 threads, {_scene_label(row)}, {row['quality']}",
             paper=ref["value"], ours=float(row[bound]), unit="x", sense="higher",
             ours_conditions="serial fraction of the 1-thread frame alone", paper_conditions=ref["conditions"],
-            source=ref["source"], like_for_like=False,
+            source=ref["source"], like_for_like=False, scale=scale, kind=paper.PROJECTION,
             caveats=["An upper bound, not a measurement: the speedup if added threads cost nothing; the "
                      "paper's measured speedup includes its overheads. It rests on the 1-thread frame only, "
                      "so a busy machine's disturbed multi-thread timings do not move it."]))
@@ -270,7 +287,13 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
     """Every comparison with the paper that this CSV supports."""
     tab = main_variant(model_table(df))
     cores = analysis.machine_summary(df)["cores"]
-    return _speedup_comparisons(tab, cores) + _model_comparisons(tab) + _rays_comparisons(tab, df)
+    return _speedup_comparisons(tab, cores, df) + _model_comparisons(tab, df) + _rays_comparisons(tab, df)
+
+
+def _fit_text(row: pd.Series) -> str:
+    """How the overhead was fitted, and its quality only where there is one (two points on)."""
+    return analysis.fit_quality_text(row.get(f"{MODEL}fit_points", math.nan),
+                                     row.get(f"{MODEL}fit_rms_speedup", math.nan))
 
 
 def model_sentences(tab: pd.DataFrame) -> list[str]:
@@ -291,10 +314,10 @@ def model_sentences(tab: pd.DataFrame) -> list[str]:
             peak_text = f"peak {analysis.model_speedup(s, c, peak):.2f}x at {peak:.0f} threads, slower beyond"
         projected = ", ".join(f"{row[f'{MODEL}speedup_at_{p}']:.2f}x at {p}" for p in PROJECT)
         bound = ", ".join(f"{row[f'{MODEL}amdahl_bound_at_{p}']:.2f}x at {p}" for p in PROJECT)
+        variant = f" ({row['variant']})" if tab["variant"].nunique() > 1 else ""
         lines.append(
-            f"Model, {_scene_label(row)}, {row['quality']}: serial fraction {s:.3f} (from the stats), "
-            f"overhead {c:.4f} of T(1) per added thread (fitted to {int(row[f'{MODEL}fit_points'])} "
-            f"thread count(s), RMS error {row.get(f'{MODEL}fit_rms_speedup', float('nan')):.3f}x); "
+            f"Model (a projection), {_scene_label(row)}, {row['quality']}{variant}: serial fraction {s:.3f} (from the stats), "
+            f"overhead {c:.4f} of T(1) per added thread ({_fit_text(row)}); "
             f"projected speedup {projected} threads, {peak_text}; the serial fraction alone (no "
             f"overhead) would allow {bound}.")
     return lines

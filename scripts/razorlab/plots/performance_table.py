@@ -49,7 +49,7 @@ def compare(df: pd.DataFrame) -> list:
             quantity="Forest microvertices (made; phase one shades none without textures)",
             paper=a["value"], ours=float(row["grid_vertices"]), unit=a["unit"], sense="match",
             ours_conditions=f"{int(row['width'])}x{int(row['height'])}, high", paper_conditions=a["conditions"],
-            source=a["source"], like_for_like=False,
+            source=a["source"], like_for_like=False, scale=analysis.scale_of(df, row),
             caveats=["Our Forest has no texture maps, so phase one has nothing to shade; lattice vertices made "
                      "stand in for the paper's microvertices shaded."]))
     return out

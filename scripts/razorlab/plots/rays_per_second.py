@@ -63,7 +63,7 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
             paper=ref["value"], ours=float(r["rays_per_s_per_core_with_build"]), unit="rays/s",
             sense="higher", ours_conditions=f"{int(r['width'])}x{int(r['height'])}, {r['quality']}, "
             f"{int(r['threads'])} thread(s)", paper_conditions=ref["conditions"], source=ref["source"],
-            like_for_like=bool(like),
+            like_for_like=bool(like), scale=analysis.scale_of(df, r),
             caveats=[] if like else ["Smaller scene and image than the paper's Courtyard64 at 1024x1024."]))
     target = paper.anchor("issue6_razor_over_embree_trace_rays")
     for _, r in tab[tab["variant"].str.startswith("embree")].iterrows():
@@ -71,7 +71,8 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
             quantity=f"Razor / {r['variant']} trace-only rays/s, {r['scene']}",
             paper=target["value"], ours=float(r["razor_over_this_trace_rays_per_s_per_core"]), unit="x",
             sense="higher", ours_conditions="same rays, same run, median of repetitions",
-            paper_conditions=target["conditions"], source=target["source"]))
+            paper_conditions=target["conditions"], source=target["source"],
+            scale=analysis.scale_of(df, r)))
     return out
 
 

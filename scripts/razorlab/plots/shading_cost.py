@@ -63,6 +63,7 @@ def compare(df: pd.DataFrame) -> list:
         paper=a["value"], ours=float(row["shader_points_per_camera_ray"]), unit=a["unit"], sense="lower",
         ours_conditions=f"{row['scene']} {int(row['width'])}x{int(row['height'])}, 2-pixel micropolygons, 8 spp",
         paper_conditions=a["conditions"], source=a["source"], like_for_like=False,
+        scale=analysis.scale_of(df, row),
         caveats=["Ours is the textured scene, not Forest, and counts coarse points of geomorph blends too."])]
 
 
