@@ -22,6 +22,8 @@ expect 0 "variant=full" "$razor" --version
 expect 0 "base_patches" "$razor" info courtyard --size 1
 expect 0 "" "$razor" render courtyard --size 1 --width 32 --height 32 --quality fast --quiet --out "$tmp/a.exr" --png "$tmp/a.png" --stats "$tmp/a.json"
 [ -s "$tmp/a.exr" ] && [ -s "$tmp/a.png" ] && grep -q '"frames"' "$tmp/a.json" || { echo "FAIL: render outputs missing"; failures=$((failures + 1)); }
+# Traversal counters are the counters variant's alone (variants/counters.cmake).
+! grep -q '"traversal"' "$tmp/a.json" || { echo "FAIL: a traversal object in the stats of a variant that does not count"; failures=$((failures + 1)); }
 expect 0 "" "$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --quiet --frames 0:2 --out "$tmp/anim.exr" --stats "$tmp/anim.json"
 [ -s "$tmp/anim.0002.exr" ] && [ "$(grep -c '"frame":' "$tmp/anim.json")" -eq 3 ] || { echo "FAIL: --frames outputs"; failures=$((failures + 1)); }
 expect 1 "missing.json" "$razor" render "$tmp/missing.json" --out "$tmp/x.exr"

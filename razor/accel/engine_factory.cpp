@@ -16,6 +16,7 @@ MultiresVariant thisVariant() {
   v.perThreadTrees = config::kPerThreadTrees;
   v.multiScaleTree = config::kMultiScaleTree;
   v.packetWidth = config::kRayPackets ? config::kPacketWidth : 1;
+  v.countTraversal = config::kTraversalCounters;
   return v;
 }
 

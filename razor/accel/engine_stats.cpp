@@ -2,6 +2,25 @@
 
 namespace razor {
 
+namespace {
+
+// One ray type's counts: each step's {steps, lanes} (TraversalCounts says what they mean).
+nlohmann::json traversalJson(const TraversalCounts& c) {
+  nlohmann::json j = {{"rays", c.rays}, {"packets", c.packets}};
+  for (const TraversalStep& s : kTraversalSteps) j[s.name] = {{"steps", (c.*s.count).steps}, {"lanes", (c.*s.count).lanes}};
+  return j;
+}
+
+// Every ray type, and the unlabelled queries only where there were any (tests, tools).
+nlohmann::json traversalJson(const TraversalCountsByRayType& byType) {
+  nlohmann::json j = nlohmann::json::object();
+  for (size_t type = 0; type < byType.size(); ++type)
+    if (type != kUnlabelledRays || byType[type].rays > 0) j[tracedRayTypeName(type)] = traversalJson(byType[type]);
+  return j;
+}
+
+}  // namespace
+
 void writeEngineStats(const EngineStats& s, nlohmann::json* frame) {
   const nlohmann::json j = {
       {"time_tessellate_s", s.timeTessellate},
@@ -37,6 +56,7 @@ void writeEngineStats(const EngineStats& s, nlohmann::json* frame) {
       {"built_memory_bytes", s.builtMemoryBytes}
   };
   frame->update(j);
+  if (s.traversal) (*frame)["traversal"] = traversalJson(*s.traversal);
 }
 
 }  // namespace razor

@@ -5,9 +5,12 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include <nlohmann/json.hpp>
+
+#include "razor/core/traversal_counts.h"
 
 namespace razor {
 
@@ -37,6 +40,9 @@ struct EngineStats {
   uint64_t sceneNodes = 0, sceneNodesOpened = 0, patchClusters = 0, patchClustersOpened = 0;
   uint64_t patchesBounded = 0;
   uint64_t builtMemoryBytes = 0;  // grids + kD-tree made for this frame
+  // The traversal's work per ray type, where the engine counted it (variants/counters); absent
+  // otherwise, and then so is the JSON's `traversal` object.
+  std::optional<TraversalCountsByRayType> traversal;
 };
 
 // Writes the record's fields into the frame's JSON object (snake_case keys, see engine_stats.cpp).

@@ -66,6 +66,7 @@
 #include "razor/core/chunked_array.h"
 #include "razor/core/lanes.h"
 #include "razor/core/ray.h"
+#include "razor/core/traversal_counts.h"
 #include "razor/geometry/grid.h"
 
 namespace razor {
@@ -213,10 +214,14 @@ class LazyKdTree {
   // it reaches, front to back, while *limit >= the leaf's entry (the visitor lowers *limit;
   // -inf ends the walk). Multi-scale trees: `windows` says where the ray needs which levels
   // (null: every leaf is visited, no finer level's subtree).
-  // Expands the lazy nodes it reaches (thread safe).
-  template <typename LeafVisitor>
+  // Expands the lazy nodes it reaches (thread safe). `counts`: none (the walk counts nothing), or
+  // the record it adds its interior and leaf node visits to (the engine's traversal counters).
+  // A pack, so that a walk without counting is the call it was before counting existed (with an
+  // unused argument, even an empty one, GCC 12 cloned the packet walk and inlined it into its
+  // callers: another default build).
+  template <typename LeafVisitor, typename... Counts>
   void walk(const Ray& ray, const Vec3f& invDir, float* limit, const LevelWindows* windows,
-            LeafVisitor&& visitLeaf) const;
+            LeafVisitor&& visitLeaf, Counts*... counts) const;
   // Closest hit (trees without a refiner): `test(primitive, tMax)` returns the distance of a
   // hit closer than tMax, or +inf.
   template <typename PrimitiveTest>
@@ -234,7 +239,8 @@ class LazyKdTree {
   // the lanes in the mask and lowers their `limit` (-inf ends a lane); multi-scale trees also pass
   // the leaf's LeafLevels and send each lane on into finer levels within its Packet::finer
   // windows. Where a packet thins out to one lane, that lane walks the rest of the subtree as a
-  // single ray.
+  // single ray. `counts`, as walk's: none, or the record of its node visits, each with the lanes
+  // active there.
   template <int W>
   struct Packet {
     static_assert(W >= 1 && W <= 32);
@@ -250,8 +256,8 @@ class LazyKdTree {
     uint64_t packets = 0, nodes = 0, activeLanes = 0;  // active lanes summed over visited nodes
     uint64_t singleLaneNodes = 0;  // of those nodes, the ones a lane left alone walked as a single ray
   };
-  template <int W, typename LeafVisitor>
-  void walkPacket(Packet<W>& packet, LeafVisitor&& visitLeaf, PacketCounters* counters) const;
+  template <int W, typename LeafVisitor, typename... Counts>
+  void walkPacket(Packet<W>& packet, LeafVisitor&& visitLeaf, PacketCounters* counters, Counts*... counts) const;
 
  private:
   // The deepest path: the base tree's depth limit plus every level's subtree (each capped so
@@ -292,11 +298,11 @@ class LazyKdTree {
   const uint32_t* leafPrimitives(uint32_t record) const { return (*leaves_)[record]; }
   uint64_t expand(uint32_t index) const;  // returns the node's new word
   // The scalar walk of the subtree at `index` over [tMin, tMax], the ray's part inside it (the
-  // ray as components); returns the nodes it visited.
-  template <typename LeafVisitor>
+  // ray as components); returns the nodes it visited (and adds them to `counts`, if given).
+  template <typename LeafVisitor, typename... Counts>
   uint64_t walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
                     const float direction[3], float* limit, const LevelWindows* windows,
-                    LeafVisitor&& visitLeaf) const;
+                    LeafVisitor&& visitLeaf, Counts*... counts) const;
 
   const BuildHierarchy* hierarchy_ = nullptr;
   const LevelRefiner* refiner_ = nullptr;

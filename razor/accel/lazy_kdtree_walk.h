@@ -5,6 +5,8 @@
 // Included by lazy_kdtree.h: templates over the caller's leaf visitor.
 #pragma once
 
+#include <type_traits>
+
 #include "razor/accel/lazy_kdtree.h"
 #include "razor/intersect/box.h"
 
@@ -18,11 +20,22 @@ struct LazyKdTodo {
 // Widen each side of a plane by a few ulps so that rounding of the plane distance
 // cannot drop a primitive that straddles it.
 constexpr float kLazyPlaneSlack = 2 * gamma(3);
+// A walk's optional `counts`: none (no counting), or one TraversalCounts.
+template <typename... Counts>
+constexpr bool countsVisits() {
+  static_assert(sizeof...(Counts) <= 1 && (std::is_same_v<Counts, TraversalCounts> && ...));
+  return sizeof...(Counts) == 1;
+}
+// The one record of a counting walk.
+template <typename... Counts>
+TraversalCounts& countsRecord(Counts*... counts) {
+  return *(counts, ...);
+}
 }  // namespace detail
 
-template <typename LeafVisitor>
+template <typename LeafVisitor, typename... Counts>
 void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, const LevelWindows* windows,
-                      LeafVisitor&& visitLeaf) const {
+                      LeafVisitor&& visitLeaf, Counts*... counts) const {
   float tMin, tMax;
   if (root_ == kNone || !intersectBox(bounds_, ray, invDir, ray.tMax, &tMin, &tMax)) return;
   // Everything the loop reads is copied to locals first: a node's word is an acquire load,
@@ -30,23 +43,25 @@ void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, const L
   const float origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
   const float inverse[3] = {invDir.x, invDir.y, invDir.z};
   const float direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-  walkFrom(root_, tMin, tMax, origin, inverse, direction, limit, windows, visitLeaf);
+  walkFrom(root_, tMin, tMax, origin, inverse, direction, limit, windows, visitLeaf, counts...);
 }
 
-template <typename LeafVisitor>
+template <typename LeafVisitor, typename... Counts>
 uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
                               const float direction[3], float* limit, const LevelWindows* windows,
-                              LeafVisitor&& visitLeaf) const {
+                              LeafVisitor&& visitLeaf, Counts*... counts) const {
+  constexpr bool kCount = detail::countsVisits<Counts...>();
   const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
   const Chunked<const uint32_t*>& leaves = *leaves_;
   detail::LazyKdTodo todo[kMaxTraversalDepth];
   int top = 0;
-  uint64_t visited = 0;
+  uint64_t visited = 0, interior = 0;
   while (*limit >= tMin) {
     ++visited;
     uint64_t w = nodes[index].load(std::memory_order_acquire);
     if (isLazy(w)) w = expand(index);
     if (!isLeaf(w)) {
+      if constexpr (kCount) ++interior;
       const int axis = axisOf(w);
       const float split = splitOf(w);
       const float tPlane = (split - origin[axis]) * inverse[axis];
@@ -86,6 +101,12 @@ uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const floa
     tMin = todo[top].tMin;
     tMax = todo[top].tMax;
   }
+  if constexpr (kCount) {
+    // One lane each: a single ray, or a packet's lane walking on alone.
+    TraversalCounts& c = detail::countsRecord(counts...);
+    c.kdInterior.steps += interior, c.kdInterior.lanes += interior;
+    c.kdLeaves.steps += visited - interior, c.kdLeaves.lanes += visited - interior;
+  }
   return visited;
 }
 
@@ -113,8 +134,9 @@ bool LazyKdTree::occluded(const Ray& ray, const Vec3f& invDir, PrimitiveTest&& t
   return blocked;
 }
 
-template <int W, typename LeafVisitor>
-void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounters* counters) const {
+template <int W, typename LeafVisitor, typename... Counts>
+void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounters* counters, Counts*... counts) const {
+  constexpr bool kCount = detail::countsVisits<Counts...>();
   if (root_ == kNone || p.count <= 0) return;
   // Per-lane steps are W-wide vector operations (core/lanes.h); lanes outside the mask compute
   // values nobody reads. The lanes' current intervals stay in registers (lo, hi) and the stack
@@ -159,9 +181,10 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
       const float origin[3] = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
       const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
       const float direction[3] = {p.direction[0][i], p.direction[1][i], p.direction[2][i]};
-      const uint64_t visited =
-          walkFrom(index, lo[i], hi[i], origin, inverse, direction, &p.limit[i], p.windows[i],
-                   [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, mask, levels); });
+      const uint64_t visited = walkFrom(
+          index, lo[i], hi[i], origin, inverse, direction, &p.limit[i], p.windows[i],
+          [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, mask, levels); },
+          counts...);
       visits += visited;
       activeLanes += visited;
       singleLaneVisits += visited;
@@ -170,6 +193,10 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
       activeLanes += uint64_t(std::popcount(mask));
       uint64_t w = nodes[index].load(std::memory_order_acquire);
       if (isLazy(w)) w = expand(index);
+      if constexpr (kCount) {
+        TraversalCounts& c = detail::countsRecord(counts...);
+        (isLeaf(w) ? c.kdLeaves : c.kdInterior).add(uint64_t(std::popcount(mask)));
+      }
       if (!isLeaf(w)) {
         const int axis = axisOf(w);
         const float split = splitOf(w);

@@ -124,11 +124,13 @@ MultiresStats MultiresEngine::stats() const {
   st.levelGrids = grids_.size();
   st.latticeBytes = counters_->bytes.load() + st.patchesTouched * sizeof(PatchSlots) + grids_.bytes();
   st.packetWidth = settings_.packetWidth;
+  st.traversalCounted = settings_.countTraversal;
   for (const ThreadData& t : threads_) {
     st.packets += t.packets.packets;
     st.packetNodes += t.packets.nodes;
     st.packetActiveLanes += t.packets.activeLanes;
     st.packetSingleLaneNodes += t.packets.singleLaneNodes;
+    for (size_t type = 0; type < st.traversal.size(); ++type) st.traversal[type].add(t.traversal[type]);
   }
   return st;
 }
@@ -309,21 +311,6 @@ int MultiresEngine::segments(const Ray& ray, const RayDifferential& diff, LodSeg
 // ---------------------------------------------------------------------------------------------
 // Geomorphing intersection (the per-ray query: multires_query.h)
 
-template <bool kAnyHit>
-bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* best) const {
-  if (!Query<kAnyHit>::usable(ray) || tree_.empty()) return false;
-  Query<kAnyHit> q(*this, ray, diff, fixedLevel, best);
-  const LazyKdTree& tree = treeForThisThread();
-  bool found = false;
-  float limit = ray.tMax;
-  tree.walk(ray, q.invDir, &limit, q.windows(), [&](const uint32_t* prims, uint32_t count, float* lim, const LeafLevels& levels) {
-    if (!q.testLeaf(prims, count, *lim, levels)) return;
-    found = true;
-    *lim = kAnyHit ? -kInfinity : best->t;  // any hit: the walk ends
-  });
-  return found;
-}
-
 void MultiresEngine::crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const {
   out->clear();
   if (!Query<false, true>::usable(ray) || tree_.empty()) return;
@@ -337,7 +324,9 @@ void MultiresEngine::crossings(const Ray& ray, const RayDifferential& diff, std:
                            });
 }
 
+// Where the frame counts, the counting twins (multires_counting.cpp): one branch per query.
 bool MultiresEngine::intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* out) const {
+  if (settings_.countTraversal) return intersectCounted(ray, diff, out);
   Hit h;
   if (!trace<false>(ray, diff, settings_.fixedLevel, &h)) return false;
   *out = surfaceHit(ray, h);
@@ -345,6 +334,7 @@ bool MultiresEngine::intersect(const Ray& ray, const RayDifferential& diff, Surf
 }
 
 bool MultiresEngine::occluded(const Ray& ray, const RayDifferential& diff) const {
+  if (settings_.countTraversal) return occludedCounted(ray, diff);
   Hit h;
   return trace<true>(ray, diff, settings_.fixedLevel, &h);
 }

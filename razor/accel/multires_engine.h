@@ -23,7 +23,7 @@
 // lattices are all discarded with the frame. A ray walks the tree once (expanding the lazy nodes
 // it reaches), going into finer levels' subtrees where its segments ask for them; each patch
 // (or grid) it meets is intersected in every segment of the leaf's levels whose window overlaps
-// the patch's (grid's) box, with that segment's pair. Packets (multires_packets.cpp) do all of
+// the patch's (grid's) box, with that segment's pair. Packets (multires_packet_query.h) do all of
 // this for W rays at once, each lane computing the bits its ray would alone.
 //
 // What rays must carry: differentials for every ray (a ray without any has scale 0 and asks
@@ -43,6 +43,7 @@
 #include "razor/accel/accelerator.h"
 #include "razor/accel/lazy_kdtree.h"
 #include "razor/accel/lazy_scene_hierarchy.h"
+#include "razor/core/traversal_counts.h"
 #include "razor/geometry/levels.h"
 #include "razor/geometry/lod.h"
 #include "razor/geometry/scene_patches.h"
@@ -90,6 +91,10 @@ struct MultiresSettings {
   // cut into several there). 0: no multi-scale tree, the base tree's patches serve every level
   // and each patch's whole lattice BVH lies below them (variants/patch_lattices).
   int gridCells = 64;
+  // Count the traversal's work per ray type (core/traversal_counts.h; MultiresStats::traversal)
+  // for single rays and packets: variants/counters. Off, the queries are the ones compiled
+  // without counting; on, their counting twins run (the same hits).
+  bool countTraversal = false;
 };
 
 struct MultiresStats {
@@ -115,6 +120,10 @@ struct MultiresStats {
   // The multi-scale tree: grid records its finer levels' subtrees were built over (one per item
   // of tree.levelItems: a grid that enters the subtrees of two leaves counts twice).
   uint64_t levelGrids = 0;
+  // MultiresSettings::countTraversal: the frame's traversal work so far, per ray type as the
+  // calling threads labelled their queries (RayTypeLabel; the last entry: unlabelled queries).
+  bool traversalCounted = false;
+  TraversalCountsByRayType traversal{};
 };
 
 class MultiresEngine final : public Accelerator, private LevelRefiner {
@@ -136,13 +145,14 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
 
   bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const override;
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
-  // Packets of settings().packetWidth rays (multires_packets.cpp); width 1: ray by ray.
+  // Packets of settings().packetWidth rays (multires_packet_query.h); width 1: ray by ray.
   void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override;
   void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                        bool* found) const override;
   // Every triangle the closest-hit query weighs, per window (FrameEngine::crossings).
   void crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const;
-  // The closest hit with one level alone (no blend), whatever the mode.
+  // The closest hit with one level alone (no blend), whatever the mode. Like crossings(), never
+  // counted (MultiresSettings::countTraversal counts the rendering queries above).
   bool intersectAtLevel(const Ray& ray, int level, SurfaceHit* hit) const;
 
   // Uniform LOD (issue 3 item 5, the paper's Figure 9): the one level at which to trace every
@@ -191,12 +201,13 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   struct ThreadData {
     LatticeArena arena;
     LazyKdTree::PacketCounters packets;
+    TraversalCountsByRayType traversal{};  // MultiresSettings::countTraversal
     std::unique_ptr<LazyKdTree> tree;  // per-thread trees: this thread's, started by its first ray
   };
   struct Hit;
-  template <bool kAnyHit, bool kAll = false>
+  template <bool kAnyHit, bool kAll = false, bool kCount = false>
   struct Query;
-  template <int W, bool kAnyHit>
+  template <int W, bool kAnyHit, bool kCount>
   struct PacketQuery;
 
   // LevelRefiner: the multi-scale tree's finer levels (the base tree's items are patches).
@@ -218,12 +229,24 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   bool perThreadTrees() const { return settings_.perThreadTrees && settings_.build.lazy; }
   const Slot& slot(uint32_t patch, int level) const;
   void makeSlot(uint32_t patch, int level, Slot* slot) const;
-  template <bool kAnyHit>
+  // kCount: the counting twin (MultiresSettings::countTraversal).
+  template <bool kAnyHit, bool kCount = false>
   bool trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* hit) const;
   SurfaceHit surfaceHit(const Ray& ray, const Hit& h) const;
   // Any hit (result: blocked) or closest hit (result: found, and `hits`), W rays at a time.
-  template <int W, bool kAnyHit>
+  template <int W, bool kAnyHit, bool kCount>
   void tracePackets(const Ray* rays, const RayDifferential* diffs, int count, bool* result, SurfaceHit* hits) const;
+  template <bool kAnyHit, bool kCount>
+  void tracePacketsOfWidth(const Ray* rays, const RayDifferential* diffs, int count, bool* result,
+                           SurfaceHit* hits) const;
+  // The counting twins of intersect, occluded and the packet queries (multires_counting.cpp).
+  bool intersectCounted(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const;
+  bool occludedCounted(const Ray& ray, const RayDifferential& diff) const;
+  void occludedPacketCounted(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const;
+  void intersectPacketCounted(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
+                              bool* found) const;
+  // Where the calling thread counts its query's work: its record of the labelled ray type.
+  TraversalCounts& countsForThisThread() const;
 
   MultiresSettings settings_;
   LevelSet levels_;

@@ -27,6 +27,7 @@ class MultiresFrameEngine final : public FrameEngine {
     // between the base leaves' and that one.
     if (!variant_.multiScaleTree || !adaptive_) settings.gridCells = 0;
     settings.packetWidth = context.packetWidth > 0 ? context.packetWidth : variant_.packetWidth;
+    settings.countTraversal = variant_.countTraversal;
     engine_.build(scene, settings);
     uniformLevel_ = -1;
     if (!adaptive_) {
@@ -68,6 +69,7 @@ class MultiresFrameEngine final : public FrameEngine {
     stats->builtMemoryBytes = engine_.memoryBytes();
     stats->uniformLevel = uniformLevel_;
     stats->latticesPerLevel.assign(ms.latticesPerLevel.begin(), ms.latticesPerLevel.end());
+    if (ms.traversalCounted) stats->traversal = ms.traversal;
     engine_.endFrame();
   }
   size_t memoryBytes() const override { return engine_.memoryBytes(); }

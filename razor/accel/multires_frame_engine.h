@@ -19,6 +19,7 @@ struct MultiresVariant {
   bool perThreadTrees = false;    // the paper's tree per thread (off: one shared tree)
   bool multiScaleTree = true;     // paper 4.2.1's merged levels (off: patch lattices)
   int packetWidth = 8;            // lanes per packet; 1: every ray alone
+  bool countTraversal = false;    // per-ray-type traversal counters (variants/counters)
 };
 
 // Adaptive: per-ray levels and geomorphs; otherwise every ray of a frame at the one level the

@@ -1,5 +1,5 @@
 // MultiresEngine's per-ray machinery, shared by its scalar traversal (multires_engine.cpp) and
-// its packets (multires_packets.cpp): a patch's lazy slot, the closest hit's record and the
+// its packets (multires_packet_query.h): a patch's lazy slot, the closest hit's record and the
 // per-ray query that tests the patches a kD walk meets (the ray's level: geometry/lod.h; the
 // geomorph kernels: intersect/geomorph*.h).
 // Internal to the engine: nothing outside razor/accel includes it.
@@ -40,8 +40,9 @@ struct MultiresEngine::Hit {
 // once; then every patch the kD walk meets is tested through testPatch. A scalar walk and a
 // packet walk (one query per lane) run the same tests. kAll (the verifier's crossings()):
 // every triangle hit in every window is recorded instead of kept as the closest, and the walk
-// never narrows, so the records are every candidate the closest-hit query weighs.
-template <bool kAnyHit, bool kAll>
+// never narrows, so the records are every candidate the closest-hit query weighs. kCount
+// (MultiresSettings::countTraversal): the tests add their work to `counts`.
+template <bool kAnyHit, bool kAll, bool kCount>
 struct MultiresEngine::Query {
   const MultiresEngine& engine;
   Ray ray;
@@ -64,6 +65,7 @@ struct MultiresEngine::Query {
   Hit* best;
   std::vector<SurfaceCrossing>* record = nullptr;  // kAll: where the crossings go
   int segment = 0;                                 // kAll: the window being tested
+  [[no_unique_address]] TraversalCountsIf<kCount> counts{};  // the thread's record of the ray's type
 
   // False when the ray cannot hit anything (degenerate, empty interval, empty scene).
   static bool usable(const Ray& r) {
@@ -197,7 +199,9 @@ struct MultiresEngine::Query {
     float e0, e1;
     Ray inFrame = ray;
     inFrame.origin = originIn(ray.origin, frame);
+    if constexpr (kCount) counts->boxesTested.add(1);
     if (!intersectBox(box, inFrame, invDir, tMax, &e0, &e1)) return false;
+    if constexpr (kCount) counts->boxesPassed.add(1);
     bool hitHere = false;
     for (int k = 0; k < n; ++k) {
       if (hi[k] < e0 || !serves(segs[k].fine)) continue;
@@ -207,6 +211,7 @@ struct MultiresEngine::Query {
       window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
       if (!(window.tMax > window.tMin)) continue;
       segment = k;
+      if constexpr (kCount) counts->windows.add(1);
       if (testLattice(slotOf(segs[k].fine), window, segs[k].fine - 1, start)) {
         if (kAnyHit) return true;
         hitHere = true;
@@ -223,7 +228,7 @@ struct MultiresEngine::Query {
     blend.on = geomorph && !s.identity;  // level 0 (coarseLevel -1) is always identity
     blend.lod = &lod;
     blend.invCoarseScale2 = blend.on ? 1 / engine.scales_.scale2[coarseLevel] : 0.f;
-    return intersectGeomorphLattice(L, start, window, invDir, wray, blend, [&](const LatticeCrossing& x) {
+    return intersectGeomorphLattice<kCount>(L, start, window, invDir, wray, blend, [&](const LatticeCrossing& x) {
       if constexpr (kAll) {
         recordCrossing(L, window.origin - L.origin, x);
         return CrossingUse::Recorded;
@@ -240,7 +245,7 @@ struct MultiresEngine::Query {
         best->vertex[a] = x.vertex[a];
       }
       return CrossingUse::Closest;
-    });
+    }, counts);
   }
 
   void recordCrossing(const LevelLattice& L, Vec3f localOrigin, const LatticeCrossing& c) {
@@ -263,5 +268,32 @@ struct MultiresEngine::Query {
     record->push_back(x);
   }
 };
+
+// ---------------------------------------------------------------------------------------------
+// One ray's walk (multires_engine.cpp traces without counting, multires_counting.cpp with)
+
+template <bool kAnyHit, bool kCount>
+bool MultiresEngine::trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* best) const {
+  using Q = Query<kAnyHit, false, kCount>;
+  TraversalCountsIf<kCount> counts{};
+  if constexpr (kCount) {
+    counts = &countsForThisThread();
+    ++counts->rays;
+  }
+  if (!Q::usable(ray) || tree_.empty()) return false;
+  Q q(*this, ray, diff, fixedLevel, best);
+  q.counts = counts;
+  const LazyKdTree& tree = treeForThisThread();
+  bool found = false;
+  float limit = ray.tMax;
+  auto visitLeaf = [&](const uint32_t* prims, uint32_t count, float* lim, const LeafLevels& levels) {
+    if (!q.testLeaf(prims, count, *lim, levels)) return;
+    found = true;
+    *lim = kAnyHit ? -kInfinity : best->t;  // any hit: the walk ends
+  };
+  if constexpr (kCount) tree.walk(ray, q.invDir, &limit, q.windows(), visitLeaf, counts);
+  else tree.walk(ray, q.invDir, &limit, q.windows(), visitLeaf);
+  return found;
+}
 
 }  // namespace razor

@@ -43,7 +43,7 @@
 // SIMD ray packets (issue 4 item 5): a 4x4 pixel block's camera rays and one point's shadow and
 // AO rays are traced together, as many lanes as the instruction set has (16 with AVX-512, 8 with
 // AVX2, else 4): the kD walk fetches each node once for all lanes and the patch, lattice and
-// triangle tests run on all lanes at once (accel/multires_packets.cpp). Off (variants/
+// triangle tests run on all lanes at once (accel/multires_packet_query.h). Off (variants/
 // single_ray): every ray alone. The images are the same either way (tested).
 #ifndef RAZOR_RAY_PACKETS
 #define RAZOR_RAY_PACKETS 1
@@ -62,6 +62,14 @@
 // every level and each patch's whole lattice BVH lies below them.
 #ifndef RAZOR_MULTISCALE_TREE
 #define RAZOR_MULTISCALE_TREE 1
+#endif
+
+// Traversal counters (variants/counters): the multiresolution engine counts its traversal work
+// per ray type (kD nodes, patch and grid boxes, windows, lattice BVH nodes, triangles, vertex
+// blends, packet lanes; core/traversal_counts.h) into the stats JSON's `traversal` object. Off:
+// the engine runs its queries compiled without counting, and the JSON has no such object.
+#ifndef RAZOR_TRAVERSAL_COUNTERS
+#define RAZOR_TRAVERSAL_COUNTERS 0
 #endif
 
 // The Embree visibility engine in place of Razor's (variants/embree*: the comparison tracer of
@@ -94,6 +102,7 @@ inline constexpr bool kEmbreeRefit = RAZOR_EMBREE_REFIT;
 inline constexpr bool kRayPackets = RAZOR_RAY_PACKETS;
 inline constexpr bool kPerThreadTrees = RAZOR_PER_THREAD_TREES;
 inline constexpr bool kMultiScaleTree = RAZOR_MULTISCALE_TREE;
+inline constexpr bool kTraversalCounters = RAZOR_TRAVERSAL_COUNTERS;
 // Packet lanes: the instruction set's register width in floats. A wider packet is slower, not
 // faster: GCC lowers vector operations wider than the registers piecewise through memory
 // (measured on AVX2: 16 lanes 0.4M camera rays/s against 8 lanes' 2.2M, bench/embree_bench.cpp).
@@ -115,7 +124,7 @@ inline constexpr Switch kSwitches[] = {
     {"split_shading", kSplitShading}, {"embree_engine", kEmbreeEngine},
     {"embree_subdivision", kEmbreeSubdivision}, {"embree_refit", kEmbreeRefit},
     {"ray_packets", kRayPackets}, {"per_thread_trees", kPerThreadTrees},
-    {"multiscale_tree", kMultiScaleTree},
+    {"multiscale_tree", kMultiScaleTree}, {"traversal_counters", kTraversalCounters},
 };
 
 // The instruction set this binary was compiled for.

@@ -6,6 +6,7 @@
 // made once. The packet twin is intersect/geomorph_packet.h.
 #pragma once
 
+#include "razor/core/traversal_counts.h"
 #include "razor/geometry/grid.h"
 #include "razor/geometry/levels.h"
 #include "razor/geometry/lod.h"
@@ -47,11 +48,12 @@ enum class CrossingUse { Recorded, Closest, Stop };
 // `start` of lattice L's BVH; `wray` is the ray's shear (its origin is replaced by the ray's in
 // the lattice's frame). `onCrossing(const LatticeCrossing&)` says what each crossing is for.
 // Returns whether a crossing was kept (Closest or Stop). Inlined into the engine's callers: the
-// innermost loop (called out of line it cost 10-15% of the rays/s).
-template <typename OnCrossing>
+// innermost loop (called out of line it cost 10-15% of the rays/s). kCount: adds the BVH nodes
+// it visits, the triangles it tests and the vertices it blends to `counts`.
+template <bool kCount = false, typename OnCrossing>
 [[gnu::always_inline]] inline bool intersectGeomorphLattice(const LevelLattice& L, uint32_t start, const Ray& window,
                                                             Vec3f invDir, WatertightRay wray, const LatticeBlend& blend,
-                                                            OnCrossing&& onCrossing) {
+                                                            OnCrossing&& onCrossing, TraversalCountsIf<kCount> counts = {}) {
   const int row = L.row();
   float limit = window.tMax;
   bool kept = false;
@@ -74,6 +76,7 @@ template <typename OnCrossing>
   while (top > 0) {
     const Entry entry = stack[--top];
     if (entry.tEnter > limit) continue;
+    if constexpr (kCount) counts->latticeNodes.add(1);
     const LatticeNode& node = L.nodes[entry.node];
     if (node.right >= 0) {
       const int left = entry.node + 1;
@@ -103,6 +106,7 @@ template <typename OnCrossing>
           w[dst] = 1;
           continue;
         }
+        if constexpr (kCount) counts->blends.add(1);
         w[dst] = blend.lod->weight(blend.lod->project(fineV, localOrigin), blend.invCoarseScale2);
         v[dst] = blendVertex(fineV, L.coarsePosition[src], w[dst]);
       }
@@ -113,6 +117,7 @@ template <typename OnCrossing>
         for (int tri = 0; tri < 2; ++tri) {
           const int* c = corner[tri];
           LatticeCrossing x;
+          if constexpr (kCount) counts->triangles.add(1);
           if (!intersectTriangle(wray, v[c[0]], v[c[1]], v[c[2]], window.tMin, limit, &x.hit)) continue;
           x.cellU = cu, x.cellV = cv, x.triangle = tri;
           for (int a = 0; a < 3; ++a) x.vertex[a] = v[c[a]], x.weight[a] = w[c[a]];

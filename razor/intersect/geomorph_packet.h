@@ -8,6 +8,7 @@
 #include <bit>
 
 #include "razor/core/lanes.h"
+#include "razor/core/traversal_counts.h"
 #include "razor/geometry/levels.h"
 #include "razor/geometry/lod.h"
 #include "razor/intersect/box.h"
@@ -69,14 +70,16 @@ struct LatticeLaneCrossings {
 // [lo, hi]; blended with the coarser level where `blend` (weights from the lanes' RayLod).
 // kAnyHit: lanes that hit join `blocked` and leave the walk; otherwise each lane narrows to its
 // closest hit. `onCrossings(const LatticeLaneCrossings<W>&)` receives every triangle's hits.
-// `blocked` lanes are skipped.
-template <int W, bool kAnyHit, typename OnCrossings>
+// `blocked` lanes are skipped. kCount: adds the BVH nodes it visits, the triangles it tests and
+// the vertices it blends to `counts`, each step with the lanes active there.
+template <int W, bool kAnyHit, bool kCount = false, typename OnCrossings>
 [[gnu::always_inline]] inline void intersectGeomorphLatticePacket(const LevelLattice& lattice, uint32_t start,
                                                                   const LatticeLanes<W>& rays, bool blend,
                                                                   float invCoarseScale2, typename Lanes<W>::F lo,
                                                                   typename Lanes<W>::F hi, typename Lanes<W>::Mask m,
                                                                   typename Lanes<W>::Mask* blocked,
-                                                                  OnCrossings&& onCrossings) {
+                                                                  OnCrossings&& onCrossings,
+                                                                  TraversalCountsIf<kCount> counts = {}) {
   using L = Lanes<W>;
   using F = typename L::F;
   using Mask = typename L::Mask;
@@ -102,6 +105,7 @@ template <int W, bool kAnyHit, typename OnCrossings>
     const Entry entry = stack[--top];
     Mask active = entry.mask & ~*blocked & ~L::mask(entry.tEnter > closest);
     if (!active) continue;
+    if constexpr (kCount) counts->latticeNodes.add(uint64_t(std::popcount(active)));
     const LatticeNode& node = lattice.nodes[entry.node];
     if (node.right >= 0) {
       const int left = entry.node + 1, right = node.right;
@@ -130,6 +134,7 @@ template <int W, bool kAnyHit, typename OnCrossings>
         w[dst] = L::splat(1.f);
         for (int a = 0; a < 3; ++a) v[dst][a] = L::splat(fine[a]);
         if (!blend) continue;
+        if constexpr (kCount) counts->blends.add(uint64_t(std::popcount(active)));
         w[dst] = rays.lod->weight(rays.lod->project(fine, o, rays.direction), invCoarseScale2);
         const Vec3f coarse = lattice.coarsePosition[src];
         if (fine == coarse) continue;  // blendVertex: v itself
@@ -149,6 +154,7 @@ template <int W, bool kAnyHit, typename OnCrossings>
           const int* c = corner[tri];
           LatticeLaneCrossings<W> x;
           x.t = F{}, x.b0 = F{}, x.b1 = F{}, x.b2 = F{};
+          if constexpr (kCount) counts->triangles.add(uint64_t(std::popcount(active)));
           x.lanes = intersectTriangles<W>(wray, v[c[0]], v[c[1]], v[c[2]], sheared[c[0]], sheared[c[1]], sheared[c[2]], lo,
                                           closest, active, &x.t, &x.b0, &x.b1, &x.b2);
           if (!x.lanes) continue;

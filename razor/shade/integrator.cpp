@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "razor/core/traversal_counts.h"
 #include "razor/shade/secondary_rays.h"
 
 namespace razor {
@@ -57,6 +58,7 @@ Integrator::Integrator(const Scene& scene, const Accelerator& accel, const Effec
 bool Integrator::traceClosest(const Ray& ray, const RayDifferential& diff, RayType type,
                               SurfaceHit* hit, ThreadCounters& counters) const {
   counters.rays[size_t(type)]++;
+  const RayTypeLabel label(type);  // for engines that count their traversal per ray type
   const uint64_t start = cycleCount();
   bool found = accel_.intersect(ray, diff, hit);
   counters.traceCycles += cycleCount() - start;
@@ -66,6 +68,7 @@ bool Integrator::traceClosest(const Ray& ray, const RayDifferential& diff, RayTy
 bool Integrator::traceOccluded(const Ray& ray, const RayDifferential& diff, RayType type,
                                ThreadCounters& counters) const {
   counters.rays[size_t(type)]++;
+  const RayTypeLabel label(type);
   const uint64_t start = cycleCount();
   bool blocked = accel_.occluded(ray, diff);
   counters.traceCycles += cycleCount() - start;
@@ -74,6 +77,7 @@ bool Integrator::traceOccluded(const Ray& ray, const RayDifferential& diff, RayT
 
 void Integrator::traceOccluded(const ShadowBatch& batch, RayType type, bool* blocked, ThreadCounters& counters) const {
   counters.rays[size_t(type)] += uint64_t(batch.count);
+  const RayTypeLabel label(type);
   const uint64_t start = cycleCount();
   accel_.occludedPacket(batch.rays, batch.diffs, batch.count, blocked);
   counters.traceCycles += cycleCount() - start;
@@ -82,6 +86,7 @@ void Integrator::traceOccluded(const ShadowBatch& batch, RayType type, bool* blo
 void Integrator::traceCameraRays(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                                  bool* found, ThreadCounters& counters) const {
   counters.rays[size_t(RayType::Camera)] += uint64_t(count);
+  const RayTypeLabel label(RayType::Camera);
   const uint64_t start = cycleCount();
   accel_.intersectPacket(rays, diffs, count, hits, found);
   counters.traceCycles += cycleCount() - start;
