@@ -38,6 +38,7 @@
 // once (no shared scratch, no allocation per vertex).
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -175,8 +176,12 @@ class CatmullClarkMesh {
   Bounds3f hullBounds(int face, const Transform& toSpace) const;
 };
 
+// Curve c's world-space length (chords through 5 canonical points) and, where `region` is given,
+// the box of those points.
+float catmullClarkCurveLength(const CatmullClarkMesh& mesh, int curve, const Transform& toWorld,
+                              Bounds3f* region = nullptr);
 // The rate of curve c: a power of two in [1, kMaxEdgeRate] (even where the curve needs it), from
-// its world-space length (chords through 5 canonical points) and the target in its region.
+// its world-space length and the target in its region.
 int catmullClarkCurveRate(const CatmullClarkMesh& mesh, int curve, const Transform& toWorld,
                           const EdgeTarget& target);
 // All curve rates of a mesh instance (each curve once, instead of once per adjacent patch; in
@@ -188,6 +193,12 @@ std::vector<int> catmullClarkCurveRates(const CatmullClarkMesh& mesh, const Tran
 PatchRates catmullClarkRates(const CatmullClarkMesh& mesh, int patch, const std::vector<int>& curveRates);
 PatchRates catmullClarkRates(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld,
                              const EdgeTarget& target);
+// The same for one edge length everywhere (the levels' thresholds), from the curves' lengths
+// kept in `lengths` (one per curve of the mesh instance, NaN until first needed; filled here, by
+// any thread: every thread computes the same length). A patch's rates at every level then cost
+// its four lengths once per frame instead of 20 limit evaluations per level.
+PatchRates catmullClarkRates(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld, float edgeThreshold,
+                             std::atomic<float>* lengths);
 
 // Conservative world-space bound of a patch, padded by the displacement amplitude.
 Bounds3f catmullClarkWorldBounds(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld,

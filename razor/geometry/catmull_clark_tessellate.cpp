@@ -22,22 +22,30 @@ int rateForLength(float len, float targetEdge) {
 
 }  // namespace
 
-int catmullClarkCurveRate(const CatmullClarkMesh& mesh, int curve, const Transform& toWorld,
-                          const EdgeTarget& target) {
+float catmullClarkCurveLength(const CatmullClarkMesh& mesh, int curve, const Transform& toWorld, Bounds3f* region) {
   constexpr int kSamples = 4;
   Vec3f w[kSamples + 1];
-  Bounds3f region;
   float len = 0;
   for (int K = 0; K <= kSamples; ++K) {
     Vec3f P;
     mesh.curvePoint(curve, K, kSamples, &P, nullptr, nullptr);
     w[K] = toWorld.point(P);
-    region.extend(w[K]);
+    if (region) region->extend(w[K]);
     if (K > 0) len += distance(w[K - 1], w[K]);
   }
-  int r = rateForLength(len, target(region));
-  if (mesh.curveNeedsEvenRate(curve)) r = std::max(r, 2);
-  return r;
+  return len;
+}
+
+static int curveRateForLength(const CatmullClarkMesh& mesh, int curve, float len, float targetEdge) {
+  const int r = rateForLength(len, targetEdge);
+  return mesh.curveNeedsEvenRate(curve) ? std::max(r, 2) : r;
+}
+
+int catmullClarkCurveRate(const CatmullClarkMesh& mesh, int curve, const Transform& toWorld,
+                          const EdgeTarget& target) {
+  Bounds3f region;
+  const float len = catmullClarkCurveLength(mesh, curve, toWorld, &region);
+  return curveRateForLength(mesh, curve, len, target(region));
 }
 
 std::vector<int> catmullClarkCurveRates(const CatmullClarkMesh& mesh, const Transform& toWorld,
@@ -71,6 +79,21 @@ PatchRates catmullClarkRates(const CatmullClarkMesh& mesh, int patch, const Tran
                              const EdgeTarget& target) {
   int c[4];
   for (int e = 0; e < 4; ++e) c[e] = catmullClarkCurveRate(mesh, mesh.patchEdge(patch, e).curve, toWorld, target);
+  return ratesFromCurves(mesh, patch, c);
+}
+
+PatchRates catmullClarkRates(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld, float edgeThreshold,
+                             std::atomic<float>* lengths) {
+  int c[4];
+  for (int e = 0; e < 4; ++e) {
+    const int curve = mesh.patchEdge(patch, e).curve;
+    float len = lengths[curve].load(std::memory_order_relaxed);
+    if (std::isnan(len)) {
+      len = catmullClarkCurveLength(mesh, curve, toWorld);
+      lengths[curve].store(len, std::memory_order_relaxed);
+    }
+    c[e] = curveRateForLength(mesh, curve, len, edgeThreshold);
+  }
   return ratesFromCurves(mesh, patch, c);
 }
 

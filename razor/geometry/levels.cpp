@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace razor {
 
@@ -28,6 +29,7 @@ bool PlanarLevelPatch::flat() const {
 }
 
 PatchRates CatmullClarkLevelPatch::rates(float edgeThreshold) const {
+  if (curveLengths_) return catmullClarkRates(mesh_, patch_, toWorld_, edgeThreshold, curveLengths_);
   return catmullClarkRates(mesh_, patch_, toWorld_, [edgeThreshold](const Bounds3f&) { return edgeThreshold; });
 }
 
@@ -70,6 +72,13 @@ ScenePatchSource::ScenePatchSource(const Scene& scene, bool displacement,
     }
   }
   refs_ = scenePatches(scene, surfaces);
+  for (const ScenePatch& r : refs_) {
+    Frame& frame = frames_[r.node];
+    if (!r.surface || frame.curveLengths) continue;
+    const int curves = r.surface->curveCount();
+    frame.curveLengths = std::make_unique<std::atomic<float>[]>(size_t(curves));
+    for (int c = 0; c < curves; ++c) frame.curveLengths[c].store(std::numeric_limits<float>::quiet_NaN(), std::memory_order_relaxed);
+  }
 }
 
 const Displacement* ScenePatchSource::displacementOf(const ScenePatch& r) const {
@@ -106,7 +115,7 @@ void ScenePatchSource::visit(size_t i, const std::function<void(const LevelPatch
     const SceneNode& node = scene_.nodes[r.node];
     const Frame& f = frames_[r.node];
     const CatmullClarkLevelPatch patch(*r.surface, int(r.patch), f.toFrame, displacementOf(r),
-                                       scene_.meshes[node.mesh].material, f.origin);
+                                       scene_.meshes[node.mesh].material, f.origin, f.curveLengths.get());
     use(patch);
     return;
   }

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cmath>
+#include <atomic>
 #include <cstddef>
 #include <functional>
 #include <memory>
@@ -129,10 +130,13 @@ class PlanarLevelPatch final : public LevelPatch {
 // patch's frame (the node's world transform less `origin`; see ScenePatchSource).
 class CatmullClarkLevelPatch final : public LevelPatch {
  public:
+  // `curveLengths`: the mesh instance's curve lengths under `toWorld` as catmullClarkRates keeps
+  // them (null: computed at every call).
   CatmullClarkLevelPatch(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld,
-                         const Displacement* displacement, int material, Vec3f origin = Vec3f(0.f))
+                         const Displacement* displacement, int material, Vec3f origin = Vec3f(0.f),
+                         std::atomic<float>* curveLengths = nullptr)
       : mesh_(mesh), patch_(patch), toWorld_(toWorld), displacement_(displacement), material_(material),
-        origin_(origin) {}
+        origin_(origin), curveLengths_(curveLengths) {}
   Vec3f origin() const override { return origin_; }
   PatchRates rates(float edgeThreshold) const override;
   void vertex(const PatchRates& rates, int i, int j, Vec3f* position, Vec3f* normal,
@@ -153,6 +157,7 @@ class CatmullClarkLevelPatch final : public LevelPatch {
   const Displacement* displacement_;
   int material_;
   Vec3f origin_;
+  std::atomic<float>* curveLengths_;
 };
 
 // A box given relative to `origin`, in world space: rounded outward, so that it holds every
@@ -191,6 +196,8 @@ class ScenePatchSource final : public PatchSource {
   struct Frame {
     Vec3f origin{0.f};
     Transform toFrame;
+    // A Catmull-Clark node's curve lengths in this frame, each made once (catmullClarkRates).
+    std::unique_ptr<std::atomic<float>[]> curveLengths;
   };
   const Displacement* displacementOf(const ScenePatch& r) const;
   const Scene& scene_;

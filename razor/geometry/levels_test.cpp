@@ -325,3 +325,57 @@ TEST(Levels, LatticeBoxesHoldEveryBlend) {
 }
 
 }  // namespace razor
+
+namespace razor {
+
+// A Catmull-Clark mesh instanced twice (a rotation with shear and a mirror, far from the origin):
+// the rates the scene's source gives each patch at every level (from the curve lengths it keeps
+// per instance, made once) are the rates measured afresh, curve by curve, under that instance's
+// transform, whichever instance asks first and however often.
+TEST(Levels, CatmullClarkRatesFromKeptCurveLengthsAreTheMeasuredRates) {
+  Mesh cage;
+  cage.name = "cage";
+  cage.scheme = SubdivisionScheme::CatmullClark;
+  for (int i = 0; i < 8; ++i) cage.restPositions.push_back({i & 1 ? 1.f : -1.f, i & 2 ? 0.4f : -0.4f, i & 4 ? 2.f : -2.f});
+  for (const auto& f : std::vector<std::array<int, 4>>{{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}}) {
+    cage.faceVertexCounts.push_back(4);
+    for (int v : f) cage.faceVertexIndices.push_back(v);
+  }
+  cage.finalize();
+  Scene scene;
+  scene.addMaterial(Material{});
+  const int mesh = scene.addMesh(cage);
+  Transform shear;
+  shear.m[0][1] = 0.7f;
+  const int nodes[2] = {
+      scene.addNode(Scene::kRoot, "sheared", Transform::rotate(37, {1, 2, 3}) * shear, mesh),
+      scene.addNode(Scene::kRoot, "mirrored", Transform::translate({1.5e5f, -3, 7}) * Transform::scale({-3, 1, 0.25f}), mesh)};
+  scene.updateWorld();
+  const CatmullClarkMesh cc(scene.meshes[mesh]);
+  const ScenePatchSource source(scene, false, {&cc});  // world frames: the transforms themselves
+  ASSERT_EQ(source.size(), size_t(2 * cc.patchCount()));
+  const float thresholds[] = {3.f, 0.5f, 0.07f, 0.011f, 0.0013f};
+  int differ = 0;
+  for (int pass = 0; pass < 2; ++pass)
+    for (size_t p = 0; p < source.size(); ++p) {
+      const size_t node = p < size_t(cc.patchCount()) ? 0 : 1, patch = p % size_t(cc.patchCount());
+      const Transform& toFrame = scene.nodes[nodes[node]].world;
+      source.visit(p, [&](const LevelPatch& lp) {
+        for (float t : thresholds) {
+          const PatchRates kept = lp.rates(t);
+          const PatchRates measured =
+              catmullClarkRates(cc, int(patch), toFrame, [t](const Bounds3f&) { return t; });
+          for (int e = 0; e < 4; ++e) EXPECT_EQ(kept.edge[e], measured.edge[e]) << "patch " << p << " edge " << e << " at " << t;
+          EXPECT_EQ(kept.nu, measured.nu);
+          EXPECT_EQ(kept.nv, measured.nv);
+          if (pass == 0 && node == 1) {
+            const PatchRates other = catmullClarkRates(cc, int(patch), scene.nodes[nodes[0]].world, [t](const Bounds3f&) { return t; });
+            differ += !(other == kept);
+          }
+        }
+      });
+    }
+  EXPECT_GT(differ, 0);  // the instances' rates differ: a length kept for the wrong one would show
+}
+
+}  // namespace razor
