@@ -101,6 +101,10 @@ test-sanitize: debian-deps
 # surfaces (the same verifier in the embree_subdiv binary), and a short fuzz run, into
 # results/robustness.json and paper_figures/ROBUSTNESS.md; fails when a case failed, a shape
 # leaked or a fuzzer crashed, after writing both.
+# results/watertight_sweep_1e6.json (kept in the report when present): 1e6 rays per shape, one
+# shape per run (`razor verify sweep --rays 1000000 --shape S --json S.json`, 15-80 min each on
+# one core), merged with each run's commit: scripts/robustness_report.py merge --out
+# results/watertight_sweep_1e6.json S.json@COMMIT ...
 robustness: build
 	@status=0; \
 	corpus=$$([ -d "$(CORPUS)" ] && echo "--corpus $(CORPUS)"); \
@@ -110,7 +114,8 @@ robustness: build
 	  --json results/watertight_sweep_embree_subdiv.json; \
 	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=$(ROBUSTNESS_FUZZ_SECONDS) || status=1; \
 	python3 scripts/robustness_report.py report --verify results/verify.json \
-	  --sweep results/watertight_sweep.json --sweep results/watertight_sweep_embree_subdiv.json --fuzz results/fuzz.json \
+	  --sweep results/watertight_sweep.json --sweep results/watertight_sweep_embree_subdiv.json \
+	  $$([ -f results/watertight_sweep_1e6.json ] && echo --sweep results/watertight_sweep_1e6.json) --fuzz results/fuzz.json \
 	  --sanitize $(ASAN_DIR)/sanitize.xml --json results/robustness.json --md paper_figures/ROBUSTNESS.md; \
 	exit $$status
 

@@ -135,9 +135,39 @@ def git_commit() -> str:
         return "unknown"
 
 
-def sweep_key(sweep: dict) -> str:
-    """A sweep's name in the totals: its engine, and whether it took the corpus cages too."""
-    return f"sweep_{sweep['engine']}" + ("_with_corpus" if sweep.get("corpus") else "")
+def merge_sweeps(inputs: list[str]) -> dict:
+    """One sweep from several `razor verify sweep` JSONs of the same engine (runs of one shape at a
+    time, say, each too long to repeat at every commit), each given as FILE@COMMIT: every row keeps
+    the commit whose binary counted it (a sweep JSON does not know its commit)."""
+    merged: dict = {"engine": None, "corpus": None, "rows": [], "versions": [], "rays_per_shape_and_placement": None,
+                    "not_swept": [], "pass": True}
+    for spec in inputs:
+        path, sep, commit = spec.rpartition("@")
+        if not sep or not path or not commit:
+            raise SystemExit(f"merge: '{spec}' is not FILE@COMMIT")
+        sweep = json.loads(Path(path).read_text())
+        if merged["engine"] not in (None, sweep["engine"]):
+            raise SystemExit(f"merge: {path} is engine '{sweep['engine']}', the others '{merged['engine']}'")
+        merged["engine"] = sweep["engine"]
+        rays = sweep.get("rays_per_shape_and_placement")
+        if merged["rays_per_shape_and_placement"] not in (None, rays):
+            raise SystemExit(f"merge: {path} ran {rays} rays per shape and placement, the others "
+                             f"{merged['rays_per_shape_and_placement']}")
+        merged["rays_per_shape_and_placement"] = rays
+        if sweep.get("version") not in merged["versions"]:
+            merged["versions"].append(sweep.get("version"))
+        merged["rows"] += [dict(row, commit=commit) for row in sweep["rows"]]
+        merged["pass"] = merged["pass"] and bool(sweep.get("pass", True))
+    merged["version"] = " / ".join(v for v in merged["versions"] if v)
+    return merged
+
+
+def write_merged(args: argparse.Namespace) -> int:
+    merged = merge_sweeps(args.inputs)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(merged, indent=2) + "\n")
+    print(f"wrote {args.out}: {len(merged['rows'])} rows")
+    return 0
 
 
 def write_report(args: argparse.Namespace) -> int:
@@ -154,15 +184,17 @@ def write_report(args: argparse.Namespace) -> int:
                        "verify_crashes": t["crashes"], "cases": t["cases"], "cases_failed": t["cases_failed"],
                        "cases_skipped": t["cases_skipped"]})
     for sw in sweeps:
-        key = sweep_key(sw)
+        # Each sweep keeps its own totals (two sweeps of one engine at different ray counts, say).
         rows = sw["rows"]
         counted = [r[k] for r in rows if not r.get("refused") for k in ("single_rays", "packets")]
-        totals[key + "_rays"] = sum(c["rays"] for c in counted)
-        totals[key + "_misses"] = sum(c["misses"] for c in counted)
-        totals[key + "_double_hits"] = sum(c["double_hits"] for c in counted)
-        totals[key + "_winding_errors"] = sum(c["winding_errors"] for c in counted)
-        totals[key + "_wrong_closest"] = sum(c["wrong_closest"] + c["occluded_misses"] for c in counted)
-        totals[key + "_seen_at_two_levels"] = sum(r.get("seen_at_two_levels", 0) for r in rows if not r.get("refused"))
+        sw["totals"] = {
+            "rays": sum(c["rays"] for c in counted),
+            "misses": sum(c["misses"] for c in counted),
+            "double_hits": sum(c["double_hits"] for c in counted),
+            "winding_errors": sum(c["winding_errors"] for c in counted),
+            "wrong_closest": sum(c["wrong_closest"] + c["occluded_misses"] for c in counted),
+            "seen_at_two_levels": sum(r.get("seen_at_two_levels", 0) for r in rows if not r.get("refused")),
+        }
     if fuzz:
         totals["inputs_fuzzed"] = sum(v["execs"] for v in fuzz["targets"].values())
         totals["fuzz_crashes"] = sum(v["crashes"] for v in fuzz["targets"].values())
@@ -187,32 +219,45 @@ def markdown(m: dict, json_path: Path) -> str:
              "beside each table.", ""]
     t = m["totals"]
     lines += ["## Totals", "", "| what | count |", "|---|---:|"]
-    names = [("rays", "rays tried"), ("misses", "misses"), ("double_hits", "double hits"),
-             ("winding_errors", "winding errors"), ("nan_pixels", "NaN pixels"), ("verify_crashes", "crashes in the hard cases"),
+    names = [("rays", "rays tried in the hard cases"), ("misses", "misses in the hard cases"),
+             ("double_hits", "double hits in the hard cases"), ("winding_errors", "winding errors in the hard cases"),
+             ("nan_pixels", "NaN pixels"), ("verify_crashes", "crashes in the hard cases"),
              ("cases", "hard cases"), ("cases_failed", "hard cases failed"), ("cases_skipped", "hard cases skipped"),
              ("inputs_fuzzed", "inputs fuzzed"), ("fuzz_crashes", "fuzz crashes"),
              ("sanitizer_tests", "tests under ASan + UBSan"), ("sanitizer_failures", "tests failed under ASan + UBSan")]
     for key, label in names:
         if key in t:
             lines.append(f"| {label} | {t[key]} |")
+    # Each sweep's own totals (single rays and packets together), beside the hard cases'.
+    for sw in m.get("sweeps", []):
+        what = (f"sweep `{sw['engine']}`{' with corpus' if sw.get('corpus') else ''}, "
+                f"{sw.get('rays_per_shape_and_placement', '?')} rays per shape and placement")
+        for key, label in [("rays", "rays"), ("misses", "misses"), ("double_hits", "double hits"),
+                           ("winding_errors", "winding errors"), ("wrong_closest", "wrong closest or occluded misses")]:
+            if key in sw.get("totals", {}):
+                lines.append(f"| {what}: {label} | {sw['totals'][key]} |")
     for sw in m.get("sweeps", []):
         corpus = f", corpus `{sw['corpus']}`" if sw.get("corpus") else ""
-        lines += ["", f"## Watertightness sweep: engine `{sw['engine']}`{corpus} (`razor verify sweep`)", "",
+        per_row = any("commit" in r for r in sw["rows"])
+        lines += ["", f"## Watertightness sweep: engine `{sw['engine']}`{corpus}, {sw.get('rays_per_shape_and_placement', '?')} "
+                  f"rays (`razor verify sweep`)", "",
                   f"{sw.get('version', '')}; {sw.get('rays_per_shape_and_placement', '?')} rays per shape and placement "
                   "(lines from outside, rays from inside along them and from each bundle's chord), every level pair "
                   "from 0 to the finest affordable (at most 256 cells per patch side), the same rays again in packets; "
                   "far: offset 1.5e5 along (1, 1, 1); all rotated 23 degrees about (1, 2, 3). *Two levels*: rays that "
                   "met one crossing at both levels of a window overlap (the blend of one level pair just before the "
                   "boundary and the next pair's just after it), counted as one crossing; the closest hit takes the "
-                  "nearer, so a render never sees both (razor/verify/engine_probe.h).", "",
+                  "nearer, so a render never sees both (razor/verify/engine_probe.h). *Wrong closest* counts "
+                  "occluded misses too (an any-hit query that found nothing where a crossing is)."
+                  + (" Each row names the commit whose binary counted it." if per_row else ""), "",
                   "| shape | scheme | placement | levels | rays | misses | double hits | winding errors | wrong closest "
                   "| packet rays | packet misses | packet double hits | packet winding | packet wrong | inside rays not placed "
-                  "| two levels |",
-                  "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| two levels |" + (" commit |" if per_row else ""),
+                  "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---|" if per_row else "")]
         for r in sw["rows"]:
             if r.get("refused"):
                 lines.append(f"| {r['shape']} | {r['scheme']} | {r['placement']} | not verified: {r['refused']} "
-                             "| | | | | | | | | | | | |")
+                             "| | | | | | | | | | | | |" + (f" {r.get('commit', '')} |" if per_row else ""))
                 continue
             single, packets = r["single_rays"], r["packets"]
             lines.append(f"| {r['shape']} | {r['scheme']} | {r['placement']} | 0..{r['max_level']} | {single['rays']} | "
@@ -220,7 +265,7 @@ def markdown(m: dict, json_path: Path) -> str:
                          f"{single['wrong_closest'] + single['occluded_misses']} | {packets['rays']} | {packets['misses']} | "
                          f"{packets['double_hits']} | {packets['winding_errors']} | "
                          f"{packets['wrong_closest'] + packets['occluded_misses']} | {r['inside_not_placed']} | "
-                         f"{r.get('seen_at_two_levels', 0)} |")
+                         f"{r.get('seen_at_two_levels', 0)} |" + (f" {r.get('commit', '')} |" if per_row else ""))
         if sw["engine"].startswith("embree"):
             counted = [r[k] for r in sw["rows"] if not r.get("refused") for k in ("single_rays", "packets")]
             doubles = sum(c["double_hits"] for c in counted)
@@ -303,8 +348,11 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--md", default="paper_figures/ROBUSTNESS.md")
     rp.add_argument("--commit", help="the commit(s) whose binaries made the counts, when not this checkout's HEAD "
                                      "(`make robustness` builds and runs at HEAD, the default)")
+    mg = sub.add_parser("merge", help="merge sweeps of one engine, each FILE@COMMIT, into one sweep JSON")
+    mg.add_argument("inputs", nargs="+", help="a `razor verify sweep` JSON and the commit whose binary made it")
+    mg.add_argument("--out", required=True)
     args = p.parse_args(argv)
-    return run_fuzzers(args) if args.command == "fuzz" else write_report(args)
+    return {"fuzz": run_fuzzers, "report": write_report, "merge": write_merged}[args.command](args)
 
 
 if __name__ == "__main__":

@@ -195,15 +195,19 @@ def robustness_section(path: Path) -> str:
               "| what | count |", "|---|---:|"]
     parts += [f"| {label} | {totals[key]:,} |" for key, label in ROBUSTNESS_TOTALS if key in totals]
     for sweep in data.get("sweeps", []):
-        # The key scripts/robustness_report.py gives the sweep (sweep_key there).
         corpus = bool(sweep.get("corpus"))
-        key = f"sweep_{sweep['engine']}" + ("_with_corpus" if corpus else "")
         label = f"engine `{sweep['engine']}`" + (" with the corpus cages" if corpus else "")
         per = sweep.get("rays_per_shape_and_placement")
         label += f", {per:,} rays per shape" if isinstance(per, int) else ""
+        # Each sweep's own totals (scripts/robustness_report.py); reports from before kept them
+        # in the flat totals under sweep_<engine>[_with_corpus]_<what>.
+        own = sweep.get("totals")
+        if own is None:
+            key = f"sweep_{sweep['engine']}" + ("_with_corpus" if corpus else "")
+            own = {k[len(key) + 1:]: v for k, v in totals.items() if k.startswith(key + "_")}
         for what in ("rays", "misses", "double_hits", "winding_errors", "wrong_closest", "seen_at_two_levels"):
-            if f"{key}_{what}" in totals:
-                parts.append(f"| watertightness sweep, {label}: {what.replace('_', ' ')} | {totals[f'{key}_{what}']:,} |")
+            if what in own:
+                parts.append(f"| watertightness sweep, {label}: {what.replace('_', ' ')} | {own[what]:,} |")
     return "\n".join(parts + [""])
 
 

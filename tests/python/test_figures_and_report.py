@@ -171,3 +171,12 @@ def test_the_report_summarises_robustness_counts(tmp_path):
     text = report.robustness_section(tmp_path / "robustness.json")
     assert "commit `abc123`" in text and "engine `multires_adaptive`" in text and "variant=full" in text
     assert "| watertightness sweep, engine `multires_adaptive`: rays | 2,000,000 |" in text
+    # Two sweeps of one engine at different ray counts: each with its own totals.
+    (tmp_path / "robustness.json").write_text(
+        '{"commit": "abc123", "sweeps": ['
+        '{"engine": "multires_adaptive", "rays_per_shape_and_placement": 100000, "totals": {"rays": 3900000, "misses": 0}},'
+        '{"engine": "multires_adaptive", "rays_per_shape_and_placement": 1000000, "totals": {"rays": 40000000, "misses": 2}}'
+        '], "totals": {}}')
+    text = report.robustness_section(tmp_path / "robustness.json")
+    assert "| watertightness sweep, engine `multires_adaptive`, 100,000 rays per shape: rays | 3,900,000 |" in text
+    assert "| watertightness sweep, engine `multires_adaptive`, 1,000,000 rays per shape: misses | 2 |" in text
