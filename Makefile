@@ -102,7 +102,7 @@ test-sanitize: debian-deps
 # results/robustness.json and paper_figures/ROBUSTNESS.md; fails when a case failed, a shape
 # leaked or a fuzzer crashed, after writing both.
 # results/watertight_sweep_1e6.json (kept in the report when present): 1e6 rays per shape, one
-# shape per run (`razor verify sweep --rays 1000000 --shape S --json S.json`, 15-80 min each on
+# shape per run (`razor verify sweep --rays 1000000 --shape S --json S.json`, 15-90 min a shape on
 # one core), merged with each run's commit: scripts/robustness_report.py merge --out
 # results/watertight_sweep_1e6.json S.json@COMMIT ...
 robustness: build

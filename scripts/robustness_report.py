@@ -149,6 +149,11 @@ def merge_sweeps(inputs: list[str]) -> dict:
         if merged["engine"] not in (None, sweep["engine"]):
             raise SystemExit(f"merge: {path} is engine '{sweep['engine']}', the others '{merged['engine']}'")
         merged["engine"] = sweep["engine"]
+        corpus = sweep.get("corpus")
+        if merged["rows"] and merged["corpus"] != corpus:
+            raise SystemExit(f"merge: {path} swept corpus {corpus!r}, the others {merged['corpus']!r}")
+        merged["corpus"] = corpus
+        merged["not_swept"] += [n for n in sweep.get("not_swept", []) if n not in merged["not_swept"]]
         rays = sweep.get("rays_per_shape_and_placement")
         if merged["rays_per_shape_and_placement"] not in (None, rays):
             raise SystemExit(f"merge: {path} ran {rays} rays per shape and placement, the others "

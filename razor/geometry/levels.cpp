@@ -29,8 +29,7 @@ bool PlanarLevelPatch::flat() const {
 }
 
 PatchRates CatmullClarkLevelPatch::rates(float edgeThreshold) const {
-  if (curveLengths_) return catmullClarkRates(mesh_, patch_, toWorld_, edgeThreshold, curveLengths_);
-  return catmullClarkRates(mesh_, patch_, toWorld_, [edgeThreshold](const Bounds3f&) { return edgeThreshold; });
+  return catmullClarkRates(mesh_, patch_, toWorld_, edgeThreshold, curveLengths_);
 }
 
 Bounds3f boundsInWorld(const Bounds3f& local, Vec3f origin) {

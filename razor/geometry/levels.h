@@ -14,8 +14,8 @@
 // function, canonical edge orientation), so planar and Catmull-Clark patches both plug in.
 #pragma once
 
-#include <cmath>
 #include <atomic>
+#include <cmath>
 #include <cstddef>
 #include <functional>
 #include <memory>
@@ -130,11 +130,11 @@ class PlanarLevelPatch final : public LevelPatch {
 // patch's frame (the node's world transform less `origin`; see ScenePatchSource).
 class CatmullClarkLevelPatch final : public LevelPatch {
  public:
-  // `curveLengths`: the mesh instance's curve lengths under `toWorld` as catmullClarkRates keeps
-  // them (null: computed at every call).
+  // `curveLengths`: the mesh instance's curve lengths under `toWorld`, kept for the frame as
+  // catmullClarkRates fills them (ScenePatchSource owns them).
   CatmullClarkLevelPatch(const CatmullClarkMesh& mesh, int patch, const Transform& toWorld,
-                         const Displacement* displacement, int material, Vec3f origin = Vec3f(0.f),
-                         std::atomic<float>* curveLengths = nullptr)
+                         const Displacement* displacement, int material, Vec3f origin,
+                         std::atomic<float>* curveLengths)
       : mesh_(mesh), patch_(patch), toWorld_(toWorld), displacement_(displacement), material_(material),
         origin_(origin), curveLengths_(curveLengths) {}
   Vec3f origin() const override { return origin_; }

@@ -324,10 +324,6 @@ TEST(Levels, LatticeBoxesHoldEveryBlend) {
   });
 }
 
-}  // namespace razor
-
-namespace razor {
-
 // A Catmull-Clark mesh instanced twice (a rotation with shear and a mirror, far from the origin):
 // the rates the scene's source gives each patch at every level (from the curve lengths it keeps
 // per instance, made once) are the rates measured afresh, curve by curve, under that instance's

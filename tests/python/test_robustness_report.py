@@ -32,6 +32,9 @@ def test_merged_sweeps_keep_each_rows_commit_and_refuse_mixtures(tmp_path):
     other.write_text(json.dumps(sweep("multires_adaptive", 1000, "box", 0)))
     with pytest.raises(SystemExit, match="rays per shape"):
         robustness_report.merge_sweeps([f"{a}@abc1234", f"{other}@abc1234"])
+    other.write_text(json.dumps(dict(sweep("multires_adaptive", 1000000, "box", 0), corpus="../shared/corpus")))
+    with pytest.raises(SystemExit, match="corpus"):
+        robustness_report.merge_sweeps([f"{a}@abc1234", f"{other}@abc1234"])
     with pytest.raises(SystemExit, match="FILE@COMMIT"):
         robustness_report.merge_sweeps([str(a)])
 
