@@ -36,6 +36,26 @@ bool usable(const Bounds3f& b) { return !b.empty() && isFinite(b.lower) && isFin
 
 float clippedArea(const Bounds3f& item, const Bounds3f& box) { return intersectBounds(item, box).surfaceArea(); }
 
+// Whether a leaf keeps its items' boxes (LeafBoxes): where they can filter, a finite box whose
+// extents are too (to quantize against), and where they will: a ray through the leaf meets an
+// item's part in it with probability area(part) / area(leaf) (the SAH's argument), and the
+// filter pays (its test costs about what the primitive's own box test does, which it repeats
+// for the rays that pass) only where the mean of those is below kKeepBoxesBelow. Measured
+// (256x256, balanced, frames 0-1, 1 thread, trace time, medians of 3 alternating runs against
+// the walk without boxes): Forest --size 4, whose thin branches cross many leaves, 0.91x (its
+// shadow rays' patch box tests 46.8M -> 6.8M); Courtyard --size 8, whose grids fill their
+// leaves, 1.005x. Boxes in every leaf: Forest 0.94x, Courtyard 1.03x (the filter culled 10%
+// of its box tests and cost more than they did). 0.3 and 0.7 measured within noise of 0.5.
+constexpr float kKeepBoxesBelow = 0.5f;
+bool keepsBoxes(const Bounds3f& leaf, const std::vector<BuildItem>& items) {
+  if (!(isFinite(leaf.lower) && isFinite(leaf.upper) && isFinite(leaf.upper - leaf.lower) && !leaf.empty())) return false;
+  const float area = leaf.surfaceArea();
+  if (!(area > 0)) return false;
+  float pass = 0;
+  for (const BuildItem& item : items) pass += clippedArea(item.box, leaf) / area;
+  return pass < kKeepBoxesBelow * float(items.size());
+}
+
 // Subtrees with more items than this expand their two children in parallel (eager builds).
 constexpr size_t kParallelExpandThreshold = 4096;
 // Hierarchical: a proxy whose box (clipped to the node) has this share of the node's surface
@@ -310,9 +330,16 @@ struct LazyKdTree::Builder {
     const std::vector<BuildItem>& items = n->items.items;
     const uint32_t count = uint32_t(items.size());
     uint32_t* prims = nullptr;
+    LeafBoxes* boxes = nullptr;
     if (count > 0) {
-      prims = arenas.local().allocate(count);
+      PrimitiveArena& arena = arenas.local();
+      prims = arena.allocate(count);
       for (uint32_t i = 0; i < count; ++i) prims[i] = items[i].id;
+      if (!opt().singleLeaf && keepsBoxes(n->box, items)) {  // the brute-force oracle tests everything
+        static_assert(alignof(LeafBoxes) <= alignof(uint32_t));
+        boxes = reinterpret_cast<LeafBoxes*>(arena.allocate((LeafBoxes::bytes(count) + 3) / 4));
+        boxes->fill(n->box, count, [&](uint32_t k) { return items[k].box; });
+      }
     }
     c.leaves.fetch_add(1, std::memory_order_relaxed);
     c.references.fetch_add(count, std::memory_order_relaxed);
@@ -324,11 +351,12 @@ struct LazyKdTree::Builder {
     if (!tree.refiner_ || candidateCount == 0) {
       if (count == 0) c.emptyLeaves.fetch_add(1, std::memory_order_relaxed);
       const uint32_t record = tree.leaves_->allocate(1);
-      (*tree.leaves_)[record] = prims;
+      (*tree.leaves_)[record] = PlainLeaf{prims, boxes};
       return (uint64_t(record) << 32) | (uint64_t(count) << 4) | 3;
     }
     MultiScaleLeaf leaf;
     leaf.primitives = prims;
+    leaf.boxes = boxes;
     leaf.count = count;
     leaf.grids = !base;
     leaf.first = int16_t(base ? 0 : n->level);
@@ -442,7 +470,7 @@ struct LazyKdTree::Builder {
 LazyKdTree::LazyKdTree()
     : nodes_(std::make_unique<Chunked<std::atomic<uint64_t>>>()),
       lazy_(std::make_unique<Chunked<LazyNode*>>()),
-      leaves_(std::make_unique<Chunked<const uint32_t*>>()),
+      leaves_(std::make_unique<Chunked<PlainLeaf>>()),
       multiScale_(std::make_unique<Chunked<MultiScaleLeaf>>()),
       builder_(std::make_unique<Builder>(*this)),
       counters_(std::make_unique<Counters>()) {}

@@ -47,6 +47,12 @@
 //    kept sorted through every split by linear partitioning (opened proxies' events are sorted
 //    and merged in), so a node costs a linear sweep: O(N log N) for the whole tree.
 //
+// LEAF BOXES. A leaf keeps its primitives' boxes clipped to it and quantized (leaf_boxes.h)
+// where they filter well, and the walks hand a leaf's visitor only the primitives whose box in
+// the leaf the ray meets: a thin branch's patch crosses many leaves, and the ray through one of
+// them seldom meets the branch there; the filter reads one small block per leaf instead of each
+// primitive's own box.
+//
 // WHERE. The class and its node format here; the split finders in kd_sah.h; lazy expansion and
 // the builder (proxies opened, nodes decided and partitioned, multi-scale leaves) in
 // lazy_kdtree.cpp; the walks (scalar, closest and any hit, packets) in lazy_kdtree_walk.h.
@@ -63,6 +69,7 @@
 #include <string>
 #include <vector>
 
+#include "razor/accel/leaf_boxes.h"
 #include "razor/core/chunked_array.h"
 #include "razor/core/lanes.h"
 #include "razor/core/ray.h"
@@ -164,7 +171,7 @@ struct KdBuildOptions {
   int refineRounds = 3;    // hierarchical: rounds of "open the proxies the plane cuts, choose again"
   int scanSamples = 8;     // scan: uniform samples per axis, and as many adaptive ones
   int scanExactBelow = 32; // scan: nodes with fewer items use the exact sweep
-  bool singleLeaf = false; // tests: one leaf holding every primitive (brute force)
+  bool singleLeaf = false; // tests: one leaf holding every primitive, each visited (brute force: no LeafBoxes)
   // "lazy+hier+scan", "eager+flat+sort", ...
   std::string name() const;
 };
@@ -211,7 +218,8 @@ class LazyKdTree {
   size_t memoryBytes() const;
 
   // The walk of one ray: `visitLeaf(primitives, count, limit, levels)` for every non-empty leaf
-  // it reaches, front to back, while *limit >= the leaf's entry (the visitor lowers *limit;
+  // it reaches with the leaf's primitives whose boxes in it the ray meets (LeafBoxes: the
+  // others cannot be hit in this leaf), front to back, while *limit >= the leaf's entry (the visitor lowers *limit;
   // -inf ends the walk). Multi-scale trees: `windows` says where the ray needs which levels
   // (null: every leaf is visited, no finer level's subtree).
   // Expands the lazy nodes it reaches (thread safe). `counts`: none (the walk counts nothing), or
@@ -235,8 +243,9 @@ class LazyKdTree {
   // by one dependent node load per ray and node. Every lane keeps its own interval and visits
   // exactly the leaves its scalar walk would visit (in the packet's order, which follows the
   // first active lane), so any-hit results equal the scalar ones, and closest-hit lanes, which
-  // keep their own limit, too. `visitLeaf(primitives, count, laneMask)` tests the leaf for
-  // the lanes in the mask and lowers their `limit` (-inf ends a lane); multi-scale trees also pass
+  // keep their own limit, too. `visitLeaf(primitives, count, laneMasks)` tests the leaf's
+  // primitives, each for the lanes in its mask (the lanes that meet its box in the leaf,
+  // LeafBoxes), and lowers their `limit` (-inf ends a lane); multi-scale trees also pass
   // the leaf's LeafLevels and send each lane on into finer levels within its Packet::finer
   // windows. Where a packet thins out to one lane, that lane walks the rest of the subtree as a
   // single ray. `counts`, as walk's: none, or the record of its node visits, each with the lanes
@@ -286,21 +295,43 @@ class LazyKdTree {
   // subtree for level last + 1 (kNone: the finest level, or nothing there at any level).
   struct MultiScaleLeaf {
     const uint32_t* primitives = nullptr;
+    const LeafBoxes* boxes = nullptr;  // the primitives' boxes in the leaf (null: none kept)
     uint32_t count = 0;
     uint32_t finer = ~0u;
     int16_t first = 0, last = 0;
     bool grids = false;
   };
+  // A plain leaf: its primitives and their boxes in it (null: none kept).
+  struct PlainLeaf {
+    const uint32_t* primitives = nullptr;
+    const LeafBoxes* boxes = nullptr;
+  };
   struct Counters;
   struct Builder;
 
   uint64_t word(uint32_t index) const { return (*nodes_)[index].load(std::memory_order_acquire); }
-  const uint32_t* leafPrimitives(uint32_t record) const { return (*leaves_)[record]; }
   uint64_t expand(uint32_t index) const;  // returns the node's new word
   // The scalar walk of the subtree at `index` over [tMin, tMax], the ray's part inside it (the
-  // ray as components); returns the nodes it visited (and adds them to `counts`, if given).
+  // ray as components, `rayTMin` its own start, against which leaf boxes are tested); returns
+  // the nodes it visited (and adds them to `counts`, if given).
+  // Leaves hand their primitives to visitors at most this many at a time.
+  static constexpr uint32_t kLeafChunk = 64;
+  // Packets with more lanes than this at a leaf test its boxes one at a time for all lanes;
+  // fewer lanes test 8 boxes at a time each (LeafBoxes::hits and lanesHit agree bit for bit).
+  static constexpr int kLanesPerBox = 2;
+  // `visit(primitives, count)` with the primitives of a leaf whose boxes in it (LeafBoxes) the
+  // ray meets within [tMin, *limit] (every primitive where the leaf keeps no boxes), a chunk at
+  // a time while *limit >= tMin.
+  template <typename Visit>
+  static void visitPassing(const uint32_t* prims, const LeafBoxes* boxes, uint32_t count, const float origin[3],
+                           const float inverse[3], float tMin, const float* limit, Visit&& visit);
+  // The same for the packet's lanes in `lanes`: `visit(primitives, count, masks)`, masks[k] the
+  // lanes that meet primitive k's box (each lane within [tMin, limit]).
+  template <int W, typename Visit>
+  static void visitPassingLanes(const uint32_t* prims, const LeafBoxes* boxes, uint32_t count, uint32_t lanes,
+                                const Packet<W>& p, Visit&& visit);
   template <typename LeafVisitor, typename... Counts>
-  uint64_t walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
+  uint64_t walkFrom(uint32_t index, float tMin, float tMax, float rayTMin, const float origin[3], const float inverse[3],
                     const float direction[3], float* limit, const LevelWindows* windows,
                     LeafVisitor&& visitLeaf, Counts*... counts) const;
 
@@ -312,7 +343,7 @@ class LazyKdTree {
   int maxDepth_ = 0;
   std::unique_ptr<Chunked<std::atomic<uint64_t>>> nodes_;
   std::unique_ptr<Chunked<LazyNode*>> lazy_;
-  std::unique_ptr<Chunked<const uint32_t*>> leaves_;
+  std::unique_ptr<Chunked<PlainLeaf>> leaves_;
   std::unique_ptr<Chunked<MultiScaleLeaf>> multiScale_;
   std::unique_ptr<Builder> builder_;
   std::unique_ptr<Counters> counters_;

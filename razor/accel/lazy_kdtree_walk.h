@@ -5,6 +5,8 @@
 // Included by lazy_kdtree.h: templates over the caller's leaf visitor.
 #pragma once
 
+#include <algorithm>
+#include <bit>
 #include <type_traits>
 
 #include "razor/accel/lazy_kdtree.h"
@@ -43,16 +45,75 @@ void LazyKdTree::walk(const Ray& ray, const Vec3f& invDir, float* limit, const L
   const float origin[3] = {ray.origin.x, ray.origin.y, ray.origin.z};
   const float inverse[3] = {invDir.x, invDir.y, invDir.z};
   const float direction[3] = {ray.direction.x, ray.direction.y, ray.direction.z};
-  walkFrom(root_, tMin, tMax, origin, inverse, direction, limit, windows, visitLeaf, counts...);
+  walkFrom(root_, tMin, tMax, ray.tMin, origin, inverse, direction, limit, windows, visitLeaf, counts...);
+}
+
+template <typename Visit>
+void LazyKdTree::visitPassing(const uint32_t* prims, const LeafBoxes* boxes, uint32_t count, const float origin[3],
+                              const float inverse[3], float tMin, const float* limit, Visit&& visit) {
+  uint32_t passing[kLeafChunk];
+  for (uint32_t first = 0; first < count && *limit >= tMin; first += kLeafChunk) {
+    const uint32_t end = std::min(count, first + kLeafChunk);
+    if (!boxes) {
+      visit(prims + first, end - first);
+      continue;
+    }
+    uint32_t n = 0;
+    for (uint32_t g = first / LeafBoxes::kGroup; g * LeafBoxes::kGroup < end; ++g)
+      for (uint32_t m = boxes->hits(g, origin, inverse, tMin, *limit); m; m &= m - 1)
+        passing[n++] = prims[g * LeafBoxes::kGroup + uint32_t(std::countr_zero(m))];
+    if (n) visit(passing, n);
+  }
+}
+
+template <int W, typename Visit>
+void LazyKdTree::visitPassingLanes(const uint32_t* prims, const LeafBoxes* boxes, uint32_t count, uint32_t lanes,
+                                   const Packet<W>& p, Visit&& visit) {
+  uint32_t passing[kLeafChunk], masks[kLeafChunk];
+  for (uint32_t first = 0; first < count && lanes; first += kLeafChunk) {
+    const uint32_t end = std::min(count, first + kLeafChunk);
+    if (!boxes) {
+      std::fill(masks, masks + (end - first), lanes);
+      visit(prims + first, end - first, masks);
+    } else if (std::popcount(lanes) > kLanesPerBox) {
+      // Box by box, all lanes at once (coherent packets: camera rays).
+      using L = Lanes<W>;
+      typename L::F origin[3], inverse[3];
+      for (int a = 0; a < 3; ++a) origin[a] = L::load(p.origin[a]), inverse[a] = L::load(p.inverse[a]);
+      const typename L::F t0 = L::load(p.tMin), t1 = L::load(p.limit);
+      uint32_t n = 0;
+      for (uint32_t j = first; j < end; ++j)
+        if (const uint32_t m = boxes->lanesHit<W>(j, origin, inverse, t0, t1, lanes)) passing[n] = prims[j], masks[n++] = m;
+      if (n) visit(passing, n, masks);
+    } else {
+      // Lane by lane, a group of boxes at once (the few lanes of a shadow or AO bundle).
+      uint32_t of[kLeafChunk] = {};  // per primitive of the chunk: the lanes that meet its box
+      for (uint32_t k = lanes; k; k &= k - 1) {
+        const int i = std::countr_zero(k);
+        const float origin[3] = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
+        const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
+        for (uint32_t g = first / LeafBoxes::kGroup; g * LeafBoxes::kGroup < end; ++g)
+          for (uint32_t m = boxes->hits(g, origin, inverse, p.tMin[i], p.limit[i]); m; m &= m - 1)
+            of[g * LeafBoxes::kGroup + uint32_t(std::countr_zero(m)) - first] |= k & -k;
+      }
+      uint32_t n = 0;
+      for (uint32_t j = 0; j < end - first; ++j)
+        if (of[j]) passing[n] = prims[first + j], masks[n++] = of[j];
+      if (n) visit(passing, n, masks);
+    }
+    // Lanes done with the leaf (any hit: blocked) test no further chunk.
+    for (uint32_t k = lanes; k; k &= k - 1)
+      if (!(p.limit[std::countr_zero(k)] >= p.tMin[std::countr_zero(k)])) lanes &= ~(k & -k);
+  }
 }
 
 template <typename LeafVisitor, typename... Counts>
-uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const float origin[3], const float inverse[3],
+uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, float rayTMin, const float origin[3], const float inverse[3],
                               const float direction[3], float* limit, const LevelWindows* windows,
                               LeafVisitor&& visitLeaf, Counts*... counts) const {
   constexpr bool kCount = detail::countsVisits<Counts...>();
   const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
-  const Chunked<const uint32_t*>& leaves = *leaves_;
+  const Chunked<PlainLeaf>& leaves = *leaves_;
   detail::LazyKdTodo todo[kMaxTraversalDepth];
   int top = 0;
   uint64_t visited = 0, interior = 0;
@@ -82,8 +143,11 @@ uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const floa
     }
     if (isMultiScale(w)) {
       const MultiScaleLeaf& leaf = (*multiScale_)[payloadOf(w)];
-      if (leaf.count && (!windows || windows->asks(leaf.first, leaf.last, tMin, tMax)))
-        visitLeaf(leaf.primitives, leaf.count, limit, LeafLevels{leaf.first, leaf.last, leaf.grids});
+      if (leaf.count && (!windows || windows->asks(leaf.first, leaf.last, tMin, tMax))) {
+        const LeafLevels levels{leaf.first, leaf.last, leaf.grids};
+        visitPassing(leaf.primitives, leaf.boxes, leaf.count, origin, inverse, rayTMin, limit,
+                     [&](const uint32_t* prims, uint32_t n) { visitLeaf(prims, n, limit, levels); });
+      }
       // The ray's part that needs finer levels than this leaf's goes on into their subtree.
       float lo = tMin, hi = tMax;
       if (leaf.finer != kNone && windows && windows->finer(leaf.last, &lo, &hi) && *limit >= lo) {
@@ -93,7 +157,9 @@ uint64_t LazyKdTree::walkFrom(uint32_t index, float tMin, float tMax, const floa
         continue;
       }
     } else if (const uint32_t n = countOf(w)) {
-      visitLeaf(leaves[payloadOf(w)], n, limit, LeafLevels{});
+      const PlainLeaf& leaf = leaves[payloadOf(w)];
+      visitPassing(leaf.primitives, leaf.boxes, n, origin, inverse, rayTMin, limit,
+                   [&](const uint32_t* prims, uint32_t k) { visitLeaf(prims, k, limit, LeafLevels{}); });
     }
     if (top == 0) break;
     --top;
@@ -164,7 +230,7 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
   }
   if (!mask) return;
   const Chunked<std::atomic<uint64_t>>& nodes = *nodes_;
-  const Chunked<const uint32_t*>& leaves = *leaves_;
+  const Chunked<PlainLeaf>& leaves = *leaves_;
   constexpr float kUp = 1 + detail::kLazyPlaneSlack, kDown = 1 - detail::kLazyPlaneSlack;
   uint64_t visits = 0, activeLanes = 0, singleLaneVisits = 0;
   Todo todo[kMaxTraversalDepth];
@@ -181,9 +247,11 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
       const float origin[3] = {p.origin[0][i], p.origin[1][i], p.origin[2][i]};
       const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
       const float direction[3] = {p.direction[0][i], p.direction[1][i], p.direction[2][i]};
+      uint32_t masks[kLeafChunk];  // walkFrom visits at most kLeafChunk primitives at a time
+      std::fill(masks, masks + kLeafChunk, mask);
       const uint64_t visited = walkFrom(
-          index, lo[i], hi[i], origin, inverse, direction, &p.limit[i], p.windows[i],
-          [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, mask, levels); },
+          index, lo[i], hi[i], p.tMin[i], origin, inverse, direction, &p.limit[i], p.windows[i],
+          [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, masks, levels); },
           counts...);
       visits += visited;
       activeLanes += visited;
@@ -246,7 +314,11 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
           finerLo[i] = lo[i], finerHi[i] = hi[i];
           if (leaf.finer != kNone && lw && lw->finer(leaf.last, &finerLo[i], &finerHi[i])) finer |= k & -k;
         }
-        if (leaf.count && asked) visitLeaf(leaf.primitives, leaf.count, asked, LeafLevels{leaf.first, leaf.last, leaf.grids});
+        if (leaf.count && asked) {
+          const LeafLevels levels{leaf.first, leaf.last, leaf.grids};
+          visitPassingLanes<W>(leaf.primitives, leaf.boxes, leaf.count, asked, p,
+                               [&](const uint32_t* prims, uint32_t n, const uint32_t* masks) { visitLeaf(prims, n, masks, levels); });
+        }
         // Each lane's part that needs finer levels than this leaf's goes on into their subtree.
         for (Mask k = finer; k; k &= k - 1) {
           const int i = std::countr_zero(k);
@@ -259,7 +331,9 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
           continue;
         }
       } else if (const uint32_t n = countOf(w)) {
-        visitLeaf(leaves[payloadOf(w)], n, mask, LeafLevels{});
+        const PlainLeaf& leaf = leaves[payloadOf(w)];
+        visitPassingLanes<W>(leaf.primitives, leaf.boxes, n, mask, p,
+                             [&](const uint32_t* prims, uint32_t k, const uint32_t* masks) { visitLeaf(prims, k, masks, LeafLevels{}); });
       }
     }
     if (top == 0) break;

@@ -212,10 +212,12 @@ void MultiresEngine::tracePackets(const Ray* rays, const RayDifferential* diffs,
     P p(*this, rays, diffs, first, n);
     p.counts = counts;
     if (p.packet.count == 0) continue;
-    auto visitLeaf = [&](const uint32_t* prims, uint32_t primCount, uint32_t mask, const LeafLevels& levels) {
-      for (uint32_t k = 0; k < primCount && (mask & ~p.blocked); ++k) {
-        if (levels.grids) p.testGrid(grid(prims[k]), mask & ~p.blocked);
-        else p.testPatch(prims[k], mask & ~p.blocked, levels.last);
+    auto visitLeaf = [&](const uint32_t* prims, uint32_t primCount, const uint32_t* masks, const LeafLevels& levels) {
+      for (uint32_t k = 0; k < primCount; ++k) {
+        const uint32_t lanes = masks[k] & ~p.blocked;
+        if (!lanes) continue;
+        if (levels.grids) p.testGrid(grid(prims[k]), lanes);
+        else p.testPatch(prims[k], lanes, levels.last);
       }
     };
     if constexpr (kCount) tree.walkPacket<W>(p.packet, visitLeaf, &counters, counts);

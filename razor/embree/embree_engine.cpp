@@ -111,6 +111,24 @@ struct EmbreeEngine::SubdivisionGeometry {
   }
 };
 
+const char* embreeIsa() {
+  static const char* const isa = [] {
+    RTCDevice device = rtcNewDevice("verbose=0");
+    if (!device) return "unknown";
+    const bool ray16 = rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED) != 0;
+    const bool ray8 = rtcGetDeviceProperty(device, RTC_DEVICE_PROPERTY_NATIVE_RAY8_SUPPORTED) != 0;
+    rtcReleaseDevice(device);
+    // 16 lanes natively: AVX-512; 8: AVX or AVX2 (Embree's AVX2 kernels need FMA and BMI2 too);
+    // else the SSE kernels.
+    if (ray16) return "avx512";
+    if (ray8)
+      return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("bmi2") ? "avx2"
+                                                                                                              : "avx";
+    return __builtin_cpu_supports("sse4.2") ? "sse4.2" : "sse2";
+  }();
+  return isa;
+}
+
 EmbreeEngine::EmbreeEngine(const EmbreeSettings& settings) : settings_(settings) {
   device_ = rtcNewDevice("verbose=0");
   if (!device_) throw Error("Embree: cannot create a device (error {})", int(rtcGetDeviceError(nullptr)));

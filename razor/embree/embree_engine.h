@@ -62,6 +62,12 @@ struct EmbreeSettings {
   EmbreePackets packets = EmbreePackets::Off;  // Hybrid where the variant traces ray packets
 };
 
+// The instruction set Embree dispatches its kernels to on this machine ("avx512", "avx2", "avx",
+// "sse4.2" or "sse2"): the widest of its compiled ISAs that the CPU has, which Embree's native
+// packet widths (RTC_DEVICE_PROPERTY_NATIVE_RAY16/8/4_SUPPORTED) report; for comparisons at one
+// instruction set (issue 16), beside Razor's compile-time config::simdLevel().
+const char* embreeIsa();
+
 class EmbreeEngine final : public FrameEngine {
  public:
   explicit EmbreeEngine(const EmbreeSettings& settings = {});

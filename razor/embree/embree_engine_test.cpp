@@ -343,3 +343,21 @@ TEST(EmbreeEngine, PacketsAnswerAsSingleRaysOnSubdivisionSurfaces) {
 }
 
 }  // namespace razor
+
+namespace razor {
+
+// The ISA recorded beside every comparison is the one Embree dispatches to here: the widest of
+// Debian's Embree build (SSE2 .. AVX-512) that this CPU has.
+TEST(EmbreeIsa, IsTheWidestTheCpuHas) {
+  const std::string isa = embreeIsa();
+  const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                      __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx512bw") &&
+                      __builtin_cpu_supports("avx512vl");
+  const bool avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && __builtin_cpu_supports("bmi2");
+  const char* expected = avx512 ? "avx512" : avx2 ? "avx2" : __builtin_cpu_supports("avx") ? "avx"
+                         : __builtin_cpu_supports("sse4.2") ? "sse4.2" : "sse2";
+  EXPECT_EQ(isa, expected);
+  EXPECT_EQ(std::string(embreeIsa()), isa);  // made once
+}
+
+}  // namespace razor

@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include "razor/core/config.h"
+#include "razor/embree/embree_engine.h"
 
 namespace razor {
 
@@ -12,10 +13,14 @@ nlohmann::json switchesJson() {
   return j;
 }
 
+// The instruction set the variant's rays are traced with: Embree's own dispatch for the Embree
+// twins, the build's for Razor's engine (so that every CSV row says it, issue 16).
+const char* traceIsa() { return config::kEmbreeEngine ? embreeIsa() : config::simdLevel(); }
+
 std::string versionLine() {
   std::string line = fmt::format("razor {} variant={}", config::kVersion, config::kVariant);
   for (const config::Switch& s : config::kSwitches) line += fmt::format(" {}={}", s.name, s.value ? 1 : 0);
-  return line + fmt::format(" simd={}", config::simdLevel());
+  return line + fmt::format(" simd={} trace_isa={}", config::simdLevel(), traceIsa());
 }
 
 namespace {
@@ -82,6 +87,7 @@ nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t see
       {"variant", config::kVariant},
       {"switches", switchesJson()},
       {"simd", config::simdLevel()},
+      {"trace_isa", traceIsa()},
       {"scene", sceneName},
       {"scene_size", sceneSize},
       {"seed", seed},

@@ -13,7 +13,9 @@
 namespace razor {
 
 nlohmann::json switchesJson();
-std::string versionLine();  // "razor 0.1.0 variant=full lazy_build=0 ... simd=avx2"
+// The instruction set rays are traced with (embreeIsa() for the Embree twins, else the build's).
+const char* traceIsa();
+std::string versionLine();  // "razor 0.1.0 variant=full lazy_build=0 ... simd=avx2 trace_isa=avx2"
 nlohmann::json frameJson(const FrameStats& stats);
 nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t seed,
                        const ResolvedSettings& settings, const std::vector<FrameStats>& frames);

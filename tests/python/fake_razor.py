@@ -48,7 +48,7 @@ def switches() -> dict[str, bool]:
 
 def version_line() -> str:
     sw = " ".join(f"{k}={int(v)}" for k, v in switches().items())
-    return f"razor {VERSION} variant={variant()} {sw} simd=avx2"
+    return f"razor {VERSION} variant={variant()} {sw} simd=avx2 trace_isa=avx2"
 
 
 def base_patches(scene: str, size: int) -> int:

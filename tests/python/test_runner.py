@@ -9,7 +9,7 @@ import pytest
 from razorlab import runner, spec
 
 VERSION = ("razor 0.1.0 variant=full lazy_build=0 hierarchical_build=0 scan_build=0 "
-           "adaptive_lod=0 split_shading=0 simd=avx2")
+           "adaptive_lod=0 split_shading=0 simd=avx2 trace_isa=avx2")
 
 
 def test_switches_are_parsed_from_the_version_line():
@@ -20,9 +20,10 @@ def test_switches_are_parsed_from_the_version_line():
     assert cols["switch_lazy_build"] == 0
     assert cols["switch_split_shading"] == 0
     assert cols["switch_simd"] == "avx2"
+    assert cols["switch_trace_isa"] == "avx2"  # the ISA the rays were traced with, every row
     assert set(c for c in cols if c.startswith("switch_")) == {
         "switch_lazy_build", "switch_hierarchical_build", "switch_scan_build",
-        "switch_adaptive_lod", "switch_split_shading", "switch_simd"}
+        "switch_adaptive_lod", "switch_split_shading", "switch_simd", "switch_trace_isa"}
 
 
 @pytest.mark.parametrize("bad", ["", "razor", "razor 0.1 lazy_build"])
