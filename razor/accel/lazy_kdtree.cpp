@@ -8,6 +8,7 @@
 #include <tbb/task_group.h>
 
 #include <algorithm>
+#include <new>
 #include <numeric>
 
 
@@ -337,7 +338,7 @@ struct LazyKdTree::Builder {
       for (uint32_t i = 0; i < count; ++i) prims[i] = items[i].id;
       if (!opt().singleLeaf && keepsBoxes(n->box, items)) {  // the brute-force oracle tests everything
         static_assert(alignof(LeafBoxes) <= alignof(uint32_t));
-        boxes = reinterpret_cast<LeafBoxes*>(arena.allocate((LeafBoxes::bytes(count) + 3) / 4));
+        boxes = new (arena.allocate((LeafBoxes::bytes(count) + 3) / 4)) LeafBoxes;  // trivial: freed with the arena
         boxes->fill(n->box, count, [&](uint32_t k) { return items[k].box; });
       }
     }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <new>
 #include <random>
 #include <vector>
 
@@ -18,7 +19,7 @@ struct Filled {
   LeafBoxes* boxes;
   Filled(const Bounds3f& leaf, const std::vector<Bounds3f>& items)
       : memory(std::make_unique<std::byte[]>(LeafBoxes::bytes(uint32_t(items.size())))),
-        boxes(reinterpret_cast<LeafBoxes*>(memory.get())) {
+        boxes(new (memory.get()) LeafBoxes) {
     boxes->fill(leaf, uint32_t(items.size()), [&](uint32_t k) { return items[k]; });
   }
   bool hits(uint32_t k, const Ray& ray, float tMax = kInfinity) const {
