@@ -46,7 +46,8 @@ float clippedArea(const Bounds3f& item, const Bounds3f& box) { return intersectB
 // the walk without boxes): Forest --size 4, whose thin branches cross many leaves, 0.91x (its
 // shadow rays' patch box tests 46.8M -> 6.8M); Courtyard --size 8, whose grids fill their
 // leaves, 1.005x. Boxes in every leaf: Forest 0.94x, Courtyard 1.03x (the filter culled 10%
-// of its box tests and cost more than they did). 0.3 and 0.7 measured within noise of 0.5.
+// of its box tests and cost more than they did). Forest, 5 alternating runs against 0.5: 0.3
+// 1.04x (median; min 1.01x), 0.7 1.01x (min 1.02x).
 constexpr float kKeepBoxesBelow = 0.5f;
 bool keepsBoxes(const Bounds3f& leaf, const std::vector<BuildItem>& items) {
   if (!(isFinite(leaf.lower) && isFinite(leaf.upper) && isFinite(leaf.upper - leaf.lower) && !leaf.empty())) return false;

@@ -248,10 +248,12 @@ void LazyKdTree::walkPacket(Packet<W>& p, LeafVisitor&& visitLeaf, PacketCounter
       const float inverse[3] = {p.inverse[0][i], p.inverse[1][i], p.inverse[2][i]};
       const float direction[3] = {p.direction[0][i], p.direction[1][i], p.direction[2][i]};
       uint32_t masks[kLeafChunk];  // walkFrom visits at most kLeafChunk primitives at a time
-      std::fill(masks, masks + kLeafChunk, mask);
       const uint64_t visited = walkFrom(
           index, lo[i], hi[i], p.tMin[i], origin, inverse, direction, &p.limit[i], p.windows[i],
-          [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) { visitLeaf(prims, n, masks, levels); },
+          [&](const uint32_t* prims, uint32_t n, float*, const LeafLevels& levels) {
+            std::fill(masks, masks + n, mask);
+            visitLeaf(prims, n, masks, levels);
+          },
           counts...);
       visits += visited;
       activeLanes += visited;

@@ -13,7 +13,8 @@
 //
 // Conservative by construction: each quantized box is checked, with the same float operations
 // the test performs, to hold the clipped box, and the slab test is the rounding-safe one of
-// intersectBox (far distances grown by 1 + 2 gamma(3), NaN never narrowing the interval).
+// intersectBox (far distances grown by 1 + 2 gamma(3), NaN never narrowing the interval): hits()
+// is it for 8 boxes and one ray, lanesHit() boxLanes' for one box and W rays.
 #pragma once
 
 #include <cstdint>
@@ -24,6 +25,7 @@
 
 #include "razor/core/lanes.h"
 #include "razor/core/vecmath.h"
+#include "razor/intersect/box.h"
 
 namespace razor {
 
@@ -83,27 +85,25 @@ struct LeafBoxes {
     return L::mask(t0 <= t1) & valid;
   }
 
-  // The lanes of `m` whose rays meet box k within their [tMin, tMax]: the same operations as
-  // hits() lane by lane (so both give each ray the same answer), W rays per instruction.
+  // Box k as the tests see it (its quantized coordinates).
+  Bounds3f box(uint32_t k) const {
+    const uint8_t* q = group(k / kGroup);
+    const uint32_t lane = k % kGroup;
+    Bounds3f b;
+    for (int a = 0; a < 3; ++a) {
+      b.lower[a] = coordinate(a, q[kGroup * a + lane]);
+      b.upper[a] = coordinate(a, q[kGroup * (3 + a) + lane]);
+    }
+    return b;
+  }
+
+  // The lanes of `m` whose rays meet box k within their [t0, t1]: boxLanes, whose operations
+  // are hits()'s lane by lane (so both give each ray the same answer), W rays per instruction.
   template <int W>
   uint32_t lanesHit(uint32_t k, const typename Lanes<W>::F origin[3], const typename Lanes<W>::F inverse[3],
                     typename Lanes<W>::F t0, typename Lanes<W>::F t1, uint32_t m) const {
-    using L = Lanes<W>;
-    using F = typename L::F;
-    using I = typename L::I;
-    const uint8_t* q = group(k / kGroup);
-    const uint32_t lane = k % kGroup;
-    for (int a = 0; a < 3; ++a) {
-      const float lo = coordinate(a, q[kGroup * a + lane]), hi = coordinate(a, q[kGroup * (3 + a) + lane]);
-      const F tLower = (lo - origin[a]) * inverse[a];
-      const F tUpper = (hi - origin[a]) * inverse[a];
-      const I positive = inverse[a] >= 0.f;
-      const F tNear = L::select(positive, tLower, tUpper);
-      const F tFar = L::select(positive, tUpper, tLower) * (1 + 2 * gamma(3));
-      t0 = L::select(tNear > t0, tNear, t0);
-      t1 = L::select(tFar < t1, tFar, t1);
-    }
-    return m & L::mask(t0 <= t1);
+    typename Lanes<W>::F enter, exit;
+    return boxLanes<W>(box(k), origin, inverse, t0, t1, m, &enter, &exit);
   }
 };
 

@@ -27,15 +27,6 @@ struct Filled {
     const float o[3] = {ray.origin.x, ray.origin.y, ray.origin.z}, i[3] = {inv.x, inv.y, inv.z};
     return (boxes->hits(k / LeafBoxes::kGroup, o, i, ray.tMin, tMax) >> (k % LeafBoxes::kGroup)) & 1;
   }
-  Bounds3f quantized(uint32_t k) const {
-    const uint8_t* q = boxes->group(k / LeafBoxes::kGroup);
-    Bounds3f b;
-    for (int a = 0; a < 3; ++a) {
-      b.lower[a] = boxes->coordinate(a, q[LeafBoxes::kGroup * a + k % LeafBoxes::kGroup]);
-      b.upper[a] = boxes->coordinate(a, q[LeafBoxes::kGroup * (3 + a) + k % LeafBoxes::kGroup]);
-    }
-    return b;
-  }
 };
 
 Bounds3f clipped(const Bounds3f& item, const Bounds3f& leaf) {
@@ -85,7 +76,7 @@ TEST(LeafBoxes, QuantizedBoxesHoldTheClippedBoxes) {
   for (const Case& c : cases(rng)) {
     const Filled f(c.leaf, c.items);
     for (uint32_t k = 0; k < c.items.size(); ++k) {
-      const Bounds3f want = clipped(c.items[k], c.leaf), got = f.quantized(k);
+      const Bounds3f want = clipped(c.items[k], c.leaf), got = f.boxes->box(k);
       for (int a = 0; a < 3; ++a) {
         EXPECT_LE(got.lower[a], want.lower[a]) << "item " << k << " axis " << a;
         EXPECT_GE(got.upper[a], want.upper[a]) << "item " << k << " axis " << a;

@@ -16,32 +16,6 @@
 
 namespace razor {
 
-// intersectBox (geometry/grid.h) for every lane in `m` within [t0, t1], the box and the lanes'
-// origins `o` in one frame, `inverse` their reciprocal directions: the lanes that meet the box,
-// with their entry and exit distances.
-template <int W>
-[[gnu::always_inline]] inline typename Lanes<W>::Mask boxLanes(const Bounds3f& b, const typename Lanes<W>::F* o,
-                                                               const typename Lanes<W>::F* inverse, typename Lanes<W>::F t0,
-                                                               typename Lanes<W>::F t1, typename Lanes<W>::Mask m,
-                                                               typename Lanes<W>::F* enter, typename Lanes<W>::F* exit) {
-  using L = Lanes<W>;
-  using F = typename L::F;
-  using I = typename L::I;
-  for (int a = 0; a < 3; ++a) {
-    const F origin = o[a], inv = inverse[a];
-    const F tLower = (b.lower[a] - origin) * inv;
-    const F tUpper = (b.upper[a] - origin) * inv;
-    const I positive = inv >= 0.f;
-    const F tNear = L::select(positive, tLower, tUpper);
-    const F tFar = L::select(positive, tUpper, tLower) * (1 + 2 * gamma(3));
-    t0 = L::select(tNear > t0, tNear, t0);
-    t1 = L::select(tFar < t1, tFar, t1);
-  }
-  *enter = t0;
-  *exit = t1;
-  return m & L::mask(t0 <= t1);
-}
-
 // The lanes' rays as the kernel reads them: origins in world space, directions, their
 // reciprocals, shears and levels of detail.
 template <int W>
