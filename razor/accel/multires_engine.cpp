@@ -14,10 +14,6 @@ namespace razor {
 // ---------------------------------------------------------------------------------------------
 // Lazy slots and counters
 
-struct MultiresEngine::PatchSlots {
-  Slot level[kMaxLevels];
-};
-
 struct MultiresEngine::Counters {
   std::atomic<uint64_t> touched{0}, lattices{0}, shared{0}, cells{0}, vertices{0}, bytes{0};
   std::array<std::atomic<uint64_t>, kMaxLevels> perLevel{};
@@ -39,7 +35,7 @@ const MultiresEngine::PatchSlots& MultiresEngine::slotsOf(uint32_t patch) const 
   return *s;
 }
 
-const MultiresEngine::Slot& MultiresEngine::slot(uint32_t patch, int level) const {
+const MultiresEngine::Slot& MultiresEngine::makeOrAwaitSlot(uint32_t patch, int level) const {
   Slot& s = const_cast<PatchSlots&>(slotsOf(patch)).level[level];
   for (;;) {
     uint8_t state = s.state.load(std::memory_order_acquire);

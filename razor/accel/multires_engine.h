@@ -227,7 +227,11 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   const LazyKdTree& treeForThisThread() const;
   const PatchSlots& slotsOf(uint32_t patch) const;
   bool perThreadTrees() const { return settings_.perThreadTrees && settings_.build.lazy; }
+  // Patch `patch` at `level`, made on first use (inline in multires_query.h: the ready case is
+  // two loads); readySlot: the same if it is made already, else null (makes nothing).
   const Slot& slot(uint32_t patch, int level) const;
+  const Slot* readySlot(uint32_t patch, int level) const;
+  const Slot& makeOrAwaitSlot(uint32_t patch, int level) const;
   void makeSlot(uint32_t patch, int level, Slot* slot) const;
   // kCount: the counting twin (MultiresSettings::countTraversal).
   template <bool kAnyHit, bool kCount = false>

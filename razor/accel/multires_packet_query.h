@@ -96,7 +96,8 @@ struct MultiresEngine::PacketQuery {
     m = firstVisits(Q::patchKey(patch, lastLevel), m);
     if (!m) return;
     testSegments(engine.hierarchy_->patchBounds(patch), Vec3f(0.f), m, [&](int fine) { return fine <= lastLevel; },
-                 [&](int fine) -> const Slot& { return engine.slot(patch, fine); }, 0);
+                 [&](int fine) -> const Slot& { return engine.slot(patch, fine); },
+                 [&](int fine) { return engine.readySlot(patch, fine); }, 0);
   }
 
   // Query::testGrid for the lanes in `m`.
@@ -105,14 +106,16 @@ struct MultiresEngine::PacketQuery {
     if (!m) return;
     const Slot& s = engine.slot(g.patch, g.level);
     testSegments(s.lattice->nodes[g.node].box, s.lattice->origin, m, [&](int fine) { return fine == g.level; },
-                 [&](int) -> const Slot& { return s; }, g.node);
+                 [&](int) -> const Slot& { return s; }, [](int) -> const Slot* { return nullptr; }, g.node);
   }
 
   // For the lanes in `m`: each lane's segments of the levels `serves` accepts whose windows
   // overlap its part of `box`, in order, each against the lattice `slotOf(level)` (its BVH's
-  // subtree at `start`); lanes whose next segment has the same level are tested together.
-  template <typename Serves, typename SlotOf>
-  void testSegments(const Bounds3f& box, Vec3f frame, Mask m, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
+  // subtree at `start`); lanes whose next segment has the same level are tested together, each
+  // lane's run of segments that show it the same surface as one window (Query::lastSharing).
+  template <typename Serves, typename SlotOf, typename ReadyOf>
+  void testSegments(const Bounds3f& box, Vec3f frame, Mask m, Serves&& serves, SlotOf&& slotOf, ReadyOf&& readyOf,
+                    uint32_t start) {
     F enter, exit, o[3], inverse[3];
     load(packet.origin, o);
     load(packet.inverse, inverse);
@@ -138,15 +141,17 @@ struct MultiresEngine::PacketQuery {
       const int fine = query[std::countr_zero(pending)]->segs[next[std::countr_zero(pending)]].fine;
       alignas(64) float lo[W]{}, hi[W]{};
       Mask group = 0;
+      const Slot* made = readyOf(fine);
       for (Mask k = pending; k; k &= k - 1) {
         const int i = std::countr_zero(k);
         const Q& q = *query[i];
         const int s = next[i];
         if (q.segs[s].fine != fine) continue;
         group |= Mask(1) << i;
+        const int last = made ? q.lastSharing(s, exit[i], *made, serves, readyOf) : s;
         lo[i] = q.lo[s];
-        hi[i] = std::min(q.hi[s], kAnyHit ? q.ray.tMax : packet.limit[i]);
-        if (!advance(i, s + 1)) pending &= ~(Mask(1) << i);
+        hi[i] = std::min(q.hi[last], kAnyHit ? q.ray.tMax : packet.limit[i]);
+        if (!advance(i, last + 1)) pending &= ~(Mask(1) << i);
       }
       group &= L::mask(L::load(hi) > L::load(lo));
       if (group) {

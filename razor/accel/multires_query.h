@@ -22,6 +22,21 @@ struct MultiresEngine::Slot {
   const LevelLattice* lattice = nullptr;
 };
 
+struct MultiresEngine::PatchSlots {
+  Slot level[kMaxLevels];
+};
+
+inline const MultiresEngine::Slot* MultiresEngine::readySlot(uint32_t patch, int level) const {
+  const PatchSlots* s = slots_[patch].load(std::memory_order_acquire);
+  if (!s || s->level[level].state.load(std::memory_order_acquire) != 2) return nullptr;
+  return &s->level[level];
+}
+
+inline const MultiresEngine::Slot& MultiresEngine::slot(uint32_t patch, int level) const {
+  if (const Slot* s = readySlot(patch, level)) return *s;
+  return makeOrAwaitSlot(patch, level);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Geomorphing intersection
 
@@ -171,7 +186,8 @@ struct MultiresEngine::Query {
     if (!firstVisit(patchKey(patch, lastLevel))) return false;
     return testSegments(engine.hierarchy_->patchBounds(patch), Vec3f(0.f), tMax,
                         [&](int fine) { return fine <= lastLevel; },
-                        [&](int fine) -> const Slot& { return engine.slot(patch, fine); }, 0);
+                        [&](int fine) -> const Slot& { return engine.slot(patch, fine); },
+                        [&](int fine) { return engine.readySlot(patch, fine); }, 0);
   }
 
   // One grid met by the kD walk: its part of the lattice intersected in every segment of the
@@ -181,7 +197,7 @@ struct MultiresEngine::Query {
     const Slot& s = engine.slot(g.patch, g.level);
     // The grid's box is in its lattice's frame: tested with the ray moved there, as its triangles.
     return testSegments(s.lattice->nodes[g.node].box, s.lattice->origin, tMax, [&](int fine) { return fine == g.level; },
-                        [&](int) -> const Slot& { return s; }, g.node);
+                        [&](int) -> const Slot& { return s; }, [](int) -> const Slot* { return nullptr; }, g.node);
   }
 
   // The ray moved into the frame at `frame` (a lattice's origin): only the origin changes, by one
@@ -194,8 +210,11 @@ struct MultiresEngine::Query {
   // The segments of the levels `serves` accepts whose windows overlap the ray's part in `box`
   // (given in the frame at `frame`), each against the lattice `slotOf(level)` (its BVH's subtree
   // at `start`).
-  template <typename Serves, typename SlotOf>
-  bool testSegments(const Bounds3f& box, Vec3f frame, float tMax, Serves&& serves, SlotOf&& slotOf, uint32_t start) {
+  // `readyOf(level)`: the slot if it is made already, else null (segments sharing a lattice are
+  // merged only where both slots are made, so merging never makes a lattice).
+  template <typename Serves, typename SlotOf, typename ReadyOf>
+  bool testSegments(const Bounds3f& box, Vec3f frame, float tMax, Serves&& serves, SlotOf&& slotOf, ReadyOf&& readyOf,
+                    uint32_t start) {
     float e0, e1;
     Ray inFrame = ray;
     inFrame.origin = originIn(ray.origin, frame);
@@ -206,18 +225,46 @@ struct MultiresEngine::Query {
     for (int k = 0; k < n; ++k) {
       if (hi[k] < e0 || !serves(segs[k].fine)) continue;
       if (lo[k] > e1) break;
+      const float limit = kAnyHit ? tMax : best->t;
       Ray window = ray;
       window.tMin = lo[k];
-      window.tMax = std::min(hi[k], kAnyHit ? tMax : best->t);
+      window.tMax = std::min(hi[k], limit);
       if (!(window.tMax > window.tMin)) continue;
+      const Slot& s = slotOf(segs[k].fine);
+      const int first = k;
+      if constexpr (!kAll) {
+        k = lastSharing(k, e1, s, serves, readyOf);
+        window.tMax = std::min(hi[k], limit);
+      }
       segment = k;
       if constexpr (kCount) counts->windows.add(1);
-      if (testLattice(slotOf(segs[k].fine), window, segs[k].fine - 1, start)) {
+      if (testLattice(s, window, segs[first].fine - 1, start)) {
         if (kAnyHit) return true;
         hitHere = true;
       }
     }
     return hitHere;
+  }
+
+  // Whether two slots show a ray the same surface: one lattice, unblended in both (a level
+  // whose rates equal the coarser level's shares its lattice, and level 0 is its own).
+  bool sameSurface(const Slot& a, const Slot& b) const {
+    return a.lattice == b.lattice && (!geomorph || (a.identity && b.identity));
+  }
+  // The last segment from k on that shows the ray segment k's surface (`s`, sameSurface), in an
+  // unbroken run of served segments whose windows start within the box's exit e1 and whose slots
+  // are made (`readyOf`): their windows are one interval (each overlaps the next), so one lattice
+  // test over their union finds what a test per window would (the same triangles and bits; the
+  // closest of the union is the closest of the closest per window). Shared coarse lattices are
+  // what a wide beam (shadow, AO and reflection rays away from their origin) crosses level after
+  // level: a small patch is one cell at many levels.
+  template <typename Serves, typename ReadyOf>
+  int lastSharing(int k, float e1, const Slot& s, Serves&& serves, ReadyOf&& readyOf) const {
+    for (; k + 1 < n && !(lo[k + 1] > e1) && serves(segs[k + 1].fine); ++k) {
+      const Slot* next = readyOf(segs[k + 1].fine);
+      if (!next || !sameSurface(s, *next)) break;
+    }
+    return k;
   }
 
   // One lattice (its BVH's subtree at `start`) within one window, with the segment's pair
