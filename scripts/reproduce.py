@@ -4,6 +4,7 @@
   scripts/reproduce.py                          # quick preset of every experiment
   scripts/reproduce.py --preset full            # the paper-sized runs
   scripts/reproduce.py --experiment gallery
+  scripts/reproduce.py --preset full --resume   # go on where an interrupted run stopped
 
 The quick preset of all experiments together is designed to finish within about 20 minutes
 on a 2-core machine; each experiment's file documents its own expected time and budget, and
@@ -35,6 +36,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--cluster", metavar="ADDRESS", help="Dask scheduler address")
     p.add_argument("--experiments-dir", type=Path, default=spec.EXPERIMENTS_DIR)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the jobs each CSV already holds as finished; run only the rest")
     return p.parse_args(argv)
 
 
@@ -57,13 +60,21 @@ def main(argv: list[str] | None = None) -> int:
         print(f"reproduce: unknown experiments {missing} (known: {sorted(known)})",
               file=sys.stderr)
         return 2
+    # What is left and how long it should take, before anything runs.
+    estimates = [execute.estimate(known[n], args.preset, args.results, args.resume) for n in names]
+    print(f"== plan: preset {args.preset} ==")
+    for e in estimates:
+        print(f"  {e.text()}")
+    left = sum(e.seconds for e in estimates)
+    print(f"  estimate: about {left:.0f} s ({left / 60:.1f} min) from measured times of earlier "
+          f"runs where there are any, else the declared budgets", flush=True)
     summaries = []
     for name in names:
         exp = known[name]
         parallel = 1 if exp.timing else args.jobs
         summary = execute.run_experiment(exp, args.preset, args.bin_dir, args.results,
                                          parallel, args.cluster,
-                                         progress=not args.no_progress)
+                                         progress=not args.no_progress, resume=args.resume)
         print(summary.text(budget_note(exp, args.preset, summary.wall_s)), flush=True)
         summaries.append(summary)
     drawn = []

@@ -42,6 +42,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--experiments-dir", type=Path, default=spec.EXPERIMENTS_DIR)
     p.add_argument("--dry-run", action="store_true", help="list the jobs and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the jobs the CSV already holds as finished; run only the rest")
     return p.parse_args(argv)
 
 
@@ -53,9 +55,11 @@ def main(argv: list[str] | None = None) -> int:
             for job in spec.expand(exp, args.preset, args.nproc):
                 print(f"{job['job_index']:4d} rep {job['repetition']} {job['job_id']}")
             return 0
+        print(execute.estimate(exp, args.preset, args.out, args.resume, args.nproc).text(),
+              file=sys.stderr)
         summary = execute.run_experiment(
             exp, args.preset, args.bin_dir, args.out, args.jobs, args.cluster, args.nproc,
-            args.force_parallel, progress=not args.no_progress)
+            args.force_parallel, progress=not args.no_progress, resume=args.resume)
     except (KeyError, ValueError) as err:
         print(f"run_experiment: {err}", file=sys.stderr)
         return 2

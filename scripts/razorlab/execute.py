@@ -3,7 +3,7 @@
 Both paths call runner.run_job, the same pure function, so rows do not depend on scheduling.
 Timing experiments run one job at a time: two renderers on the same cores would measure each
 other. The CSV is rewritten after every finished job, so an interrupted long run keeps what
-it measured.
+it measured, and a resumed run (resume=True) runs only the jobs the CSV lacks.
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ class RunSummary:
     rows: int = 0
     wall_s: float = 0.0
     csv: Path | None = None
+    resumed: int = 0  # jobs an earlier run had finished (resume): not run again
 
     @property
     def ok(self) -> bool:
@@ -52,8 +53,9 @@ class RunSummary:
 
     def text(self, note: str = "", max_failures: int = 10) -> str:
         """A short human summary, with the failed jobs (the first few) and their errors."""
+        resumed = f" ({self.resumed} finished earlier, kept)" if self.resumed else ""
         lines = [f"{self.experiment} ({self.preset}): {self.jobs - len(self.failed)}/{self.jobs} "
-                 f"jobs ok, {self.rows} rows, {self.wall_s:.1f} s{note} -> {self.csv}"]
+                 f"jobs ok{resumed}, {self.rows} rows, {self.wall_s:.1f} s{note} -> {self.csv}"]
         for job_id, rep, err in self.failed[:max_failures]:
             lines.append(f"  FAILED {job_id} rep {rep}: {err}")
         if len(self.failed) > max_failures:
@@ -186,6 +188,83 @@ def write_csv(df: pd.DataFrame, path: Path) -> None:
     tmp.replace(path)
 
 
+# Job fields that do not say what a job runs: its place in this expansion and its time limit.
+_NOT_IDENTITY = {"job_index", "timeout_s"}
+
+
+def _cell(value: Any) -> str:
+    """A job field or CSV cell as text, so that a job and its CSV round trip compare equal."""
+    if value is None or (isinstance(value, float) and value != value):
+        return ""
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
+
+
+def _same_job(job: dict[str, Any], row: dict[str, Any]) -> bool:
+    """Whether a CSV row was measured by this job (every field that says what it runs agrees)."""
+    return all(_cell(job[k]) == _cell(row.get(k)) for k in job if k not in _NOT_IDENTITY)
+
+
+def earlier_rows(csv: Path) -> list[dict[str, Any]]:
+    """The rows of an earlier run's CSV (none when there is no readable CSV)."""
+    if not csv.exists():
+        return []
+    try:
+        return pd.read_csv(csv, low_memory=False).to_dict("records")
+    except (pd.errors.EmptyDataError, pd.errors.ParserError):
+        return []
+
+
+def finished_jobs(jobs: list[dict], rows: list[dict[str, Any]]) -> dict[int, list[dict]]:
+    """The jobs (by job_index) that an earlier run finished: rows of the same job and
+    repetition, every one ok. Their rows keep their own commit and date columns."""
+    by_key: dict[tuple[str, str], list[dict]] = {}
+    for row in rows:
+        by_key.setdefault((_cell(row.get("job_id")), _cell(row.get("repetition"))), []).append(row)
+    done = {}
+    for job in jobs:
+        mine = by_key.get((_cell(job["job_id"]), _cell(job["repetition"])), [])
+        if mine and all(r.get("status") == "ok" and _same_job(job, r) for r in mine):
+            done[job["job_index"]] = [{**r, "job_index": job["job_index"]} for r in mine]
+    return done
+
+
+@dataclass
+class Estimate:
+    """What a run of one experiment's preset has left to do, before it starts."""
+
+    experiment: str
+    jobs: int
+    finished: int
+    seconds: float
+
+    def text(self) -> str:
+        done = f", {self.finished} finished earlier" if self.finished else ""
+        return (f"{self.experiment:20s} {self.jobs - self.finished:4d} of {self.jobs:<4d} jobs to run"
+                f"{done}: about {self.seconds:7.0f} s")
+
+
+def estimate(exp: spec.Experiment, preset: str, out_dir: Path, resume: bool,
+             nproc: int | None = None) -> Estimate:
+    """The jobs left and their expected time: each job's wall time in an earlier run where one
+    measured it, else its share of the preset's declared budget."""
+    jobs = spec.expand(exp, preset, nproc)
+    rows = earlier_rows(Path(out_dir) / f"{exp.name}.csv")
+    done = finished_jobs(jobs, rows) if resume else {}
+    measured: dict[tuple[str, str], float] = {}
+    for row in rows:
+        wall = row.get("wall_s")
+        if isinstance(wall, (int, float)) and wall == wall and row.get("status") == "ok":
+            # A job's rows (one per frame) all carry the job's wall time.
+            measured[(_cell(row.get("job_id")), _cell(row.get("repetition")))] = float(wall)
+    budget = exp.preset(preset).budget_s
+    share = budget / len(jobs) if budget and jobs else 0.0
+    seconds = sum(measured.get((_cell(j["job_id"]), _cell(j["repetition"])), share)
+                  for j in jobs if j["job_index"] not in done)
+    return Estimate(exp.name, len(jobs), len(done), seconds)
+
+
 def check_parallel(exp: spec.Experiment, parallel: int, force: bool) -> None:
     """Refuse parallel jobs for a timing experiment unless forced (they disturb each other)."""
     if exp.timing and parallel > 1 and not force:
@@ -197,26 +276,36 @@ def check_parallel(exp: spec.Experiment, parallel: int, force: bool) -> None:
 def run_experiment(exp: spec.Experiment, preset: str = "quick", bin_dir: Path = Path("build"),
                    out_dir: Path = Path("results"), parallel: int = 1, cluster: Any = None,
                    nproc: int | None = None, force_parallel: bool = False,
-                   progress: bool = True) -> RunSummary:
-    """Expand, run and write results/<experiment>.csv; return a summary (never raise on jobs)."""
+                   progress: bool = True, resume: bool = False) -> RunSummary:
+    """Expand, run and write results/<experiment>.csv; return a summary (never raise on jobs).
+
+    resume: jobs that the CSV already holds as finished (every row of the job and repetition
+    ok, measured with the same settings) are not run again; their rows stay as they were, each
+    naming the commit and date that produced it. Every other job runs.
+    """
     check_parallel(exp, parallel, force_parallel)
     jobs = spec.expand(exp, preset, nproc)
     out_dir = Path(out_dir).resolve()
     csv = out_dir / f"{exp.name}.csv"
     facts = source_facts()
+    finished = finished_jobs(jobs, earlier_rows(csv)) if resume else {}
+    kept = [row for index in sorted(finished) for row in finished[index]]
+    pending = [job for job in jobs if job["job_index"] not in finished]
     done: list[dict] = []
 
     def checkpoint(new: list[dict]) -> None:
-        done.extend(new)
-        write_csv(tidy(done, facts), csv)
+        done.extend({**r, **facts} for r in new)
+        write_csv(tidy(kept + done), csv)
 
     t0 = time.perf_counter()
-    if cluster is not None:
-        rows = run_dask(jobs, Path(bin_dir).resolve(), out_dir, cluster, checkpoint, progress,
+    if not pending:
+        rows = []
+    elif cluster is not None:
+        rows = run_dask(pending, Path(bin_dir).resolve(), out_dir, cluster, checkpoint, progress,
                         timing=exp.timing)
     else:
-        rows = run_local(jobs, Path(bin_dir).resolve(), out_dir, parallel, checkpoint, progress)
-    df = tidy(rows, facts)
+        rows = run_local(pending, Path(bin_dir).resolve(), out_dir, parallel, checkpoint, progress)
+    df = tidy(kept + [{**r, **facts} for r in rows])
     if exp.reference and not df.empty:
         df = accuracy.add_image_errors(df, out_dir, exp.reference)
     if exp.speedup_model and not df.empty:
@@ -225,4 +314,5 @@ def run_experiment(exp: spec.Experiment, preset: str = "quick", bin_dir: Path = 
     failed = [(r["job_id"], r["repetition"], error_line(r.get("error")))
               for r in rows if r.get("status") != "ok"]
     return RunSummary(experiment=exp.name, preset=preset, jobs=len(jobs), failed=failed,
-                      rows=len(df), wall_s=time.perf_counter() - t0, csv=csv)
+                      rows=len(df), wall_s=time.perf_counter() - t0, csv=csv,
+                      resumed=len(finished))

@@ -120,3 +120,45 @@ def test_cluster_layouts_that_disturb_timings_are_named():
     assert execute.timing_warnings({"tcp://a:1": 1, "tcp://b:1": 1}) == []
     warnings = execute.timing_warnings({"tcp://a:1": 2, "tcp://a:2": 1})
     assert len(warnings) == 2 and "--nthreads 1" in warnings[0]
+
+
+def test_a_resumed_run_keeps_finished_jobs_and_runs_the_rest(tiny_experiment, fake_bin, tmp_path):
+    first = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path, nproc=2,
+                                   progress=False)
+    assert first.ok and first.resumed == 0
+    full = pd.read_csv(first.csv)
+    # An interrupted run: the CSV lost its last jobs, and one job failed.
+    jobs = spec.expand(tiny_experiment, "quick", nproc=2)
+    cut = full[full["job_index"] < len(jobs) - 3].copy()
+    failed_id = cut["job_id"].iloc[0]
+    cut.loc[(cut["job_id"] == failed_id) & (cut["repetition"] == 0), "status"] = "failed"
+    cut.to_csv(first.csv, index=False)
+
+    plan = execute.estimate(tiny_experiment, "quick", tmp_path, resume=True, nproc=2)
+    assert (plan.jobs, plan.finished) == (len(jobs), len(jobs) - 3 - 1)
+    # The tiny experiment declares no budget, and the jobs left have no ok measurement.
+    assert plan.seconds == 0
+
+    again = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path, nproc=2,
+                                   progress=False, resume=True)
+    assert again.ok and again.resumed == len(jobs) - 4
+    assert "finished earlier" in again.text()
+    df = pd.read_csv(again.csv)
+    assert len(df) == len(full)
+    assert not df.duplicated(["job_id", "repetition", "frame"]).any()
+    assert set(df["status"]) == {"ok"}
+    pd.testing.assert_frame_equal(df.drop(columns=VOLATILE), full.drop(columns=VOLATILE))
+
+
+def test_resume_reruns_jobs_whose_settings_changed(tiny_experiment, fake_bin, tmp_path):
+    first = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path, nproc=2,
+                                   progress=False)
+    df = pd.read_csv(first.csv)
+    df["extra_args"] = "--shadow-rays 9"  # measured with other settings than the jobs ask for
+    df.to_csv(first.csv, index=False)
+    plan = execute.estimate(tiny_experiment, "quick", tmp_path, resume=True, nproc=2)
+    assert plan.finished == 0
+    # Without resume nothing counts as finished, and every measured wall time is the estimate.
+    fresh = execute.estimate(tiny_experiment, "quick", tmp_path, resume=False, nproc=2)
+    assert fresh.finished == 0
+    assert fresh.seconds == pytest.approx(df.drop_duplicates(["job_id", "repetition"])["wall_s"].sum())
