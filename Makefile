@@ -76,7 +76,8 @@ bench: build
 
 # Every experiment's quick preset (FULL=1: paper scale; EXPERIMENT=name: one experiment).
 reproduce-figures: deps build
-	$(PYTHON) scripts/reproduce.py --preset $(PRESET) --bin-dir $(BUILD_DIR) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) $(if $(RESUME),--resume)
+	$(PYTHON) scripts/reproduce.py --preset $(PRESET) --bin-dir $(BUILD_DIR) $(if $(EXPERIMENT),--experiment $(EXPERIMENT)) \
+	  $(if $(FULL),--results results/full --out paper_figures/full) $(if $(RESUME),--resume)
 
 # Robustness (issue 7) ----------------------------------------------------------------------
 

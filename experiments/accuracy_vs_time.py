@@ -40,10 +40,10 @@ A timing experiment: jobs run one at a time. Expected wall time on a 2-core mach
          2 renderers x 2 repetitions = 72 jobs of 0.3-3 s, plus the reference of each
          renderer once (Razor's about 10 s on Courtyard and 20 s on Forest)
                                                        -> about 2.5 minutes (measured: 148 s)
-  full:  1024x1024, Courtyard size 16 and Forest, base + 17 sweep points (spp 1-32, shadow and
+  full:  512x512, Courtyard size 16 and Forest, base + 17 sweep points (spp 1-32, shadow and
          AO rays 1-16, micropolygons 16-1 px; the Embree tracer to 2 px) x 2 repetitions,
-         about a minute a Razor frame and less for the Embree tracer, plus Razor's two 256-spp
-         references (about 1 and 1.5 hours)                            -> about 6-8 hours
+         plus Razor's two 256-spp references: 16x the quick run's pixels (a knob sweep, not
+         a paper-scale figure)                                          -> about 20-25 minutes
          (extrapolated from the quick run by pixel count; not measured)
 """
 
@@ -99,10 +99,10 @@ EXPERIMENT = {
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": 16}, {"name": "forest", "size": 1}],
-            "resolutions": [[1024, 1024]],
+            "resolutions": [[512, 512]],
             "settings": _sweep(_FULL, razor_only={"mp": [1]}) + [_reference(256, variants=["full"])],
-            "timeout_s": 14400,
-            "budget_s": 28800,
+            "timeout_s": 7200,
+            "budget_s": 1500,
         },
     },
 }

@@ -1,17 +1,19 @@
 """Batch comparison (paper Figure 7) with the Embree tracer in Mental Ray's place.
 
 Paper setting: 1024 x 1024, 16x supersampling, 96 shadow rays per pixel per light, two lights,
-two threads; Courtyard and Forest; Razor was 3.6x to 7.3x faster than Mental Ray. Here both
-renderers run at `high` quality with --spp 16: 8 shadow rays per light per sample, i.e. 128 per
-pixel per light (the CLI has no shadow-ray option and the presets give 4 or 8 per sample; 96
-would need 6), two area lights in both scenes, two threads. The speedup is Embree's whole frame
-over Razor's (time_total_s: build + trace + shade), measured side by side in one run, medians of
-3. The Embree tracer refits frame to frame, but a one-frame job is a full build.
+two threads; Courtyard64 and Forest; Razor was 3.6x to 7.3x faster than Mental Ray. Here both
+renderers run the `batch` quality preset, which is that setting: 16 samples per pixel, 6 shadow
+rays per light per sample (96 per pixel per light), 6 AO rays, micropolygons of at most 2
+pixels in area; two area lights in both scenes, two threads. The full preset renders the paper's
+scale (spec.PAPER_SCENE_SIZES: Courtyard64 and a Forest of 562K base patches). The speedup is
+Embree's whole frame over Razor's (time_total_s: build + trace + shade), measured side by side
+in one run, medians. The Embree tracer refits frame to frame, but a one-frame job is a full
+build.
 
 A timing experiment: jobs one at a time.
 Expected wall time on a 2-core machine:
-  quick: 128 x 128, 16 spp, courtyard size 2 and forest, 2 variants x 3 reps -> about 1-2 minutes
-  full:  1024 x 1024, 16 spp, Courtyard size 16 and Forest, 2 variants x 3 reps -> 1-3 hours
+  quick: 128 x 128, courtyard size 2 and forest size 1, 2 variants x 3 reps -> about 1-2 minutes
+  full:  1024 x 1024, Courtyard64 and Forest at paper scale, 2 variants x 2 reps -> see budget_s
 """
 
 EXPERIMENT = {
@@ -22,23 +24,25 @@ EXPERIMENT = {
     "base": {
         "frames": [0],
         "variants": ["full", "embree"],
-        "qualities": ["high"],
+        "qualities": ["batch"],
         "threads": [2],
-        "spp": [16],
-        "repetitions": 3,
     },
     "presets": {
         "quick": {
             "scenes": [{"name": "courtyard", "size": 2}, {"name": "forest", "size": 1}],
             "resolutions": [[128, 128]],
+            "repetitions": 3,
             "timeout_s": 600,
             "budget_s": 120,
         },
         "full": {
-            "scenes": [{"name": "courtyard", "size": 16}, {"name": "forest", "size": 1}],
+            "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"}],
             "resolutions": [[1024, 1024]],
+            "repetitions": 2,
             "timeout_s": 7200,
-            "budget_s": 10800,
+            # Measured per frame (2 threads): Courtyard64 at 1024^2 Razor 88 s, Embree 161 s;
+            # Forest at 512^2 Razor 171 s, Embree 36 s (about 4x that at 1024^2).
+            "budget_s": 2400,
         },
     },
 }

@@ -21,7 +21,7 @@ A timing experiment (jobs one at a time). Expected wall time on a 2-core machine
          1-3 s                                      -> about 1.5-2 minutes (measured 51 s)
   full:  Courtyard64 (606K base patches), 1024x1024, 2 frames x 8 variants x 3 repetitions =
          48 jobs of 5-60 s (the eager sorting build over all geometry is the slowest)
-                                                                 -> about 15-30 minutes
+                                                                 -> about 10-15 minutes
 """
 
 VARIANTS = [
@@ -52,10 +52,10 @@ EXPERIMENT = {
             "budget_s": 120,
         },
         "full": {
-            "scenes": [{"name": "courtyard", "size": 64}],
+            "scenes": [{"name": "courtyard", "size": "paper"}],
             "resolutions": [[1024, 1024]],
             "timeout_s": 1800,
-            "budget_s": 2400,
+            "budget_s": 900,
         },
     },
 }

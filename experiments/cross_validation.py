@@ -14,7 +14,7 @@ together with a noise check; that test also covers meshes of ../shared/corpus).
 Not a timing experiment (jobs may run side by side with --jobs 2).
 Expected wall time on a 2-core machine:
   quick: 4 scenes x 3 variants at 128 x 128, 64 spp           -> about 1 minute
-  full:  4 scenes x 3 variants at 512 x 512, 256 spp          -> about 20-40 minutes
+  full:  4 scenes x 3 variants at 512 x 512, 128 spp          -> about 10-20 minutes
 """
 
 SCENES = [{"name": "courtyard", "size": 1}, {"name": "forest", "size": 1},
@@ -43,9 +43,9 @@ EXPERIMENT = {
         },
         "full": {
             "resolutions": [[512, 512]],
-            "spp": [256],
+            "spp": [128],
             "timeout_s": 3600,
-            "budget_s": 2400,
+            "budget_s": 1200,
         },
     },
 }

@@ -7,11 +7,13 @@ scene costs). Not a timing experiment: the jobs may run side by side with --jobs
 Expected wall time on a 2-core machine (design budget; check the "wall" line reproduce.py
 prints and correct it here once the renderer exists):
   quick: 4 scenes at 256x256, small sizes, 1 repetition  -> under 1 minute
-  full:  4 scenes at 1024x1024, courtyard size 64        -> roughly 5-15 minutes
+  full:  4 scenes at 1024x1024, Courtyard64 and Forest at paper scale (24 s and 108 s with
+         2 threads)                                        -> about 3-5 minutes
 """
 
 GENERATED_SCENES = ["courtyard", "forest", "shadow_wall", "displacement"]
-# Courtyard's size is what the presets change (2 quick, 64 full); the other scenes are the same.
+# Courtyard's and Forest's sizes are what the presets change (2 and 1 quick, paper scale
+# full); the other scenes are the same.
 _SCENES_BESIDE_COURTYARD = [
     {"name": "forest", "size": 1},
     {"name": "shadow_wall", "size": 1},
@@ -39,10 +41,11 @@ EXPERIMENT = {
             "budget_s": 30,
         },
         "full": {
-            "scenes": [{"name": "courtyard", "size": 64}, *_SCENES_BESIDE_COURTYARD],
+            "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"},
+                       *_SCENES_BESIDE_COURTYARD[1:]],
             "resolutions": [[1024, 1024]],
             "timeout_s": 3600,
-            "budget_s": 900,
+            "budget_s": 300,
         },
     },
 }

@@ -8,7 +8,7 @@ moves) are set against frame time. Scenes: displacement (a procedurally displace
 where coarse levels miss detail) and forest (Catmull-Clark trunks and leaves).
 
 Expected wall time on 2 cores: quick 2 scenes x 4 settings x 3 repetitions at 160x160
-balanced, the 0.5-pixel reference several seconds a job: about 3 minutes (measured 180 s). Full: 1024x1024, five targets, 5
+balanced, the 0.5-pixel reference several seconds a job: about 3 minutes (measured 180 s). Full: 1024x1024, five targets, 3
 repetitions: about 20 minutes.
 """
 
@@ -35,21 +35,20 @@ EXPERIMENT = {
         "qualities": ["balanced"],
         "threads": "all",
         "extra_args": ["--sample-seed", "1"],
+        "repetitions": 3,
     },
     "presets": {
         "quick": {
             "resolutions": [[160, 160]],
-            "repetitions": 3,
             "settings": _settings(_QUICK_SWEEP) + [_REFERENCE],
             "timeout_s": 600,
             "budget_s": 240,
         },
         "full": {
             "resolutions": [[1024, 1024]],
-            "repetitions": 5,
             "settings": _settings(_FULL_SWEEP) + [_REFERENCE],
             "timeout_s": 3600,
-            "budget_s": 1500,
+            "budget_s": 1200,
         },
     },
 }

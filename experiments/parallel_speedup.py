@@ -46,9 +46,12 @@ Expected wall time on a 2-core machine (threads 1 and 2):
   quick: 2 scenes x 2 variants x 3 qualities x 2 thread counts x 2 repetitions = 48 jobs at
          128x128; fast and balanced under 2 s a job, high 2-5 s   -> about 90 s (one variant
          and 3 repetitions measured 68 s)
-  full:  2 scenes x 2 variants x 3 qualities x 2 thread counts x 3 repetitions = 72 jobs at 1024x1024,
-         Courtyard64 at high on one core several minutes a job          -> about 3-6 hours
-         (on 8 cores: 4 thread counts, 144 jobs; on 16 cores: 5 thread counts, 180 jobs)
+  full:  Courtyard64 and Forest at paper scale (spec.PAPER_SCENE_SIZES) x 2 variants x 3
+         qualities x 2 thread counts x 2 repetitions = 48 jobs at 512x512; from single frames
+         measured at 1024x1024 with 2 threads (Courtyard64 fast 4 s, balanced 24 s, high 53 s;
+         Forest fast 24 s, balanced 108 s, high 380 s) scaled by pixels, a job at 1 thread
+         about twice the 2-thread one                                   -> about 30-40 minutes
+         (on 8 cores: 4 thread counts; on 16 cores: 5, each faster)
 """
 
 EXPERIMENT = {
@@ -64,21 +67,20 @@ EXPERIMENT = {
         "qualities": ["fast", "balanced", "high"],
         "threads": "scaling",
         "spp": [None],
+        "repetitions": 2,
     },
     "presets": {
         "quick": {
             "scenes": [{"name": "courtyard", "size": 2}, {"name": "forest", "size": 1}],
             "resolutions": [[128, 128]],
-            "repetitions": 2,
             "timeout_s": 300,
             "budget_s": 120,
         },
         "full": {
-            "scenes": [{"name": "courtyard", "size": 64}, {"name": "forest", "size": 1}],
-            "resolutions": [[1024, 1024]],
-            "repetitions": 3,
+            "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"}],
+            "resolutions": [[512, 512]],
             "timeout_s": 3600,
-            "budget_s": 21600,
+            "budget_s": 2200,
         },
     },
 }

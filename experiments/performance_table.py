@@ -9,11 +9,14 @@ the generated scenes, which have none, show 0 there and their lattice vertices m
 (grid_vertices) instead; scenes/textured is the scene with textures.
 
 Expected wall time on 2 cores: quick 5 scenes (small sizes) x 3 qualities x 64^2 and 128^2,
-one repetition: about 45 s (at 128^2 and 256^2: 150 s). Full: courtyard size 64, 512^2 and 1024^2, 3 repetitions:
-an hour or more.
+one repetition: about 45 s (at 128^2 and 256^2: 150 s). Full: Courtyard64 and Forest at paper
+scale (spec.PAPER_SCENE_SIZES), 512^2 and 1024^2, one repetition: at 1024^2 with 2 threads
+Courtyard64 takes 4 / 24 / 53 s (fast / balanced / high) and Forest 24 / 108 / 380 s, 512^2
+about a quarter of that: about 15-20 minutes.
 """
 
-# Courtyard's size is what the presets change (2 quick, 64 full); the other scenes are the same.
+# Courtyard's and Forest's sizes are what the presets change (2 and 1 quick, paper scale full);
+# the other scenes are the same.
 _SCENES_BESIDE_COURTYARD = [
     {"name": "forest", "size": 1},
     {"name": "shadow_wall", "size": 1},
@@ -33,21 +36,21 @@ EXPERIMENT = {
         "qualities": ["fast", "balanced", "high"],
         "threads": "all",
         "spp": [None],
+        "repetitions": 1,
     },
     "presets": {
         "quick": {
             "scenes": [{"name": "courtyard", "size": 2}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[64, 64], [128, 128]],
-            "repetitions": 1,
             "timeout_s": 600,
             "budget_s": 40,
         },
         "full": {
-            "scenes": [{"name": "courtyard", "size": 64}, *_SCENES_BESIDE_COURTYARD],
+            "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"},
+                       *_SCENES_BESIDE_COURTYARD[1:]],
             "resolutions": [[512, 512], [1024, 1024]],
-            "repetitions": 3,
             "timeout_s": 3600,
-            "budget_s": 5400,
+            "budget_s": 1200,
         },
     },
 }

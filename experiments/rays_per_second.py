@@ -16,7 +16,8 @@ Courtyard64 figure is 1.3M rays/s on one core at 1024 x 1024, 72 rays/pixel (200
 A timing experiment: jobs run one at a time, repetitions are the outer loop, medians of 3.
 Expected wall time on a 2-core machine:
   quick: courtyard size 2 at 256 x 256, balanced, 1 thread, 5 variants x 3 reps -> about 40 s
-  full:  Courtyard64 at 1024 x 1024, balanced, 1 thread, 5 variants x 3 reps   -> about 50-100 minutes
+  full:  Courtyard64 at 1024 x 1024, balanced, 1 thread, 5 variants x 3 reps (a frame 24 s
+         with 2 threads, Embree 17 s)                                    -> about 10-15 minutes
 """
 
 EXPERIMENT = {
@@ -40,10 +41,10 @@ EXPERIMENT = {
             "budget_s": 80,
         },
         "full": {
-            "scenes": [{"name": "courtyard", "size": 64}],
+            "scenes": [{"name": "courtyard", "size": "paper"}],
             "resolutions": [[1024, 1024]],
             "timeout_s": 3600,
-            "budget_s": 6000,
+            "budget_s": 800,
         },
     },
 }

@@ -26,6 +26,29 @@ THREADS_ALL = "all"  # one thread count: every usable core
 THREADS_SCALING = "scaling"  # 1, 2, 4, ... and the number of usable cores itself
 
 PRESET_NAMES = ("quick", "full")
+# What each preset of all experiments together may take on an idle 2-core machine: the sum of
+# the experiments' declared budgets stays within it (tests/python/test_spec.py), and
+# reproduce.py sets the measured time of a run beside it.
+PRESET_BUDGET_S = {"quick": 15 * 60, "full": 4 * 3600}
+
+# The paper's scale, where a preset names a scene's size "paper": Courtyard64 (the paper's
+# 605K base patches) and a Forest of the same order: forest --size 48 is 192 trees, 561,892
+# base patches, and makes 7.95M micropolygons for a 1024 x 1024 balanced frame (the paper
+# shades 7.9M microvertices for its Forest at high quality, section 5.5). Sizes of the other
+# generators are fixed by their design (their full scene is size 1).
+PAPER_SCENE_SIZES = {"courtyard": 64, "forest": 48, "shadow_wall": 1, "displacement": 1}
+
+
+def _scene(entry: Any) -> "Scene":
+    """One `scenes` entry: a name, or a dict of Scene fields whose size may be "paper"."""
+    if not isinstance(entry, dict):
+        return Scene(name=str(entry))
+    if entry.get("size") == "paper":
+        name = entry.get("name")
+        if name not in PAPER_SCENE_SIZES:
+            raise ValueError(f"scene {name!r} has no paper size (known: {sorted(PAPER_SCENE_SIZES)})")
+        entry = {**entry, "size": PAPER_SCENE_SIZES[name]}
+    return Scene(**entry)
 
 
 @dataclass(frozen=True)
@@ -223,8 +246,7 @@ def parse_preset(data: dict[str, Any]) -> Preset:
     _check_preset_keys(data, "the preset")
     if "scenes" not in data or not data["scenes"]:
         raise ValueError("a preset needs at least one scene")
-    scenes = tuple(Scene(**s) if isinstance(s, dict) else Scene(name=str(s))
-                   for s in _as_tuple(data["scenes"]))
+    scenes = tuple(_scene(s) for s in _as_tuple(data["scenes"]))
     threads = data.get("threads", THREADS_ALL)
     if not isinstance(threads, str):
         threads = tuple(int(t) for t in _as_tuple(threads))

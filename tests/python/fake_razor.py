@@ -29,9 +29,9 @@ import zlib
 
 VERSION = "0.1.0"
 SWITCHES = ["lazy_build", "hierarchical_build", "scan_build", "adaptive_lod", "split_shading"]
-SERIAL_FRACTION = {"fast": 0.25, "balanced": 0.08, "high": 0.05}
-RAYS_PER_PIXEL = {"fast": 4, "balanced": 18, "high": 72}
-KNOBS = {"fast": (1, 2, 8.0), "balanced": (4, 4, 4.0), "high": (8, 8, 1.41)}  # shadow, ao, mp per quality
+SERIAL_FRACTION = {"fast": 0.25, "balanced": 0.08, "high": 0.05, "batch": 0.04}
+RAYS_PER_PIXEL = {"fast": 4, "balanced": 18, "high": 72, "batch": 304}
+KNOBS = {"fast": (1, 2, 8.0), "balanced": (4, 4, 4.0), "high": (8, 8, 1.41), "batch": (6, 6, 1.41)}  # shadow, ao, mp per quality
 GENERATORS = {"courtyard": 9000, "forest": 20000, "shadow_wall": 200, "displacement": 64}
 
 
@@ -82,7 +82,7 @@ def frame_list(args: argparse.Namespace) -> list[int]:
 def knobs(args: argparse.Namespace) -> tuple[int, int, int, float]:
     """spp, shadow rays, AO rays and micropolygon size: the options, else the quality's."""
     shadow, ao, mp = KNOBS[args.quality]
-    return (args.spp or {"fast": 1, "balanced": 4, "high": 8}[args.quality], args.shadow_rays or shadow,
+    return (args.spp or {"fast": 1, "balanced": 4, "high": 8, "batch": 16}[args.quality], args.shadow_rays or shadow,
             args.ao_rays or ao, args.micropolygon_pixels or mp)
 
 

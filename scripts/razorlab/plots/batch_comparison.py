@@ -49,11 +49,11 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
     ref = paper.anchor("batch_speedup_vs_mental_ray")
     out = []
     for _, r in tab[tab["variant"] != RAZOR].iterrows():
-        like = r["width"] == 1024 and r.get("spp") == 16 and r["threads"] == 2
+        like = r["width"] == 1024 and r.get("quality") == "batch" and r["threads"] == 2
         out.append(paper.Comparison(
             quantity=f"Razor speedup over the {r['variant']} tracer, {r['scene']}",
             paper=ref["value"], ours=float(r["razor_speedup_over_this"]), unit="x", sense="higher",
-            ours_conditions=f"{int(r['width'])}x{int(r['height'])}, {r.get('spp')} spp, high, "
+            ours_conditions=f"{int(r['width'])}x{int(r['height'])}, {r.get('quality')} quality, "
             f"{int(r['threads'])} threads, vs Embree 3", paper_conditions=ref["conditions"],
             source=ref["source"], like_for_like=False, scale=analysis.scale_of(df, r),
             caveats=["The paper's baseline is Mental Ray (2007), ours is an Embree 3 tracer with "
@@ -63,5 +63,5 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
 
 
 def notes(df: pd.DataFrame) -> list[str]:
-    return ["Both renderers at `high` quality with 16 spp: 128 shadow rays per pixel per light "
-            "(the paper: 96); two area lights, two threads."]
+    return ["Both renderers at `batch` quality: 16 spp, 96 shadow rays per pixel per light (the "
+            "paper's Figure 7 setting), two area lights, two threads."]
