@@ -91,6 +91,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  report:  {report_path}")
     print(f"  total:   {total:.1f} s ({total / 60:.1f} min), preset {args.preset}, "
           f"{'all jobs ok' if ok else 'SOME JOBS FAILED'}")
+    if set(names) == set(known):
+        # The whole preset against its promise (spec.PRESET_BUDGET_S: an idle 2-core machine).
+        budget = spec.PRESET_BUDGET_S[args.preset]
+        kept = sum(s.resumed for s in summaries)
+        if kept:
+            print(f"  budget:  not judged: {kept} jobs were kept from an earlier run")
+        else:
+            print(f"  budget:  {'within' if total <= budget else 'OVER'} the {args.preset} preset's "
+                  f"{budget / 60:.0f} min")
     return 0 if ok else 1
 
 

@@ -98,6 +98,9 @@ def test_the_command_lines_reproduce_everything(fake_bin, tmp_path, monkeypatch)
                   "--out", str(figs), "--no-progress")
     assert out.returncode == 0, out.stderr
     assert "total:" in out.stdout
+    # The plan before the run, and the whole preset's time against its promise after it.
+    assert "== plan: preset quick ==" in out.stdout and "estimate: about" in out.stdout
+    assert "budget:  within the quick preset's 15 min" in out.stdout
     for name in ("gallery", "parallel_speedup", "accuracy_vs_time"):
         assert (results / f"{name}.csv").exists()
         assert (figs / f"{name}.png").stat().st_size > 0
