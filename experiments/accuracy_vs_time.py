@@ -95,7 +95,7 @@ EXPERIMENT = {
             "resolutions": [[128, 128]],
             "settings": _sweep(_QUICK) + [_reference(64)],
             "timeout_s": 600,
-            "budget_s": 150,
+            "budget_s": 110,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": 16}, {"name": "forest", "size": 1}],

@@ -33,7 +33,7 @@ EXPERIMENT = {
             "resolutions": [[128, 128]],
             "repetitions": 3,
             "timeout_s": 600,
-            "budget_s": 120,
+            "budget_s": 40,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"}],

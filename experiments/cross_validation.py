@@ -39,7 +39,7 @@ EXPERIMENT = {
             "resolutions": [[128, 128]],
             "spp": [64],
             "timeout_s": 300,
-            "budget_s": 90,
+            "budget_s": 50,
         },
         "full": {
             "resolutions": [[512, 512]],

@@ -38,7 +38,7 @@ EXPERIMENT = {
         "quick": {
             "resolutions": [[128, 128]],
             "timeout_s": 600,
-            "budget_s": 20,
+            "budget_s": 15,
         },
         "full": {
             "resolutions": [[512, 512]],

@@ -38,7 +38,7 @@ EXPERIMENT = {
             "scenes": [{"name": "courtyard", "size": 2}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[256, 256]],
             "timeout_s": 300,
-            "budget_s": 30,
+            "budget_s": 10,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"},

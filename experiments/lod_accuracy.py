@@ -7,8 +7,8 @@ RMSE and HDR-FLIP; same sample pattern, so the difference is geometry and the sh
 moves) are set against frame time. Scenes: displacement (a procedurally displaced surface,
 where coarse levels miss detail) and forest (Catmull-Clark trunks and leaves).
 
-Expected wall time on 2 cores: quick 2 scenes x 4 settings x 3 repetitions at 160x160
-balanced, the 0.5-pixel reference several seconds a job: about 3 minutes (measured 180 s). Full: 1024x1024, five targets, 3
+Expected wall time on 2 cores: quick 2 scenes x 4 settings x 2 repetitions at 160x160
+balanced, the 0.5-pixel reference several seconds a job: about 3 minutes (measured 280 s with 3 repetitions at 701ee71). Full: 1024x1024, five targets, 3
 repetitions: about 20 minutes.
 """
 
@@ -35,17 +35,18 @@ EXPERIMENT = {
         "qualities": ["balanced"],
         "threads": "all",
         "extra_args": ["--sample-seed", "1"],
-        "repetitions": 3,
     },
     "presets": {
         "quick": {
             "resolutions": [[160, 160]],
+            "repetitions": 2,
             "settings": _settings(_QUICK_SWEEP) + [_REFERENCE],
             "timeout_s": 600,
-            "budget_s": 240,
+            "budget_s": 230,
         },
         "full": {
             "resolutions": [[1024, 1024]],
+            "repetitions": 3,
             "settings": _settings(_FULL_SWEEP) + [_REFERENCE],
             "timeout_s": 3600,
             "budget_s": 1200,

@@ -74,7 +74,7 @@ EXPERIMENT = {
             "scenes": [{"name": "courtyard", "size": 2}, {"name": "forest", "size": 1}],
             "resolutions": [[128, 128]],
             "timeout_s": 300,
-            "budget_s": 120,
+            "budget_s": 90,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"}],

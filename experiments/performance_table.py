@@ -43,7 +43,7 @@ EXPERIMENT = {
             "scenes": [{"name": "courtyard", "size": 2}, *_SCENES_BESIDE_COURTYARD],
             "resolutions": [[64, 64], [128, 128]],
             "timeout_s": 600,
-            "budget_s": 40,
+            "budget_s": 30,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": "paper"}, {"name": "forest", "size": "paper"},

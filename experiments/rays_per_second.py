@@ -38,7 +38,7 @@ EXPERIMENT = {
             "scenes": [{"name": "courtyard", "size": 2}],
             "resolutions": [[256, 256]],
             "timeout_s": 300,
-            "budget_s": 80,
+            "budget_s": 50,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": "paper"}],

@@ -47,7 +47,7 @@ EXPERIMENT = {
         "quick": {
             "resolutions": [[128, 128]],
             "timeout_s": 600,
-            "budget_s": 40,
+            "budget_s": 25,
         },
         "full": {
             "resolutions": [[1024, 1024]],

@@ -188,7 +188,7 @@ def test_gallery_covers_every_generated_scene():
     assert ("courtyard", 64) in {(j["scene"], j["scene_size"]) for j in full}
 
 
-@pytest.mark.parametrize("preset", ["full"])
+@pytest.mark.parametrize("preset", spec.PRESET_NAMES)
 def test_the_presets_fit_their_budgets(preset):
     """Quick within 15 minutes, full within 4 hours on an idle 2-core machine (issue 17)."""
     budgets = [exp.preset(preset).budget_s for exp in spec.discover().values()]
