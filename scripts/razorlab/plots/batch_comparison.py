@@ -20,7 +20,10 @@ RAZOR = "full"
 
 def table(df: pd.DataFrame) -> pd.DataFrame:
     med = analysis.medians(df, METRICS)
-    keys = [c for c in ["scene", "scene_size", "width", "height", "quality", "threads", "spp"] if c in med]
+    # A key no row gives (spp where the quality preset sets it) would hold NaN, which never
+    # equals itself: Razor's row would match nothing.
+    keys = [c for c in ["scene", "scene_size", "width", "height", "quality", "threads", "spp"]
+            if c in med and med[c].notna().all()]
     razor = med[med["variant"] == RAZOR].set_index(keys)["time_total_s"].to_dict()
     med["razor_speedup_over_this"] = [t / razor[k] if k in razor and razor[k] > 0 else float("nan")
                                       for k, t in zip(med.set_index(keys).index, med["time_total_s"])]
