@@ -16,6 +16,7 @@ import os
 import re
 import shlex
 import shutil
+import signal
 import subprocess
 import tempfile
 import time
@@ -204,6 +205,18 @@ def _first_frame(frames: Any) -> int | None:
         return None
 
 
+def exit_reason(returncode: int) -> str:
+    """A renderer's exit status in words: a signal by name, SIGKILL with its usual cause."""
+    if returncode >= 0:
+        return f"exit {returncode}"
+    try:
+        name = signal.Signals(-returncode).name
+    except ValueError:
+        name = f"signal {-returncode}"
+    why = " (the kernel's OOM killer, most likely: the renderer ran out of memory)" if -returncode == signal.SIGKILL else ""
+    return f"killed by {name}{why}"
+
+
 def failed_rows(job: dict[str, Any], error: str, **extra: Any) -> list[dict[str, Any]]:
     """The single row that records a failed job (why: a failure is a result, not a gap)."""
     row = {**job, "status": "failed", "frame": _first_frame(job.get("frames")),
@@ -277,7 +290,7 @@ def run_job(job: dict[str, Any], bin_dir: str | Path, out_dir: str | Path) -> li
                                                          children_cpu_seconds() - own0, base["wall_s"])
         base["returncode"] = proc.returncode
         if proc.returncode != 0:
-            return failed_rows(job, proc.stderr or f"exit {proc.returncode}", **base)
+            return failed_rows(job, proc.stderr or exit_reason(proc.returncode), **base)
         try:
             stats = json.loads(stats_file.read_text())
         except (OSError, json.JSONDecodeError) as err:

@@ -157,3 +157,15 @@ def test_other_processes_load_is_the_machines_busy_time_less_the_jobs(tmp_path):
     assert machine.other_busy_cores(100.0, 125.0, 14.0, 10.0) == pytest.approx(1.1)
     assert machine.other_busy_cores(100.0, 105.0, 6.0, 10.0) == 0.0  # never below zero
     assert machine.other_busy_cores(None, 105.0, 6.0, 10.0) is None
+
+
+def test_a_renderer_killed_by_a_signal_says_so(tiny_experiment, tmp_path):
+    killed = tmp_path / "bin"
+    killed.mkdir()
+    (killed / "razor").write_text('#!/bin/sh\n[ "$1" = --version ] && { echo "razor 0.1.0 '
+                                  'variant=full"; exit 0; }\nkill -9 $$\n')
+    (killed / "razor").chmod(0o755)
+    rows = runner.run_job(_job(tiny_experiment), killed, tmp_path / "r")
+    assert rows[0]["status"] == "failed"
+    assert rows[0]["error"].startswith("killed by SIGKILL") and "out of memory" in rows[0]["error"]
+    assert runner.exit_reason(3) == "exit 3" and runner.exit_reason(-15) == "killed by SIGTERM"
