@@ -93,12 +93,18 @@ def test_a_missing_binary_is_recorded_as_failed(tiny_experiment, fake_bin, tmp_p
     assert "razor-no_such_variant" in rows[0]["error"]
 
 
+def _shell_razor(tmp_path, body: str):
+    """A bin folder whose razor answers --version and otherwise runs the shell line `body`."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "razor").write_text('#!/bin/sh\n[ "$1" = --version ] && { echo "razor 0.1.0 '
+                                   f'variant=full"; exit 0; }}\n{body}\n')
+    (bin_dir / "razor").chmod(0o755)
+    return bin_dir
+
+
 def test_a_timeout_is_recorded_as_failed(tiny_experiment, tmp_path):
-    slow = tmp_path / "bin"
-    slow.mkdir()
-    (slow / "razor").write_text('#!/bin/sh\n[ "$1" = --version ] && { echo "razor 0.1.0 '
-                                'variant=full"; exit 0; }\nsleep 5\n')
-    (slow / "razor").chmod(0o755)
+    slow = _shell_razor(tmp_path, "sleep 5")
     rows = runner.run_job(_job(tiny_experiment, timeout_s=0.5), slow, tmp_path / "r")
     assert rows[0]["status"] == "failed" and "timeout" in rows[0]["error"]
 
@@ -160,11 +166,7 @@ def test_other_processes_load_is_the_machines_busy_time_less_the_jobs(tmp_path):
 
 
 def test_a_renderer_killed_by_a_signal_says_so(tiny_experiment, tmp_path):
-    killed = tmp_path / "bin"
-    killed.mkdir()
-    (killed / "razor").write_text('#!/bin/sh\n[ "$1" = --version ] && { echo "razor 0.1.0 '
-                                  'variant=full"; exit 0; }\nkill -9 $$\n')
-    (killed / "razor").chmod(0o755)
+    killed = _shell_razor(tmp_path, "kill -9 $$")
     rows = runner.run_job(_job(tiny_experiment), killed, tmp_path / "r")
     assert rows[0]["status"] == "failed"
     assert rows[0]["error"].startswith("killed by SIGKILL") and "out of memory" in rows[0]["error"]
