@@ -22,7 +22,7 @@ struct MultiresEngine::Counters {
 MultiresEngine::MultiresEngine() : counters_(std::make_unique<Counters>()) {}
 MultiresEngine::~MultiresEngine() { endFrame(); }
 
-const MultiresEngine::PatchSlots& MultiresEngine::slotsOf(uint32_t patch) const {
+MultiresEngine::PatchSlots& MultiresEngine::slotsOf(uint32_t patch) const {
   std::atomic<PatchSlots*>& entry = slots_[patch];
   PatchSlots* s = entry.load(std::memory_order_acquire);
   if (s) return *s;
@@ -35,60 +35,59 @@ const MultiresEngine::PatchSlots& MultiresEngine::slotsOf(uint32_t patch) const 
   return *s;
 }
 
-const MultiresEngine::Slot& MultiresEngine::makeOrAwaitSlot(uint32_t patch, int level) const {
-  Slot& s = const_cast<PatchSlots&>(slotsOf(patch)).level[level];
+MultiresEngine::Slot MultiresEngine::makeOrAwaitSlot(uint32_t patch, int level) const {
+  std::atomic<uintptr_t>& word = slotsOf(patch).word[level];
   for (;;) {
-    uint8_t state = s.state.load(std::memory_order_acquire);
-    if (state == 2) return s;
-    if (state == 0) {
-      if (!s.state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) continue;
+    uintptr_t w = word.load(std::memory_order_acquire);
+    if (w & kSlotReady) return slotOfWord(w);
+    if (w == 0) {
+      if (!word.compare_exchange_strong(w, kSlotMaking, std::memory_order_acq_rel)) continue;
+      Slot made;
       try {
-        makeSlot(patch, level, &s);
+        made = makeSlot(patch, level);
       } catch (...) {
-        s.state.store(0, std::memory_order_release);
-        s.state.notify_all();
+        word.store(0, std::memory_order_release);
+        word.notify_all();
         throw;
       }
-      s.state.store(2, std::memory_order_release);
-      s.state.notify_all();
-      return s;
+      word.store(reinterpret_cast<uintptr_t>(made.lattice) | kSlotReady | (made.identity ? kSlotIdentity : 0),
+                 std::memory_order_release);
+      word.notify_all();
+      return made;
     }
-    s.state.wait(1, std::memory_order_acquire);  // another thread is making it
+    word.wait(kSlotMaking, std::memory_order_acquire);  // another thread is making it
   }
 }
 
-void MultiresEngine::makeSlot(uint32_t patch, int level, Slot* s) const {
+MultiresEngine::Slot MultiresEngine::makeSlot(uint32_t patch, int level) const {
+  Slot s;
   source_->visit(patch, [&](const LevelPatch& p) {
     const PatchRates rates = p.rates(levels_.threshold(level));
     const PatchRates coarseRates = level > 0 ? p.rates(levels_.threshold(level - 1)) : rates;
     if (level > 0 && rates == coarseRates) {
       // The same lattice as the coarser level: share it, and with it the coarser level's own
       // slot (made now if needed: levels below never wait on levels above, so no deadlock).
-      const Slot& coarser = slot(patch, level - 1);
-      s->lattice = coarser.lattice;
-      s->identity = true;
+      s = {slot(patch, level - 1).lattice, true};
       counters_->shared.fetch_add(1, std::memory_order_relaxed);
       return;
     }
     const LevelLattice* L = makeLevelLattice(p, rates, coarseRates, level, &threads_.local().arena);
-    s->lattice = L;
-    s->identity = level == 0;
+    s = {L, level == 0};
     counters_->lattices.fetch_add(1, std::memory_order_relaxed);
     counters_->perLevel[level].fetch_add(1, std::memory_order_relaxed);
     counters_->cells.fetch_add(L->cellCount(), std::memory_order_relaxed);
     counters_->vertices.fetch_add(L->vertexCount(), std::memory_order_relaxed);
     counters_->bytes.fetch_add(L->bytes, std::memory_order_relaxed);
   });
+  return s;
 }
 
-bool MultiresEngine::hasLattice(uint32_t patch, int level) const {
-  const PatchSlots* s = slots_[patch].load(std::memory_order_acquire);
-  return s && s->level[level].state.load(std::memory_order_acquire) == 2;
-}
+bool MultiresEngine::hasLattice(uint32_t patch, int level) const { return readySlot(patch, level).lattice != nullptr; }
 
 const LevelLattice& MultiresEngine::lattice(uint32_t patch, int level) const {
   return *slot(patch, level).lattice;
 }
+
 
 MultiresStats MultiresEngine::stats() const {
   MultiresStats st;

@@ -225,14 +225,17 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
              const Scene* scene, const std::vector<const CatmullClarkMesh*>& surfaces);
   // The kD-tree the calling thread walks: the shared one, or (per-thread trees) its own.
   const LazyKdTree& treeForThisThread() const;
-  const PatchSlots& slotsOf(uint32_t patch) const;
   bool perThreadTrees() const { return settings_.perThreadTrees && settings_.build.lazy; }
   // Patch `patch` at `level`, made on first use (inline in multires_query.h: the ready case is
-  // two loads); readySlot: the same if it is made already, else null (makes nothing).
-  const Slot& slot(uint32_t patch, int level) const;
-  const Slot* readySlot(uint32_t patch, int level) const;
-  const Slot& makeOrAwaitSlot(uint32_t patch, int level) const;
-  void makeSlot(uint32_t patch, int level, Slot* slot) const;
+  // one load); readySlot: the same if it is made already, else a slot without a lattice (makes
+  // nothing).
+  Slot slot(uint32_t patch, int level) const;
+  Slot readySlot(uint32_t patch, int level) const;
+  Slot makeOrAwaitSlot(uint32_t patch, int level) const;
+  Slot makeSlot(uint32_t patch, int level) const;
+  static Slot slotOfWord(uintptr_t word);
+  // The patch's slot words, made on first use (a patch no ray reaches costs its pointer alone).
+  PatchSlots& slotsOf(uint32_t patch) const;
   // kCount: the counting twin (MultiresSettings::countTraversal).
   template <bool kAnyHit, bool kCount = false>
   bool trace(const Ray& ray, const RayDifferential& diff, int fixedLevel, Hit* hit) const;

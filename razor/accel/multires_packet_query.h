@@ -96,7 +96,7 @@ struct MultiresEngine::PacketQuery {
     m = firstVisits(Q::patchKey(patch, lastLevel), m);
     if (!m) return;
     testSegments(engine.hierarchy_->patchBounds(patch), Vec3f(0.f), m, [&](int fine) { return fine <= lastLevel; },
-                 [&](int fine) -> const Slot& { return engine.slot(patch, fine); },
+                 [&](int fine) { return engine.slot(patch, fine); },
                  [&](int fine) { return engine.readySlot(patch, fine); }, 0);
   }
 
@@ -104,9 +104,9 @@ struct MultiresEngine::PacketQuery {
   void testGrid(const Grid& g, Mask m) {
     m = firstVisits(Q::gridKey(g), m);
     if (!m) return;
-    const Slot& s = engine.slot(g.patch, g.level);
+    const Slot s = engine.slot(g.patch, g.level);
     testSegments(s.lattice->nodes[g.node].box, s.lattice->origin, m, [&](int fine) { return fine == g.level; },
-                 [&](int) -> const Slot& { return s; }, [](int) -> const Slot* { return nullptr; }, g.node);
+                 [&](int) { return s; }, [](int) { return Slot{}; }, g.node);
   }
 
   // For the lanes in `m`: each lane's segments of the levels `serves` accepts whose windows
@@ -141,14 +141,14 @@ struct MultiresEngine::PacketQuery {
       const int fine = query[std::countr_zero(pending)]->segs[next[std::countr_zero(pending)]].fine;
       alignas(64) float lo[W]{}, hi[W]{};
       Mask group = 0;
-      const Slot* made = readyOf(fine);
+      const Slot made = readyOf(fine);
       for (Mask k = pending; k; k &= k - 1) {
         const int i = std::countr_zero(k);
         const Q& q = *query[i];
         const int s = next[i];
         if (q.segs[s].fine != fine) continue;
         group |= Mask(1) << i;
-        const int last = made ? q.lastSharing(s, exit[i], *made, serves, readyOf) : s;
+        const int last = made.lattice ? q.lastSharing(s, exit[i], made, serves, readyOf) : s;
         lo[i] = q.lo[s];
         hi[i] = std::min(q.hi[last], kAnyHit ? q.ray.tMax : packet.limit[i]);
         if (!advance(i, last + 1)) pending &= ~(Mask(1) << i);
@@ -164,7 +164,7 @@ struct MultiresEngine::PacketQuery {
 
   // Query::testLattice for the lanes in `m`, each within its window [lo, hi]
   // (intersect/geomorph_packet.h).
-  [[gnu::always_inline]] void testLattice(const Slot& s, F lo, F hi, Mask m, int coarseLevel, uint32_t start) {
+  [[gnu::always_inline]] void testLattice(Slot s, F lo, F hi, Mask m, int coarseLevel, uint32_t start) {
     const LevelLattice& lattice = *s.lattice;
     const bool blend = geomorph && !s.identity;
     const float invCoarseScale2 = blend ? 1 / engine.scales_.scale2[coarseLevel] : 0.f;

@@ -15,26 +15,38 @@
 
 namespace razor {
 
-// One patch at one level, made once by the first thread that needs it; the others wait.
+// One patch at one level as a ray sees it: its lattice (null: not made yet) and whether it is
+// intersected unblended (no coarser level, or the coarser level's own lattice).
 struct MultiresEngine::Slot {
-  std::atomic<uint8_t> state{0};  // 0: not made, 1: being made, 2: ready
-  bool identity = false;          // intersect the vertices themselves (no coarser level)
   const LevelLattice* lattice = nullptr;
+  bool identity = false;
 };
+
+// A slot's word: 0 not made, kSlotMaking while one thread makes it (the others wait on the
+// word), else the lattice's address with kSlotReady, and kSlotIdentity where it is intersected
+// unblended, in its low bits (lattices are 8-byte aligned). A patch's words are made when a ray
+// first reaches it: 8 bytes per level, a patch no ray reaches costs its pointer in slots_ alone.
+inline constexpr uintptr_t kSlotMaking = 1, kSlotReady = 2, kSlotIdentity = 4, kSlotBits = 7;
+static_assert(alignof(LevelLattice) > kSlotBits);
 
 struct MultiresEngine::PatchSlots {
-  Slot level[kMaxLevels];
+  std::atomic<uintptr_t> word[kMaxLevels]{};
 };
 
-inline const MultiresEngine::Slot* MultiresEngine::readySlot(uint32_t patch, int level) const {
-  const PatchSlots* s = slots_[patch].load(std::memory_order_acquire);
-  if (!s || s->level[level].state.load(std::memory_order_acquire) != 2) return nullptr;
-  return &s->level[level];
+inline MultiresEngine::Slot MultiresEngine::slotOfWord(uintptr_t w) {
+  return {reinterpret_cast<const LevelLattice*>(w & ~kSlotBits), (w & kSlotIdentity) != 0};
 }
 
-inline const MultiresEngine::Slot& MultiresEngine::slot(uint32_t patch, int level) const {
-  if (const Slot* s = readySlot(patch, level)) return *s;
-  return makeOrAwaitSlot(patch, level);
+inline MultiresEngine::Slot MultiresEngine::readySlot(uint32_t patch, int level) const {
+  const PatchSlots* s = slots_[patch].load(std::memory_order_acquire);
+  if (!s) return {};
+  const uintptr_t w = s->word[level].load(std::memory_order_acquire);
+  return (w & kSlotReady) ? slotOfWord(w) : Slot{};
+}
+
+inline MultiresEngine::Slot MultiresEngine::slot(uint32_t patch, int level) const {
+  const Slot s = readySlot(patch, level);
+  return s.lattice ? s : makeOrAwaitSlot(patch, level);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -186,7 +198,7 @@ struct MultiresEngine::Query {
     if (!firstVisit(patchKey(patch, lastLevel))) return false;
     return testSegments(engine.hierarchy_->patchBounds(patch), Vec3f(0.f), tMax,
                         [&](int fine) { return fine <= lastLevel; },
-                        [&](int fine) -> const Slot& { return engine.slot(patch, fine); },
+                        [&](int fine) { return engine.slot(patch, fine); },
                         [&](int fine) { return engine.readySlot(patch, fine); }, 0);
   }
 
@@ -194,10 +206,10 @@ struct MultiresEngine::Query {
   // grid's level whose window overlaps the part of the ray inside the grid's box.
   bool testGrid(const Grid& g, float tMax) {
     if (!firstVisit(gridKey(g))) return false;
-    const Slot& s = engine.slot(g.patch, g.level);
+    const Slot s = engine.slot(g.patch, g.level);
     // The grid's box is in its lattice's frame: tested with the ray moved there, as its triangles.
     return testSegments(s.lattice->nodes[g.node].box, s.lattice->origin, tMax, [&](int fine) { return fine == g.level; },
-                        [&](int) -> const Slot& { return s; }, [](int) -> const Slot* { return nullptr; }, g.node);
+                        [&](int) { return s; }, [](int) { return Slot{}; }, g.node);
   }
 
   // The ray moved into the frame at `frame` (a lattice's origin): only the origin changes, by one
@@ -210,7 +222,7 @@ struct MultiresEngine::Query {
   // The segments of the levels `serves` accepts whose windows overlap the ray's part in `box`
   // (given in the frame at `frame`), each against the lattice `slotOf(level)` (its BVH's subtree
   // at `start`).
-  // `readyOf(level)`: the slot if it is made already, else null (segments sharing a lattice are
+  // `readyOf(level)`: the slot if it is made already, else one without a lattice (segments sharing a lattice are
   // merged only where both slots are made, so merging never makes a lattice).
   template <typename Serves, typename SlotOf, typename ReadyOf>
   bool testSegments(const Bounds3f& box, Vec3f frame, float tMax, Serves&& serves, SlotOf&& slotOf, ReadyOf&& readyOf,
@@ -230,7 +242,7 @@ struct MultiresEngine::Query {
       window.tMin = lo[k];
       window.tMax = std::min(hi[k], limit);
       if (!(window.tMax > window.tMin)) continue;
-      const Slot& s = slotOf(segs[k].fine);
+      const Slot s = slotOf(segs[k].fine);
       const int first = k;
       if constexpr (!kAll) {
         k = lastSharing(k, e1, s, serves, readyOf);
@@ -261,8 +273,8 @@ struct MultiresEngine::Query {
   template <typename Serves, typename ReadyOf>
   int lastSharing(int k, float e1, const Slot& s, Serves&& serves, ReadyOf&& readyOf) const {
     for (; k + 1 < n && !(lo[k + 1] > e1) && serves(segs[k + 1].fine); ++k) {
-      const Slot* next = readyOf(segs[k + 1].fine);
-      if (!next || !sameSurface(s, *next)) break;
+      const Slot next = readyOf(segs[k + 1].fine);
+      if (!next.lattice || !sameSurface(s, next)) break;
     }
     return k;
   }
