@@ -3,6 +3,9 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <bit>
+
+#include "razor/core/lanes.h"
 
 namespace razor::kd {
 
@@ -24,6 +27,27 @@ void makeEvents(const std::vector<BuildItem>& items, size_t first, Events* out, 
     if (parallel) tbb::parallel_sort(ev.begin(), ev.end());
     else std::sort(ev.begin(), ev.end());
   }
+}
+
+SamplePlanes::SamplePlanes(const std::vector<float>& S) : m_(S.size()), vectors_((S.size() + 7) / 8) {
+  padded_.assign(vectors_ * 8, kInfinity);
+  std::copy(S.begin(), S.end(), padded_.begin());
+}
+
+size_t SamplePlanes::notAbove(float x) const {
+  using L = Lanes<8>;
+  const L::F v = L::splat(x);
+  uint32_t n = 0;
+  for (size_t g = 0; g < vectors_; ++g) n += uint32_t(std::popcount(L::mask(~(v < L::load(&padded_[8 * g])))));
+  return std::min(size_t(n), m_);  // NaN counts the +inf padding too
+}
+
+size_t SamplePlanes::below(float x) const {
+  using L = Lanes<8>;
+  const L::F v = L::splat(x);
+  uint32_t n = 0;
+  for (size_t g = 0; g < vectors_; ++g) n += uint32_t(std::popcount(L::mask(L::load(&padded_[8 * g]) < v)));
+  return n;
 }
 
 namespace {
@@ -79,10 +103,19 @@ void countAt(const std::vector<BuildItem>& items, int axis, const std::vector<fl
              std::vector<float>* below, std::vector<float>* above) {
   const size_t m = S.size();
   std::vector<float> hl(m + 1, 0.f), hr(m + 1, 0.f);
-  for (const BuildItem& it : items) {
-    const float w = float(it.primitives);
-    hl[std::upper_bound(S.begin(), S.end(), it.box.lower[axis]) - S.begin()] += w;
-    hr[std::lower_bound(S.begin(), S.end(), it.box.upper[axis]) - S.begin()] += w;
+  if (std::is_sorted(S.begin(), S.end())) {
+    const SamplePlanes planes(S);
+    for (const BuildItem& it : items) {
+      const float w = float(it.primitives);
+      hl[planes.notAbove(it.box.lower[axis])] += w;
+      hr[planes.below(it.box.upper[axis])] += w;
+    }
+  } else {  // planes rounded out of order (a box a few ulps wide): search them as they are
+    for (const BuildItem& it : items) {
+      const float w = float(it.primitives);
+      hl[std::upper_bound(S.begin(), S.end(), it.box.lower[axis]) - S.begin()] += w;
+      hr[std::lower_bound(S.begin(), S.end(), it.box.upper[axis]) - S.begin()] += w;
+    }
   }
   below->assign(m, 0.f);
   above->assign(m, 0.f);

@@ -29,6 +29,23 @@ struct Split {
   float cost = kInfinity;
 };
 
+// The sample planes of one scan count (sorted), 8 to a vector (+inf past the end): an item's
+// bin is the number of planes it lies beyond, counted with one compare per 8 planes and no
+// branch. (A binary search over the dozen planes mispredicts about every other step and runs
+// four times per item and axis: it was the scan build's largest cost.)
+class SamplePlanes {
+ public:
+  explicit SamplePlanes(const std::vector<float>& sorted);
+  // std::upper_bound(S, x) - S: the planes x does not lie below (NaN: all).
+  size_t notAbove(float x) const;
+  // std::lower_bound(S, x) - S: the planes below x (NaN: none).
+  size_t below(float x) const;
+
+ private:
+  size_t m_, vectors_;
+  std::vector<float> padded_;
+};
+
 // Events of items [first, end) of `items` (indices into `items`), sorted per axis.
 void makeEvents(const std::vector<BuildItem>& items, size_t first, Events* out, bool parallel);
 
