@@ -80,7 +80,9 @@ def main(argv: list[str] | None = None) -> int:
     drawn = []
     for name in names:
         drawn += figures.make_figure(name, args.results, args.out)
-    report_path = report.write_report(args.results, args.out, names, args.experiments_dir)
+    # The report covers every experiment whose CSV the results folder holds, not only those run
+    # now: `--experiment` reruns one section of it and keeps the others.
+    report_path = report.write_report(args.results, args.out, None, args.experiments_dir)
     total = time.perf_counter() - t0
     ok = all(s.ok for s in summaries)
     print("\n== reproduce summary ==")

@@ -108,6 +108,12 @@ def test_the_command_lines_reproduce_everything(fake_bin, tmp_path, monkeypatch)
     text = (figs / "REPORT.md").read_text()
     assert "## parallel_speedup" in text and "## accuracy_vs_time" in text and "thread_scaling" not in text
     assert pd.read_csv(results / "parallel_speedup.csv")["model_speedup_at_8"].notna().all()
+    # One experiment rerun: its section is new, every other experiment's stays in the report.
+    again = _script("reproduce.py", "--bin-dir", str(fake_bin), "--results", str(results),
+                    "--out", str(figs), "--no-progress", "--experiment", "gallery")
+    assert again.returncode == 0, again.stderr
+    text = (figs / "REPORT.md").read_text()
+    assert "## gallery" in text and "## parallel_speedup" in text and "## accuracy_vs_time" in text
 
 
 def test_the_command_line_exits_nonzero_on_a_missing_binary(tmp_path):
