@@ -49,7 +49,7 @@ EXPERIMENT = {
             "repetitions": 3,
             "settings": _settings(_FULL_SWEEP) + [_REFERENCE],
             "timeout_s": 3600,
-            "budget_s": 1200,
+            "budget_s": 1500,
         },
     },
 }

@@ -52,7 +52,7 @@ EXPERIMENT = {
         "full": {
             "resolutions": [[1024, 1024]],
             "timeout_s": 3600,
-            "budget_s": 600,
+            "budget_s": 900,
         },
     },
 }

@@ -27,7 +27,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    path = report.write_report(args.results, args.out, args.names or None, args.experiments_dir)
+    path = report.write_report(args.results, args.out, args.names or None, args.experiments_dir,
+                               report.paper_scale_beside(args.results))
     print(path)
     return 0
 

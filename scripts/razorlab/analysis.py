@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+from pathlib import Path
+
 import pandas as pd
 
 BUSY_CORES = 0.25  # other processes' load (cores) above which a job's timing counts as disturbed
@@ -18,8 +20,12 @@ CONFIG_COLUMNS = ["scene", "scene_size", "scene_seed", "frames", "variant", "set
 
 
 def load(csv) -> pd.DataFrame:
-    """Read a result CSV (missing values stay NaN; group keys below tolerate them)."""
-    return pd.read_csv(csv)
+    """Read a result CSV (missing values stay NaN; group keys below tolerate them). The folder
+    it came from rides along in df.attrs["results_dir"]: image paths in the rows are relative
+    to it (results/ for quick, results/full/ for the full preset)."""
+    df = pd.read_csv(csv)
+    df.attrs["results_dir"] = str(Path(csv).parent)
+    return df
 
 
 def ok_rows(df: pd.DataFrame) -> pd.DataFrame:

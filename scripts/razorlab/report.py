@@ -123,7 +123,7 @@ def experiment_section(name: str, csv: Path, figures_dir: Path,
     if not ok.empty:
         parts += ["### Our numbers (medians over repetitions)", "",
                   markdown_table(module.table(df)), ""]
-        comps = with_scale(module.compare(df), df)
+        comps = comparisons_of(name, df)
         parts += ["### Against the paper", ""]
         if comps:
             parts += [comparisons_table(comps), ""] + [f"- {c.sentence()}" for c in comps]
@@ -139,9 +139,59 @@ def experiment_section(name: str, csv: Path, figures_dir: Path,
     return "\n".join(parts)
 
 
+def comparisons_of(name: str, df: pd.DataFrame) -> list[paper.Comparison]:
+    """Experiment `name`'s comparisons from its rows, each with the scale it was measured at."""
+    return with_scale(plot_module(name).compare(df), df)
+
+
+def experiment_comparisons(csv: Path) -> list[paper.Comparison]:
+    """The comparisons of one experiment's CSV (none without an ok row)."""
+    df = analysis.load(csv)
+    return comparisons_of(csv.stem, df) if not analysis.ok_rows(df).empty else []
+
+
+def paper_scale_beside(results_dir: Path) -> Path | None:
+    """Where the full preset's results sit beside a results folder (<results>/full, as
+    `make reproduce-figures FULL=1` writes them), if they are there."""
+    full = Path(results_dir) / "full"
+    return full if full.is_dir() and results_csvs(full) else None
+
+
+def side_by_side_section(results_dir: Path, beside_dir: Path) -> str:
+    """Every verdict of this report beside the same quantity's in another preset's results
+    (quick beside paper scale), matched by quantity, one table per experiment: why: a reader
+    sees at once which conclusions hold at the paper's scale and which only on toy scenes."""
+    here, there = results_csvs(results_dir), results_csvs(beside_dir)
+    parts = [f"## Beside `{beside_dir}`", "",
+             f"Each verdict of `{results_dir}` next to the same quantity's in `{beside_dir}` "
+             f"(that preset's own report: its REPORT.md). A quantity measured on one side only "
+             "keeps the other side blank: its name carries a scale that differs between presets.", ""]
+    for name in sorted(set(here) | set(there)):
+        mine = experiment_comparisons(here[name]) if name in here else []
+        theirs = experiment_comparisons(there[name]) if name in there else []
+        if not mine and not theirs:
+            continue
+        by_quantity: dict[str, dict[str, paper.Comparison]] = {}
+        for side, comps in (("here", mine), ("there", theirs)):
+            for c in comps:
+                by_quantity.setdefault(c.quantity, {})[side] = c
+        rows = []
+        for quantity, sides in by_quantity.items():
+            row = {"quantity": quantity, "paper": next(iter(sides.values())).paper_text()}
+            for side, label in (("here", str(results_dir)), ("there", str(beside_dir))):
+                c = sides.get(side)
+                row[f"{label}: ours"] = paper.fmt(c.ours, c.unit) if c else ""
+                row[f"{label}: at"] = (c.scale or "?") if c else ""
+                row[f"{label}: verdict"] = c.verdict_text() if c else ""
+            rows.append(row)
+        parts += [f"### {name}", "", markdown_table(pd.DataFrame(rows)), ""]
+    return "\n".join(parts)
+
+
 def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,
-                 experiments_dir: Path = spec.EXPERIMENTS_DIR) -> str:
-    """The whole report as markdown text."""
+                 experiments_dir: Path = spec.EXPERIMENTS_DIR, beside: Path | None = None) -> str:
+    """The whole report as markdown text; `beside`: another preset's results folder whose
+    verdicts are set next to this one's (side_by_side_section)."""
     csvs = results_csvs(results_dir)
     names = names or sorted(csvs)
     try:
@@ -163,6 +213,8 @@ def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None =
             parts += [f"## {name}", "", f"No results: `{results_dir}/{name}.csv` is missing.", ""]
             continue
         parts.append(experiment_section(name, csvs[name], figures_dir, experiments))
+    if beside is not None and results_csvs(beside):
+        parts.append(side_by_side_section(Path(results_dir), Path(beside)))
     parts.append(robustness_section(Path(results_dir) / "robustness.json"))
     return "\n".join(parts).rstrip() + "\n"
 
@@ -212,9 +264,9 @@ def robustness_section(path: Path) -> str:
 
 
 def write_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,
-                 experiments_dir: Path = spec.EXPERIMENTS_DIR) -> Path:
+                 experiments_dir: Path = spec.EXPERIMENTS_DIR, beside: Path | None = None) -> Path:
     """Write REPORT.md into the figures folder and return its path."""
     figures_dir.mkdir(parents=True, exist_ok=True)
     path = figures_dir / "REPORT.md"
-    path.write_text(build_report(results_dir, figures_dir, names, experiments_dir))
+    path.write_text(build_report(results_dir, figures_dir, names, experiments_dir, beside))
     return path

@@ -62,3 +62,25 @@ def test_a_named_reference_variant_judges_every_renderer_by_the_same_image(tmp_p
     assert own["embree_ref"] == 0  # without the variant each renderer has its own reference
     assert own["embree_base"] == pytest.approx(image_error.relative_rmse(
         np.full((8, 8, 3), 0.52, np.float32), np.full((8, 8, 3), 0.6, np.float32)))
+
+
+def test_effect_costs_read_their_images_beside_their_csv(tmp_path):
+    """effect_cost's image errors come from the images of the CSV's own folder (results/full's
+    for the full preset), not from results/ wherever the CSV lives."""
+    from razorlab import analysis
+    from razorlab.plots import effect_cost
+
+    full = tmp_path / "results" / "full"
+    (full / "images").mkdir(parents=True)
+    base = np.full((8, 8, 3), 0.5, np.float32)
+    _write(full / "images/full.exr", base)
+    _write(full / "images/no_bump.exr", base * 1.1)
+    rows = [{"status": "ok", "scene": effect_cost.FULL, "job_index": 0, "repetition": 0, "time_total_s": 2.0,
+             "image_exr": "images/full.exr"},
+            {"status": "ok", "scene": "scenes/textured/no_bump.json", "job_index": 1, "repetition": 0,
+             "time_total_s": 1.5, "image_exr": "images/no_bump.exr"}]
+    pd.DataFrame(rows).to_csv(full / "effect_cost.csv", index=False)
+    tab = effect_cost.table(analysis.load(full / "effect_cost.csv")).set_index("left_out")
+    assert tab.loc["none", "image_relative_rmse"] == pytest.approx(0.0)
+    assert tab.loc["bump", "image_relative_rmse"] == pytest.approx(0.1, rel=1e-5)
+    assert tab.loc["bump", "time_saved_s"] == pytest.approx(0.5)

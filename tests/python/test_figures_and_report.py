@@ -180,3 +180,38 @@ def test_the_report_summarises_robustness_counts(tmp_path):
     text = report.robustness_section(tmp_path / "robustness.json")
     assert "| watertightness sweep, engine `multires_adaptive`, 100,000 rays per shape: rays | 3,900,000 |" in text
     assert "| watertightness sweep, engine `multires_adaptive`, 1,000,000 rays per shape: misses | 2 |" in text
+
+
+def _side_by_side_row(text: str, quantity: str) -> list[str]:
+    section = text.split("## Beside `", 1)[1].split("\n## ", 1)[0]
+    lines = [l for l in section.splitlines() if l.startswith(f"| {quantity} |")]
+    assert len(lines) == 1, f"{quantity!r}: {len(lines)} side-by-side rows"
+    return [cell.strip() for cell in lines[0].strip("|").split("|")]
+
+
+def test_the_quick_report_sets_each_verdict_beside_paper_scales(tmp_path):
+    results, out = tmp_path / "results", tmp_path / "figs"
+    (results / "full").mkdir(parents=True)
+    parallel_speedup_csv(results / "parallel_speedup.csv", TWO_CORES, size=2, res=256, rays_per_pixel=20)
+    parallel_speedup_csv(results / "full" / "parallel_speedup.csv", EIGHT_CORES)
+    assert report.paper_scale_beside(results) == results / "full"
+    assert report.paper_scale_beside(results / "full") is None
+    text = report.write_report(results, out, beside=report.paper_scale_beside(results)).read_text()
+    quick = {c.quantity: c for c in report.experiment_comparisons(results / "parallel_speedup.csv")}
+    full = {c.quantity: c for c in report.experiment_comparisons(results / "full" / "parallel_speedup.csv")}
+    # A quantity both presets measured: each side's value, scale and verdict in one row.
+    both = "Courtyard rays/s on 1 thread, balanced"
+    row = _side_by_side_row(text, both)
+    q, f = quick[both], full[both]
+    assert row == [both, q.paper_text(), paper.fmt(q.ours, q.unit), q.scale, q.verdict_text(),
+                   paper.fmt(f.ours, f.unit), f.scale, f.verdict_text()]
+    assert "size 2" in q.scale and "size 64" in f.scale
+    # Measured at one scale only: the other side stays blank.
+    only_full = "Speedup on 8 threads, courtyard size 64, 1024x1024, balanced"
+    assert only_full in full and only_full not in quick
+    assert _side_by_side_row(text, only_full)[2:5] == ["", "", ""]
+    only_quick = "Parallel efficiency, courtyard size 2, 256x256, balanced"
+    assert _side_by_side_row(text, only_quick)[5:8] == ["", "", ""]
+    # The full preset's own report has nothing beside it.
+    assert "## Beside" not in report.write_report(results / "full", out / "full",
+                                                  beside=report.paper_scale_beside(results / "full")).read_text()

@@ -30,7 +30,8 @@ def table(df: pd.DataFrame, results_dir: Path | None = None) -> pd.DataFrame:
     base_time = float(full["time_total_s"].iloc[0]) if not full.empty else float("nan")
     med["time_saved_s"] = base_time - med["time_total_s"]
     # Image error of each render against the full one (first repetition's images).
-    results_dir = Path(results_dir) if results_dir else spec.REPO_ROOT / "results"
+    # The rows' image paths are relative to the folder their CSV came from (analysis.load).
+    results_dir = Path(results_dir or df.attrs.get("results_dir") or spec.REPO_ROOT / "results")
     errors = {}
     if "image_exr" in ok:
         firsts = ok.dropna(subset=["image_exr"]).drop_duplicates("scene").set_index("scene")["image_exr"]
