@@ -157,13 +157,22 @@ def paper_scale_beside(results_dir: Path) -> Path | None:
     return full if full.is_dir() and results_csvs(full) else None
 
 
+def _shown(path: Path) -> str:
+    """A folder as the report names it: relative to the repository where it lies inside."""
+    try:
+        return str(Path(path).resolve().relative_to(spec.REPO_ROOT.resolve()))
+    except ValueError:
+        return str(path)
+
+
 def side_by_side_section(results_dir: Path, beside_dir: Path) -> str:
     """Every verdict of this report beside the same quantity's in another preset's results
     (quick beside paper scale), matched by quantity, one table per experiment: why: a reader
     sees at once which conclusions hold at the paper's scale and which only on toy scenes."""
     here, there = results_csvs(results_dir), results_csvs(beside_dir)
-    parts = [f"## Beside `{beside_dir}`", "",
-             f"Each verdict of `{results_dir}` next to the same quantity's in `{beside_dir}` "
+    mine_name, their_name = _shown(results_dir), _shown(beside_dir)
+    parts = [f"## Beside `{their_name}`", "",
+             f"Each verdict of `{mine_name}` next to the same quantity's in `{their_name}` "
              f"(that preset's own report: its REPORT.md). A quantity measured on one side only "
              "keeps the other side blank: its name carries a scale that differs between presets.", ""]
     for name in sorted(set(here) | set(there)):
@@ -178,7 +187,7 @@ def side_by_side_section(results_dir: Path, beside_dir: Path) -> str:
         rows = []
         for quantity, sides in by_quantity.items():
             row = {"quantity": quantity, "paper": next(iter(sides.values())).paper_text()}
-            for side, label in (("here", str(results_dir)), ("there", str(beside_dir))):
+            for side, label in (("here", mine_name), ("there", their_name)):
                 c = sides.get(side)
                 row[f"{label}: ours"] = paper.fmt(c.ours, c.unit) if c else ""
                 row[f"{label}: at"] = (c.scale or "?") if c else ""
