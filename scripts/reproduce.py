@@ -81,9 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         drawn += figures.make_figure(name, args.results, args.out)
     # The report covers every experiment whose CSV the results folder holds, not only those run
-    # now: `--experiment` reruns one section of it and keeps the others.
-    # The quick report sets its verdicts beside paper scale's where that preset's results are
-    # in their usual place, <results>/full (make reproduce-figures FULL=1).
+    # now (`--experiment` reruns one section and keeps the others), and sets its verdicts beside
+    # paper scale's where those results are in their usual place, <results>/full (FULL=1).
     beside = report.paper_scale_beside(args.results)
     report_path = report.write_report(args.results, args.out, None, args.experiments_dir, beside)
     total = time.perf_counter() - t0

@@ -50,8 +50,7 @@ MultiresEngine::Slot MultiresEngine::makeOrAwaitSlot(uint32_t patch, int level) 
         word.notify_all();
         throw;
       }
-      word.store(reinterpret_cast<uintptr_t>(made.lattice) | kSlotReady | (made.identity ? kSlotIdentity : 0),
-                 std::memory_order_release);
+      word.store(wordOfSlot(made), std::memory_order_release);
       word.notify_all();
       return made;
     }
@@ -87,7 +86,6 @@ bool MultiresEngine::hasLattice(uint32_t patch, int level) const { return readyS
 const LevelLattice& MultiresEngine::lattice(uint32_t patch, int level) const {
   return *slot(patch, level).lattice;
 }
-
 
 MultiresStats MultiresEngine::stats() const {
   MultiresStats st;

@@ -227,13 +227,14 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
   const LazyKdTree& treeForThisThread() const;
   bool perThreadTrees() const { return settings_.perThreadTrees && settings_.build.lazy; }
   // Patch `patch` at `level`, made on first use (inline in multires_query.h: the ready case is
-  // one load); readySlot: the same if it is made already, else a slot without a lattice (makes
+  // two loads, the patch's words and the level's); readySlot: the same if it is made already, else a slot without a lattice (makes
   // nothing).
   Slot slot(uint32_t patch, int level) const;
   Slot readySlot(uint32_t patch, int level) const;
   Slot makeOrAwaitSlot(uint32_t patch, int level) const;
   Slot makeSlot(uint32_t patch, int level) const;
   static Slot slotOfWord(uintptr_t word);
+  static uintptr_t wordOfSlot(Slot made);
   // The patch's slot words, made on first use (a patch no ray reaches costs its pointer alone).
   PatchSlots& slotsOf(uint32_t patch) const;
   // kCount: the counting twin (MultiresSettings::countTraversal).

@@ -37,6 +37,10 @@ inline MultiresEngine::Slot MultiresEngine::slotOfWord(uintptr_t w) {
   return {reinterpret_cast<const LevelLattice*>(w & ~kSlotBits), (w & kSlotIdentity) != 0};
 }
 
+inline uintptr_t MultiresEngine::wordOfSlot(Slot made) {
+  return reinterpret_cast<uintptr_t>(made.lattice) | kSlotReady | (made.identity ? kSlotIdentity : 0);
+}
+
 inline MultiresEngine::Slot MultiresEngine::readySlot(uint32_t patch, int level) const {
   const PatchSlots* s = slots_[patch].load(std::memory_order_acquire);
   if (!s) return {};

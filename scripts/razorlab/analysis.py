@@ -7,7 +7,6 @@ Figures and report must agree, so they compute every derived number here, from t
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 
 import pandas as pd
