@@ -8,6 +8,7 @@ it measured, and a resumed run (resume=True) runs only the jobs the CSV lacks.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -133,15 +134,33 @@ def timing_warnings(nthreads: dict[str, int]) -> list[str]:
     return warnings
 
 
+def _load_harness_code(scripts_dir: str) -> str:
+    """Python run on every worker before a run: this checkout's razorlab, imported afresh.
+
+    Why afresh: a long-lived worker keeps the modules an earlier run imported, and would
+    otherwise run that older harness code against this run's jobs. A worker inside this very
+    process (an in-process cluster) already runs this code and keeps its modules."""
+    return ("import os, sys\n"
+            f"if os.getpid() != {os.getpid()}:\n"
+            "    for name in [m for m in sys.modules if m == 'razorlab' or m.startswith('razorlab.')]:\n"
+            "        del sys.modules[name]\n"
+            f"if {scripts_dir!r} in sys.path: sys.path.remove({scripts_dir!r})\n"
+            f"sys.path.insert(0, {scripts_dir!r})\n")
+
+
 def run_dask(jobs: list[dict], bin_dir: Path, out_dir: Path, cluster: Any,
              on_rows: RowsCallback | None = None, progress: bool = True,
              timing: bool = False) -> list[dict]:
     """Submit the jobs to a Dask cluster: the same run_job on the workers.
 
-    Workers must see the binaries, the scripts and out_dir at the same paths (a shared file
-    system): run_job is pickled by reference, so each worker puts scripts/ on its sys.path.
-    For timing experiments, start workers with --nthreads 1 and one worker per machine.
+    Workers must see the scripts, the binaries and out_dir at the same paths (a shared file
+    system); the scheduler needs nothing of the harness. For timing experiments, start workers
+    with --nthreads 1 and one worker per machine.
     """
+    import functools
+    import operator
+    import pickle
+
     from dask.distributed import as_completed as dask_completed
 
     client, owned = _dask_client(cluster)
@@ -151,10 +170,14 @@ def run_dask(jobs: list[dict], bin_dir: Path, out_dir: Path, cluster: Any,
                 print(f"warning: {warning}", file=sys.stderr)
         scripts_dir = str(Path(__file__).resolve().parents[1])
         # exec is pickled by name, so this runs on every worker without importing razorlab.
-        client.run(exec, f"import sys\nif {scripts_dir!r} not in sys.path: "
-                         f"sys.path.insert(0, {scripts_dir!r})")
-        futures = client.map(_safe_run, jobs, bin_dir=str(bin_dir), out_dir=str(out_dir),
-                             pure=False)
+        client.run(exec, _load_harness_code(scripts_dir))
+        # The scheduler unpickles every task it is given: one naming razorlab's function would
+        # need razorlab where the scheduler runs (a `dask scheduler` started in another folder
+        # or on another machine cannot import it). So the job function travels as bytes,
+        # unpickled on a worker, and the tasks name only pickle.loads and operator.call.
+        job_function = functools.partial(_safe_run, bin_dir=str(bin_dir), out_dir=str(out_dir))
+        function = client.submit(pickle.loads, pickle.dumps(job_function), pure=False)
+        futures = client.map(operator.call, [function] * len(jobs), jobs, pure=False)
         results = (fut.result() for fut in dask_completed(futures))
         return _gather(results, len(jobs), jobs, on_rows, progress)
     finally:

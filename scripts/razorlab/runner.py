@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from .machine import children_cpu_seconds, cpu_busy_seconds, host_facts, other_busy_cores
+from .spec import frames_arg
 
 STDERR_TAIL_CHARS = 2000
 VERSION_TIMEOUT_S = 30
@@ -104,8 +105,6 @@ def merge_reported(row: dict[str, Any], reported: dict[str, Any]) -> None:
 def render_command(job: dict[str, Any], binary: Path, exr: Path, png: Path,
                    stats: Path) -> list[str]:
     """The renderer's command line for a job (the contract of `razor render`)."""
-    from .spec import frames_arg
-
     frames: int | str = job["frames"]
     if isinstance(frames, str) and ":" not in frames:
         frames = int(frames)

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -79,6 +82,47 @@ def test_the_dask_path_gives_the_same_rows_as_the_local_path(tiny_experiment, fa
                                         nproc=2, cluster=cluster.scheduler_address,
                                         progress=False)
     assert local.ok and remote.ok
+    dl = pd.read_csv(local.csv).drop(columns=VOLATILE)
+    dd = pd.read_csv(remote.csv).drop(columns=VOLATILE)
+    pd.testing.assert_frame_equal(dl, dd)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_cluster_started_elsewhere_runs_the_jobs(tiny_experiment, fake_bin, tmp_path):
+    """A `dask scheduler` and `dask worker` started as a user starts them, in another folder
+    and without scripts/ on their path: the harness's code travels with the tasks (an
+    in-process cluster shares this interpreter's imports and cannot show that)."""
+    distributed = pytest.importorskip("dask.distributed")
+    dask_cli = Path(sys.executable).with_name("dask")
+    if not dask_cli.exists():
+        pytest.skip(f"no dask command beside {sys.executable}")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    common = dict(cwd=elsewhere, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scheduler = subprocess.Popen([str(dask_cli), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                  "--dashboard-address", ":0"], **common)
+    worker = subprocess.Popen([str(dask_cli), "worker", address, "--nthreads", "1", "--nworkers", "2",
+                               "--dashboard-address", ":0"], **common)
+    try:
+        with distributed.Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=60)
+        local = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path / "local",
+                                       nproc=2, progress=False)
+        remote = execute.run_experiment(tiny_experiment, "quick", fake_bin, tmp_path / "dask",
+                                        nproc=2, cluster=address, progress=False)
+    finally:
+        for p in (worker, scheduler):
+            p.terminate()
+            p.wait(timeout=30)
+    assert local.ok and remote.ok, remote.failed
     dl = pd.read_csv(local.csv).drop(columns=VOLATILE)
     dd = pd.read_csv(remote.csv).drop(columns=VOLATILE)
     pd.testing.assert_frame_equal(dl, dd)
