@@ -9,6 +9,8 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import math
+import subprocess
+import tempfile
 from pathlib import Path
 
 import pandas as pd
@@ -197,10 +199,121 @@ def side_by_side_section(results_dir: Path, beside_dir: Path) -> str:
     return "\n".join(parts)
 
 
+@dataclasses.dataclass
+class EarlierRun:
+    """One earlier version of an experiment's CSV, as git holds it."""
+    label: str                      # the engine commit its rows name, and their date
+    comparisons: list[paper.Comparison]
+    problem: str = ""               # why this report's code could not read it, if it could not
+
+
+def _git(repo: Path, *args: str) -> str:
+    return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True,
+                          check=True, timeout=60).stdout
+
+
+def _run_label(df: pd.DataFrame, results_commit: str) -> str:
+    """A run named by what produced it: its rows' engine commit (and dirtiness), date and CPU."""
+    commit = results_commit[:7]
+    if "git_commit" in df and df["git_commit"].notna().any():
+        commit = str(df["git_commit"].dropna().mode().iloc[0])[:7]
+        if "git_dirty" in df and df["git_dirty"].astype(str).str.lower().eq("true").any():
+            commit += "+dirty"
+    facts = []
+    if "run_date" in df and df["run_date"].notna().any():
+        facts.append(str(df["run_date"].dropna().max())[:10])
+    if "host_cpu" in df and df["host_cpu"].notna().any():  # runs on other machines differ by it
+        facts.append(", ".join(sorted(str(c) for c in df["host_cpu"].dropna().unique())))
+    return f"{commit} ({'; '.join(facts)})" if facts else commit
+
+
+def earlier_runs(csv: Path, runs: int) -> tuple[list[EarlierRun], str]:
+    """Up to `runs` earlier versions of `csv` that git holds (newest first, each different from
+    the file as it is now), with their comparisons; or none and why. Why git: every committed
+    run of the harness is already a version of its CSV there, so no second record is kept."""
+    csv = Path(csv).resolve()
+    try:
+        top = Path(_git(csv.parent, "rev-parse", "--show-toplevel").strip())
+        rel = csv.relative_to(top).as_posix()
+        log = _git(top, "log", "--format=%H", "--", rel).split()
+        now = _git(top, "hash-object", str(csv)).strip()
+    except (OSError, subprocess.SubprocessError, ValueError) as err:
+        return [], f"its folder is not in a git repository ({type(err).__name__})"
+    if not log:
+        return [], f"git holds no committed version of `{rel}`"
+    found: list[EarlierRun] = []
+    seen = {now}
+    with tempfile.TemporaryDirectory() as tmp:
+        for commit in log:
+            if len(found) == runs:
+                break
+            blob = _git(top, "rev-parse", f"{commit}:{rel}").strip()
+            if blob in seen:
+                continue
+            seen.add(blob)
+            old = Path(tmp) / commit / csv.name
+            old.parent.mkdir()
+            old.write_bytes(subprocess.run(["git", "-C", str(top), "cat-file", "blob", blob],
+                                           capture_output=True, check=True, timeout=60).stdout)
+            df = pd.read_csv(old, low_memory=False)
+            try:
+                found.append(EarlierRun(_run_label(df, commit), experiment_comparisons(old)))
+            except Exception as err:  # noqa: BLE001 - an old schema this code no longer reads
+                found.append(EarlierRun(_run_label(df, commit), [],
+                                        f"{type(err).__name__}: {err}"))
+    return found, "" if found else "no committed version differs from the file as it is"
+
+
+def _with_verdict(c: paper.Comparison) -> str:
+    return f"{paper.fmt(c.ours, c.unit)} ({c.verdict_text()})"
+
+
+def history_section(results_dir: Path, runs: int = 3, names: list[str] | None = None) -> str:
+    """Each verdict of this report beside the same quantity in the last `runs` committed runs
+    of the same preset (earlier_runs): why: a reader sees which numbers moved with the code
+    and which are steady, and a regression shows as a verdict that changed."""
+    parts = ["## Beside earlier runs", "",
+             f"Each quantity as this report measures it, then as the last {runs} committed versions "
+             "of the same CSV measured it (newest first; each run named by the engine commit its rows "
+             "record, the date and the CPU: runs on other machines are not a regression). A blank cell: that run did not measure that quantity at that scale.",
+             ""]
+    for name, csv in results_csvs(results_dir).items():
+        if names and name not in names:
+            continue
+        mine = experiment_comparisons(csv)
+        if not mine:
+            continue
+        earlier, why = earlier_runs(csv, runs)
+        parts += [f"### {name}", ""]
+        if not earlier:
+            parts += [f"No earlier run: {why}.", ""]
+            continue
+        now_label = f"now: {_run_label(analysis.load(csv), 'working')}"
+        labels = [now_label] + [f"{r.label}" for r in earlier]
+        # Two runs of the same engine commit keep apart by position.
+        labels = [f"{lab} [{i}]" if labels.count(lab) > 1 else lab for i, lab in enumerate(labels)]
+        rows = []
+        for c in mine:
+            row = {"quantity": c.quantity, "paper": c.paper_text(), labels[0]: _with_verdict(c)}
+            for label, run in zip(labels[1:], earlier):
+                match = [o for o in run.comparisons if o.quantity == c.quantity]
+                # An old run's image errors need its images, which git does not keep: blank.
+                known = match and not (isinstance(match[0].ours, float) and math.isnan(match[0].ours))
+                row[label] = _with_verdict(match[0]) if known else ""
+            rows.append(row)
+        parts += [markdown_table(pd.DataFrame(rows)), ""]
+        parts += [f"The run {label} could not be read by this report's code: {r.problem}." for label, r
+                  in zip(labels[1:], earlier) if r.problem]
+        parts += [""] if any(r.problem for r in earlier) else []
+    return "\n".join(parts)
+
+
 def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,
-                 experiments_dir: Path = spec.EXPERIMENTS_DIR, beside: Path | None = None) -> str:
+                 experiments_dir: Path = spec.EXPERIMENTS_DIR, beside: Path | None = None,
+                 history_runs: int = 3) -> str:
     """The whole report as markdown text; `beside`: another preset's results folder whose
-    verdicts are set next to this one's (side_by_side_section)."""
+    verdicts are set next to this one's (side_by_side_section); `history_runs`: how many
+    earlier committed runs each verdict is set beside (history_section; 0: none)."""
     csvs = results_csvs(results_dir)
     names = names or sorted(csvs)
     try:
@@ -224,6 +337,8 @@ def build_report(results_dir: Path, figures_dir: Path, names: list[str] | None =
         parts.append(experiment_section(name, csvs[name], figures_dir, experiments))
     if beside is not None and results_csvs(beside):
         parts.append(side_by_side_section(Path(results_dir), Path(beside)))
+    if history_runs > 0:
+        parts.append(history_section(Path(results_dir), history_runs, names))
     parts.append(robustness_section(Path(results_dir) / "robustness.json"))
     return "\n".join(parts).rstrip() + "\n"
 
@@ -273,9 +388,10 @@ def robustness_section(path: Path) -> str:
 
 
 def write_report(results_dir: Path, figures_dir: Path, names: list[str] | None = None,
-                 experiments_dir: Path = spec.EXPERIMENTS_DIR, beside: Path | None = None) -> Path:
+                 experiments_dir: Path = spec.EXPERIMENTS_DIR, beside: Path | None = None,
+                 history_runs: int = 3) -> Path:
     """Write REPORT.md into the figures folder and return its path."""
     figures_dir.mkdir(parents=True, exist_ok=True)
     path = figures_dir / "REPORT.md"
-    path.write_text(build_report(results_dir, figures_dir, names, experiments_dir, beside))
+    path.write_text(build_report(results_dir, figures_dir, names, experiments_dir, beside, history_runs))
     return path

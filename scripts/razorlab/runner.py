@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from .machine import children_cpu_seconds, cpu_busy_seconds, host_facts, other_busy_cores
-from .spec import frames_arg
+from .spec import REPO_ROOT, frames_arg
 
 STDERR_TAIL_CHARS = 2000
 VERSION_TIMEOUT_S = 30
@@ -275,7 +275,9 @@ def run_job(job: dict[str, Any], bin_dir: str | Path, out_dir: str | Path) -> li
         busy0, own0 = cpu_busy_seconds(), children_cpu_seconds()
         t0 = time.perf_counter()
         try:
-            proc = subprocess.run(cmd, capture_output=True, text=True,
+            # Scene files and arguments are named relative to the repository, wherever the
+            # harness (or a Dask worker) was started.
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO_ROOT,
                                   timeout=job.get("timeout_s") or None)
         except subprocess.TimeoutExpired as err:
             tail = (err.stderr or b"")

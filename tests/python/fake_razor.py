@@ -141,6 +141,9 @@ def render(args: argparse.Namespace) -> int:
         print(f"razor: error: cannot load scene '{args.scene}': no such generator or file",
               file=sys.stderr)
         return 3
+    if args.scene.endswith(".json") and not os.path.exists(args.scene):  # as the renderer: from its cwd
+        print(f"razor: error: {args.scene}: cannot open the scene file (it does not exist)", file=sys.stderr)
+        return 3
     size = args.size or 1
     frames = [frame_record(args, f, size) for f in frame_list(args)]
     stats = {

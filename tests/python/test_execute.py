@@ -54,6 +54,18 @@ def test_a_failed_job_is_recorded_and_the_run_goes_on(tiny_experiment, fake_bin,
     assert "cannot load scene" in df.loc[1, "error"]
 
 
+def test_scene_files_are_found_wherever_the_harness_starts(fake_bin, tmp_path, monkeypatch):
+    """A scene file named relative to the repository (as effect_cost's are) is found from any
+    working folder: a Dask worker started elsewhere runs the job the same way."""
+    exp = spec.parse_experiment({
+        "name": "scene_file", "description": "", "feeds": "",
+        "presets": {"quick": {"scenes": ["scenes/textured/scene.json"], "resolutions": [[8, 8]]}}})
+    assert (REPO_ROOT / "scenes/textured/scene.json").exists()
+    monkeypatch.chdir(tmp_path)
+    summary = execute.run_experiment(exp, "quick", fake_bin, tmp_path / "out", nproc=1, progress=False)
+    assert summary.ok, summary.text()
+
+
 def test_timing_experiments_refuse_parallel_jobs(fake_bin, tmp_path):
     exp = spec.load("parallel_speedup")
     with pytest.raises(ValueError, match="timing experiment"):

@@ -213,5 +213,52 @@ def test_the_quick_report_sets_each_verdict_beside_paper_scales(tmp_path):
     only_quick = "Parallel efficiency, courtyard size 2, 256x256, balanced"
     assert _side_by_side_row(text, only_quick)[5:8] == ["", "", ""]
     # The full preset's own report has nothing beside it.
-    assert "## Beside" not in report.write_report(results / "full", out / "full",
+    assert "## Beside `" not in report.write_report(results / "full", out / "full",
                                                   beside=report.paper_scale_beside(results / "full")).read_text()
+
+
+def _git(repo, *args):
+    import subprocess
+
+    subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True,
+                   env={"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+                        "GIT_COMMITTER_EMAIL": "t@t", "PATH": "/usr/bin:/bin"})
+
+
+def _history_row(text: str, experiment: str, quantity: str) -> list[str]:
+    section = text.split("## Beside earlier runs", 1)[1].split("\n## ", 1)[0]
+    block = section.split(f"### {experiment}\n", 1)[1].split("\n### ", 1)[0]
+    lines = [l for l in block.splitlines() if l.startswith(f"| {quantity} |")]
+    assert len(lines) == 1, f"{quantity!r}: {len(lines)} rows"
+    return [cell.strip() for cell in lines[0].strip("|").split("|")]
+
+
+def test_each_verdict_stands_beside_the_committed_runs_before_it(tmp_path):
+    repo = tmp_path / "repo"
+    results, out = repo / "results", tmp_path / "figs"
+    results.mkdir(parents=True)
+    csv = results / "parallel_speedup.csv"
+    _git(repo, "init", "-q")
+    # Three committed runs (the second committed twice: one version), then the working file.
+    curves = [1.5, 1.7, 1.7, 1.8, 1.9]
+    for s2 in curves[:-1]:
+        parallel_speedup_csv(csv, {"balanced": {1: 1.0, 2: s2}}, size=2, res=256, t1=10.0 / s2)
+        _git(repo, "add", "-A")
+        _git(repo, "commit", "-q", "--allow-empty", "-m", f"run {s2}")
+    parallel_speedup_csv(csv, {"balanced": {1: 1.0, 2: curves[-1]}}, size=2, res=256, t1=10.0 / curves[-1])
+    text = report.write_report(results, out).read_text()
+    quantity = "Parallel efficiency, courtyard size 2, 256x256, balanced"
+    row = _history_row(text, "parallel_speedup", quantity)
+    now = {c.quantity: c for c in report.experiment_comparisons(csv)}[quantity]
+    # Now, then the three distinct committed versions, newest first (1.7 once: it did not change).
+    assert row[2] == f"{paper.fmt(now.ours, now.unit)} ({now.verdict_text()})"
+    effs = [float(cell.split(" ")[0]) for cell in row[3:]]
+    assert effs == pytest.approx([1.8 / 2, 1.7 / 2, 1.5 / 2], abs=0.006)
+    # A run is named by the engine commit its rows record, their date and CPU.
+    assert "abc1234 (2026-12-14; Synthetic CPU)" in text
+    # Asked for no history, or outside git: said so, never invented.
+    assert "## Beside earlier runs" not in report.write_report(results, out, history_runs=0).read_text()
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    parallel_speedup_csv(alone / "parallel_speedup.csv", TWO_CORES, size=2, res=256)
+    assert "No earlier run: its folder is not in a git repository" in report.write_report(alone, out).read_text()
