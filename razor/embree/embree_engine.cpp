@@ -59,8 +59,35 @@ void errorCallback(void* user, RTCError code, const char* message) {
   *static_cast<std::string*>(user) = message ? message : "";
 }
 
-bool memoryCallback(void* user, ssize_t bytes, bool) {
-  static_cast<std::atomic<int64_t>*>(user)->fetch_add(bytes, std::memory_order_relaxed);
+// Bytes Embree's device holds per grid cell at most while it builds its BVH over the grids: the
+// memory monitor's peak was 28.2 (Courtyard --size 16, 512x512, high: 33.9M cells), 24.8 (Forest
+// --size 4, 512x512, high: 4.7M) and 32.2 (displacement, 256x256, high: 0.2M); with a margin.
+// (One RTC_GEOMETRY_TYPE_QUAD per cell held 117 on the Courtyard, and 20 more of our indices.)
+constexpr double kEmbreeBuildBytesPerCell = 36;
+
+// Grid g's vertices (positions, normals, uvs) with its rows in reverse order: Embree's grid
+// triangles then are the grid's own (see the header).
+void bottomRowFirst(GridStore& store, uint32_t g) {
+  const Grid& grid = store.grids[g];
+  const uint32_t row = grid.nu + 1;
+  for (uint32_t j = 0, k = grid.nv; j < k; ++j, --k) {
+    const size_t a = grid.firstVertex + size_t(j) * row, b = grid.firstVertex + size_t(k) * row;
+    std::swap_ranges(store.positions.begin() + a, store.positions.begin() + a + row, store.positions.begin() + b);
+    std::swap_ranges(store.normals.begin() + a, store.normals.begin() + a + row, store.normals.begin() + b);
+    std::swap_ranges(store.uvs.begin() + a, store.uvs.begin() + a + row, store.uvs.begin() + b);
+  }
+}
+
+template <class Memory>
+bool memoryCallback(void* user, ssize_t bytes, bool post) {
+  auto& m = *static_cast<Memory*>(user);
+  const int64_t limit = m.limit.load(std::memory_order_relaxed);
+  if (bytes > 0 && !post && limit > 0 && m.bytes.load(std::memory_order_relaxed) + bytes > limit)
+    return false;  // cancelled before the allocation: nothing to count
+  const int64_t now = m.bytes.fetch_add(bytes, std::memory_order_relaxed) + bytes;
+  int64_t peak = m.peak.load(std::memory_order_relaxed);
+  while (now > peak && !m.peak.compare_exchange_weak(peak, now, std::memory_order_relaxed)) {
+  }
   return true;
 }
 
@@ -133,12 +160,12 @@ EmbreeEngine::EmbreeEngine(const EmbreeSettings& settings) : settings_(settings)
   device_ = rtcNewDevice("verbose=0");
   if (!device_) throw Error("Embree: cannot create a device (error {})", int(rtcGetDeviceError(nullptr)));
   rtcSetDeviceErrorFunction(device_, errorCallback, &lastError_);
-  rtcSetDeviceMemoryMonitorFunction(device_, memoryCallback, &deviceBytes_);
+  rtcSetDeviceMemoryMonitorFunction(device_, memoryCallback<DeviceMemory>, &deviceMemory_);
 }
 
 EmbreeEngine::~EmbreeEngine() {
   subdivision_.clear();
-  if (quads_) rtcReleaseGeometry(quads_);
+  if (grids_) rtcReleaseGeometry(grids_);
   if (scene_) rtcReleaseScene(scene_);
   rtcReleaseDevice(device_);
 }
@@ -155,10 +182,10 @@ const char* EmbreeEngine::name() const {
 
 size_t EmbreeEngine::memoryBytes() const {
   // Embree's own allocations (BVH, its subdivision caches) plus the shared buffers we hold.
-  size_t bytes = size_t(std::max<int64_t>(0, deviceBytes_.load()));
+  size_t bytes = size_t(std::max<int64_t>(0, deviceMemory_.bytes.load()));
   bytes += store_.positions.capacity() * sizeof(Vec3f) + store_.normals.capacity() * sizeof(Vec3f) +
            store_.uvs.capacity() * sizeof(Vec2f) + store_.grids.capacity() * sizeof(Grid);
-  bytes += (quadIndices_.capacity() + firstQuad_.capacity() + gridOfQuad_.capacity()) * sizeof(uint32_t);
+  bytes += rtcGrids_.capacity() * sizeof(RTCGrid) + firstCell_.capacity() * sizeof(uint64_t);
   for (const auto& s : subdivision_)
     if (s) bytes += s->positions.capacity() * sizeof(Vec3f) + s->levels.capacity() * sizeof(float) +
                     (s->indices.capacity() + s->faceCounts.capacity() + s->uvIndices.capacity()) * 4;
@@ -177,9 +204,9 @@ void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
 
   if (!refit) {
     subdivision_.clear();
-    if (quads_) rtcReleaseGeometry(quads_);
-    quads_ = nullptr;
-    quadsId_ = RTC_INVALID_GEOMETRY_ID;
+    if (grids_) rtcReleaseGeometry(grids_);
+    grids_ = nullptr;
+    gridsId_ = RTC_INVALID_GEOMETRY_ID;
     if (scene_) rtcReleaseScene(scene_);
     scene_ = rtcNewScene(device_);
     int flags = RTC_SCENE_FLAG_DYNAMIC;
@@ -192,21 +219,20 @@ void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
   }
 
   tessellate(scene, context, refit);
-  const uint64_t quadCount = firstQuad_.empty() ? 0 : firstQuad_.back();
-  if (quadCount > 0) {
+  if (!rtcGrids_.empty()) {
     if (!refit) {
-      quads_ = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_QUAD);
-      rtcSetSharedGeometryBuffer(quads_, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, store_.positions.data(), 0,
+      grids_ = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_GRID);
+      rtcSetSharedGeometryBuffer(grids_, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, store_.positions.data(), 0,
                                  sizeof(Vec3f), store_.positions.size() - 1);
-      rtcSetSharedGeometryBuffer(quads_, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, quadIndices_.data(), 0,
-                                 4 * sizeof(uint32_t), quadCount);
-      rtcSetGeometryBuildQuality(quads_, settings_.update == EmbreeUpdate::Refit ? RTC_BUILD_QUALITY_REFIT
+      rtcSetSharedGeometryBuffer(grids_, RTC_BUFFER_TYPE_GRID, 0, RTC_FORMAT_GRID, rtcGrids_.data(), 0, sizeof(RTCGrid),
+                                 rtcGrids_.size());
+      rtcSetGeometryBuildQuality(grids_, settings_.update == EmbreeUpdate::Refit ? RTC_BUILD_QUALITY_REFIT
                                                                                  : settings_.quality);
-      rtcCommitGeometry(quads_);
-      quadsId_ = rtcAttachGeometry(scene_, quads_);
+      rtcCommitGeometry(grids_);
+      gridsId_ = rtcAttachGeometry(scene_, grids_);
     } else {
-      rtcUpdateGeometryBuffer(quads_, RTC_BUFFER_TYPE_VERTEX, 0);
-      rtcCommitGeometry(quads_);
+      rtcUpdateGeometryBuffer(grids_, RTC_BUFFER_TYPE_VERTEX, 0);
+      rtcCommitGeometry(grids_);
     }
   }
   buildSubdivision(scene, context, refit);
@@ -221,7 +247,7 @@ void EmbreeEngine::beginFrame(const Scene& scene, const FrameContext& context) {
 }
 
 // The pre-tessellated part: Razor's own uniform tessellation at the camera's rate (the walk the
-// tests' oracle makes, razor/testing/uniform_grid_engine.cpp), then one quad per grid cell.
+// tests' oracle makes, razor/testing/uniform_grid_engine.cpp), then one Embree grid per grid.
 void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, bool keepRates) {
   const bool subdivision = settings_.geometry == EmbreeGeometry::Subdivision;
   // With Embree's subdivision surfaces the Catmull-Clark meshes are Embree's (not tessellated here).
@@ -236,47 +262,50 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
     tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
       rates_[i] = uniformRates(scene, refs_[i], context.edgeTarget, context.displacement);
     });
-    firstGrid_ = layoutGrids(rates_, &store_);
-    firstQuad_.assign(store_.grids.size() + 1, 0);
-    for (size_t g = 0; g < store_.grids.size(); ++g)
-      firstQuad_[g + 1] = firstQuad_[g] + uint32_t(store_.grids[g].nu) * store_.grids[g].nv;
-    const uint64_t vertices = store_.positions.size(), cells = firstQuad_.back();
+    reserveMemory(gridLayoutSize(rates_));
+    firstGrid_ = layoutGrids(rates_, &store_, /*gridBvhs=*/false);
+    firstCell_.assign(store_.grids.size() + 1, 0);
+    rtcGrids_.resize(store_.grids.size());
+    for (size_t g = 0; g < store_.grids.size(); ++g) {
+      const Grid& grid = store_.grids[g];
+      firstCell_[g + 1] = firstCell_[g] + uint64_t(grid.nu) * grid.nv;
+      rtcGrids_[g] = {grid.firstVertex, uint32_t(grid.nu + 1), uint16_t(grid.nu + 1), uint16_t(grid.nv + 1)};
+    }
+    const uint64_t vertices = store_.positions.size();
     if (vertices >= std::numeric_limits<uint32_t>::max())
       throw Error("Embree engine: {} tessellated vertices exceed 32-bit indices", vertices);
     store_.positions.resize(vertices + 1);  // one padding element: Embree reads 16 bytes per vertex
-    quadIndices_.resize(4 * cells);
-    gridOfQuad_.resize(cells);
   }
 
   tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
     tessellateUniformPatch(scene, refs_[i], rates_[i], firstGrid_[i], context.displacement, &store_);
-    if (keepRates) return;
-    for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) {
-      // Quad (10, 11, 01, 00): Embree splits a quad (a, b, c, d) into (a, b, d) and (c, d, b),
-      // which are the grid's own triangles (00, 10, 11) and (00, 11, 01).
-      const Grid& grid = store_.grids[g];
-      const uint32_t row = grid.nu + 1;
-      uint32_t* q = &quadIndices_[4 * size_t(firstQuad_[g])];
-      std::fill_n(gridOfQuad_.begin() + firstQuad_[g], size_t(grid.nu) * grid.nv, g);
-      for (uint32_t j = 0; j < grid.nv; ++j)
-        for (uint32_t k = 0; k < grid.nu; ++k, q += 4) {
-          const uint32_t v00 = grid.firstVertex + j * row + k;
-          q[0] = v00 + 1;
-          q[1] = v00 + row + 1;
-          q[2] = v00 + row;
-          q[3] = v00;
-        }
-    }
+    for (uint32_t g = firstGrid_[i]; g < firstGrid_[i + 1]; ++g) bottomRowFirst(store_, g);
   });
-  // Razor's grid BVHs are of no use to Embree (a refit re-tessellates into them, so keeps them).
-  if (settings_.update == EmbreeUpdate::Rebuild) {
-    store_.bvh.clear();
-    store_.bvh.shrink_to_fit();
-  }
   stats_.basePatches += refs_.size();
   stats_.grids = store_.grids.size();
-  stats_.quads = firstQuad_.empty() ? 0 : firstQuad_.back();
+  stats_.quads = firstCell_.empty() ? 0 : firstCell_.back();
   stats_.vertices = store_.normals.size();
+}
+
+// Before the frame's grids are allocated: they, and Embree's build over them, must fit in the
+// memory the machine has, or the frame is refused with what it would need (the kernel would
+// otherwise kill the process mid-build). What Embree may take is then its limit.
+void EmbreeEngine::reserveMemory(const GridLayoutSize& size) {
+  constexpr double kGiB = 1024.0 * 1024 * 1024;
+  const double ours = double(size.grids) * (sizeof(Grid) + sizeof(RTCGrid) + sizeof(uint64_t)) +
+                      double(size.vertices + 1) * sizeof(Vec3f) + double(size.vertices) * (sizeof(Vec3f) + sizeof(Vec2f));
+  const double embree = double(size.cells) * kEmbreeBuildBytesPerCell;
+  // What this engine holds from the last frame is reused or freed before the new frame's arrays grow.
+  const double held = double(memoryBytes()) - double(std::max<int64_t>(0, deviceMemory_.bytes.load()));
+  const double available = double(availableMemoryBytes()) + std::max(0.0, held);
+  if (ours + embree > available)
+    throw Error("the Embree tracer's tessellation of this frame has {} micropolygon quads ({} vertices): about {:.1f} GiB with "
+                "Embree's build over them ({:.1f} GiB of grids, {:.1f} GiB of BVH build), more than the {:.1f} GiB "
+                "of memory available; ask for larger micropolygons (--micropolygon-pixels, or a coarser --quality) "
+                "or a smaller scene",
+                size.cells, size.vertices, (ours + embree) / kGiB, ours / kGiB, embree / kGiB, available / kGiB);
+  deviceMemory_.limit = deviceMemory_.bytes.load() + int64_t(available - ours);
+  deviceMemory_.peak = deviceMemory_.bytes.load();
 }
 
 // The Catmull-Clark meshes as Embree subdivision surfaces, one per mesh instance.
@@ -523,20 +552,26 @@ bool EmbreeEngine::occluded(const Ray& ray, const RayDifferential&) const {
   return r.tfar < 0;  // Embree sets tfar to -inf on a hit
 }
 
-void EmbreeEngine::quadTriangle(uint32_t quad, float u, float v, uint32_t* gridOut, uint32_t idx[3], float w[3]) const {
-  const uint32_t g = gridOfQuad_[quad];
+void EmbreeEngine::gridTriangle(uint32_t g, float u, float v, uint32_t idx[3], float w[3], uint64_t* triangle) const {
   const Grid& grid = store_.grids[g];
-  const uint32_t cell = quad - firstQuad_[g], row = grid.nu + 1;
-  const uint32_t v00 = (cell / grid.nu) * row + cell % grid.nu, v10 = v00 + 1, v01 = v00 + row, v11 = v01 + 1;
-  u = std::clamp(u, 0.f, 1.f), v = std::clamp(v, 0.f, 1.f);
-  if (u + v <= 1) {  // Embree's first triangle (10, 11, 00): the grid's (00, 10, 11)
-    idx[0] = v00, idx[1] = v10, idx[2] = v11;
-    w[0] = v, w[1] = 1 - u - v, w[2] = u;
-  } else {  // the second, (01, 00, 11) at (1 - u, 1 - v): the grid's (00, 11, 01)
-    idx[0] = v00, idx[1] = v11, idx[2] = v01;
-    w[0] = 1 - u, w[1] = 1 - v, w[2] = u + v - 1;
+  // Embree's cell (x, y) and the hit's place in it; stored bottom row first, Embree's row y is
+  // the grid's row nv - y, so the cell is the grid's (x, nv - 1 - y) and Embree's corners (x, y),
+  // (x + 1, y), (x + 1, y + 1), (x, y + 1) are its 01, 11, 10, 00.
+  const float fu = std::clamp(u, 0.f, 1.f) * grid.nu, fv = std::clamp(v, 0.f, 1.f) * grid.nv;
+  const uint32_t x = std::min(uint32_t(fu), grid.nu - 1u), y = std::min(uint32_t(fv), grid.nv - 1u);
+  const float a = std::clamp(fu - float(x), 0.f, 1.f), b = std::clamp(fv - float(y), 0.f, 1.f);
+  const uint32_t row = grid.nu + 1, c01 = grid.firstVertex + y * row + x, c11 = c01 + 1, c00 = c01 + row,
+                 c10 = c00 + 1;
+  const uint64_t cell = firstCell_[g] + uint64_t(grid.nv - 1 - y) * grid.nu + x;
+  if (a + b <= 1) {  // Embree's first triangle (x,y), (x+1,y), (x,y+1): the grid's (00, 11, 01)
+    idx[0] = c00, idx[1] = c11, idx[2] = c01;
+    w[0] = b, w[1] = a, w[2] = 1 - a - b;
+    *triangle = 2 * cell + 1;
+  } else {  // the second, (x+1,y+1), (x,y+1), (x+1,y): the grid's (00, 10, 11)
+    idx[0] = c00, idx[1] = c10, idx[2] = c11;
+    w[0] = 1 - a, w[1] = a + b - 1, w[2] = 1 - b;
+    *triangle = 2 * cell;
   }
-  *gridOut = g;
 }
 
 // Embree hands the context it was given back to the filter: the record rides behind it.
@@ -558,16 +593,15 @@ void EmbreeEngine::recordCrossings(const RTCFilterFunctionNArguments* args) {
     const unsigned geometry = RTCHitN_geomID(args->hit, args->N, i), primitive = RTCHitN_primID(args->hit, args->N, i);
     x.surface = geometry;
     x.element = primitive;
-    if (geometry == e.quadsId_) {
-      const float u = RTCHitN_u(args->hit, args->N, i), v = RTCHitN_v(args->hit, args->N, i);
-      uint32_t g, idx[3];
+    if (geometry == e.gridsId_) {
+      uint32_t idx[3];
       float w[3];
-      e.quadTriangle(primitive, u, v, &g, idx, w);
-      const Vec3f* P = &e.store_.positions[e.store_.grids[g].firstVertex];
-      x.element = 2 * primitive + (std::clamp(u, 0.f, 1.f) + std::clamp(v, 0.f, 1.f) > 1 ? 1 : 0);
+      uint64_t triangle;
+      e.gridTriangle(primitive, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i), idx, w, &triangle);
+      x.element = triangle;
       x.hasVertices = true;
-      for (int k = 0; k < 3; ++k) x.vertex[k] = P[idx[k]];
-      // The grid's winding (Embree's quad normal may be either way round for our index order).
+      for (int k = 0; k < 3; ++k) x.vertex[k] = e.store_.positions[idx[k]];
+      // The grid's winding (Embree's normal is its own cell order's, rows reversed).
       x.normal = cross(x.vertex[1] - x.vertex[0], x.vertex[2] - x.vertex[0]);
     }
     // Embree tests in world space: the origin's and the hit point's coordinates bound its rounding.
@@ -601,14 +635,15 @@ bool EmbreeEngine::crossings(const Ray& ray, const RayDifferential&, std::vector
 SurfaceHit EmbreeEngine::surfaceHit(const RTCRayHit& rh) const {
   SurfaceHit s;
   s.t = rh.ray.tfar;
-  if (rh.hit.geomID == quadsId_) {
-    uint32_t g, idx[3];
+  if (rh.hit.geomID == gridsId_) {
+    uint32_t idx[3];
     float w[3];
-    quadTriangle(rh.hit.primID, rh.hit.u, rh.hit.v, &g, idx, w);
-    const Grid& grid = store_.grids[g];
-    const Vec3f* P = &store_.positions[grid.firstVertex];
-    const Vec3f* N = &store_.normals[grid.firstVertex];
-    const Vec2f* T = &store_.uvs[grid.firstVertex];
+    uint64_t triangle;
+    gridTriangle(rh.hit.primID, rh.hit.u, rh.hit.v, idx, w, &triangle);
+    const Grid& grid = store_.grids[rh.hit.primID];
+    const Vec3f* P = store_.positions.data();
+    const Vec3f* N = store_.normals.data();
+    const Vec2f* T = store_.uvs.data();
     const Vec3f p0 = P[idx[0]], p1 = P[idx[1]], p2 = P[idx[2]];
     s.position = p0 * w[0] + p1 * w[1] + p2 * w[2];
     // Error of the barycentric interpolation (pbrt-v4, 6.8.5), and at least what Embree's own
@@ -663,3 +698,5 @@ std::unique_ptr<FrameEngine> makeEmbreeFrameEngine(const EmbreeSettings& setting
 }
 
 }  // namespace razor
+
+

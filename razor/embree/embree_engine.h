@@ -4,9 +4,13 @@
 //
 // Geometry two ways (EmbreeGeometry):
 //  - Tessellated: every base patch tessellated uniformly at the rate primary rays need (Razor's
-//    own GridStore tessellation, FrameContext::edgeTarget, watertight), each grid cell one
-//    RTC_GEOMETRY_TYPE_QUAD whose triangle split is the grid's (00,10,11) + (00,11,01), so Embree
-//    and the tests' oracle (razor/testing/uniform_grid_engine.h) intersect the very same triangles.
+//    own GridStore tessellation, FrameContext::edgeTarget, watertight), each grid one primitive
+//    of an RTC_GEOMETRY_TYPE_GRID: Embree's own form for pre-tessellated patches, which stores no
+//    index per quad and builds its BVH over 3x3-vertex sub-grids (about a third of the memory of
+//    one quad primitive per cell, measured in reserveMemory's constant). Embree splits a cell
+//    along (x+1, y)-(x, y+1); each grid's rows are stored bottom row first, so that diagonal is
+//    the grid's own 00-11 and Embree and the tests' oracle (razor/testing/uniform_grid_engine.h)
+//    intersect the very same triangles.
 //  - Subdivision: each Catmull-Clark mesh instance is an RTC_GEOMETRY_TYPE_SUBDIVISION in world
 //    space (creases, corners, holes, boundary mode from the mesh's tags; face-varying uvs), its
 //    edge levels from camera distance (cage edge length over the edge target near it, rounded up
@@ -93,7 +97,7 @@ class EmbreeEngine final : public FrameEngine {
   bool crossings(const Ray& ray, const RayDifferential& diff, std::vector<SurfaceCrossing>* out) const override;
 
   // For benchmarks and tests: the committed Embree scene of the frame, the tessellation behind
-  // its quad geometry, and what the last beginFrame did.
+  // its grid geometry (each grid's rows bottom first: gridVertex), and what the last beginFrame did.
   RTCScene rtcScene() const { return scene_; }
   const GridStore& grids() const { return store_; }
   struct BuildStats {
@@ -109,27 +113,36 @@ class EmbreeEngine final : public FrameEngine {
  private:
   struct SubdivisionGeometry;
   void tessellate(const Scene& scene, const FrameContext& context, bool keepRates);
+  void reserveMemory(const GridLayoutSize& size);
   void buildSubdivision(const Scene& scene, const FrameContext& context, bool update);
   void check(const char* what) const;
-  // The grid triangle of quad `quad` that Embree's (u, v) lies in: its vertex indices in the
-  // store and the hit's weights on them.
-  void quadTriangle(uint32_t quad, float u, float v, uint32_t* grid, uint32_t idx[3], float w[3]) const;
+  // The triangle of grid `g` that Embree's (u, v) on it lies in (u, v over the whole grid): its
+  // vertex indices in the store, in the grid's winding order ((00,10,11) or (00,11,01)), the
+  // hit's weights on them, and its number among the frame's triangles.
+  void gridTriangle(uint32_t g, float u, float v, uint32_t idx[3], float w[3], uint64_t* triangle) const;
   struct CrossingContext;
   static void recordCrossings(const RTCFilterFunctionNArguments* args);
 
   EmbreeSettings settings_;
   RTCDevice device_ = nullptr;
   RTCScene scene_ = nullptr;
-  RTCGeometry quads_ = nullptr;
-  unsigned quadsId_ = RTC_INVALID_GEOMETRY_ID;
-  std::atomic<int64_t> deviceBytes_{0};
+  RTCGeometry grids_ = nullptr;
+  unsigned gridsId_ = RTC_INVALID_GEOMETRY_ID;
+  // What Embree's device holds (its memory monitor), the most it held this frame, and the most
+  // it may hold: an allocation beyond the limit cancels Embree's build with an out-of-memory
+  // error rather than letting the kernel kill the process.
+  struct DeviceMemory {
+    std::atomic<int64_t> bytes{0}, peak{0};
+    std::atomic<int64_t> limit{0};  // 0: none
+  };
+  DeviceMemory deviceMemory_;
   std::string lastError_;  // the device's last error message
 
-  // The pre-tessellated geometry: grids of Razor's tessellation and one quad per grid cell.
+  // The pre-tessellated geometry: grids of Razor's tessellation (rows bottom first), each one
+  // Embree grid primitive.
   GridStore store_;
-  std::vector<uint32_t> quadIndices_;  // 4 per quad
-  std::vector<uint32_t> firstQuad_;    // per grid, and the total at the end
-  std::vector<uint32_t> gridOfQuad_;   // per quad: its grid (a hit's grid without a search)
+  std::vector<RTCGrid> rtcGrids_;
+  std::vector<uint64_t> firstCell_;  // per grid, and the total at the end
   std::vector<ScenePatch> refs_;   // geometry/scene_patches.h
   std::vector<PatchRates> rates_;  // per ref (kept for refits)
   std::vector<uint32_t> firstGrid_;

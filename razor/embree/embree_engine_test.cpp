@@ -5,6 +5,7 @@
 #include <cstring>
 #include <random>
 
+#include "razor/core/error.h"
 #include "razor/testing/uniform_grid_engine.h"
 #include "razor/render/camera.h"
 #include "razor/scene/generators.h"
@@ -129,9 +130,9 @@ TEST(EmbreeEngine, SubdivisionSurfacesCloseToRazorsLimitSurface) {
   expectAgreement("forest", 1, EmbreeGeometry::Subdivision);
 }
 
-// Hit point and weights on one quad of each triangle, and a triangle stored as a degenerate
-// quad (v0, v1, v2, v2): Embree's quad hit maps back to the grid's own triangle.
-TEST(EmbreeEngine, QuadHitsMapToTheGridsTriangles) {
+// Hit point and weights on both triangles of a quad's cells, and a triangle stored as a
+// degenerate quad (v0, v1, v2, v2): Embree's grid hit maps back to the grid's own triangle.
+TEST(EmbreeEngine, GridHitsMapToTheGridsTriangles) {
   Scene scene;
   Material material;
   const int mat = scene.addMaterial(material);
@@ -175,6 +176,39 @@ TEST(EmbreeEngine, QuadHitsMapToTheGridsTriangles) {
     EXPECT_TRUE(embree.occluded(ray, {}));
   }
   EXPECT_GT(hits, 500);
+}
+
+// A frame whose tessellation cannot fit in memory is refused before anything is allocated, with
+// what it would need (the kernel would otherwise kill the process in the middle of Embree's
+// build): 100,000 unit quads at an edge target of 1e-4 (1024 x 1024 cells each, the most a patch
+// has) ask for about 10^11 micropolygons, terabytes on any machine.
+TEST(EmbreeEngine, RefusesAFrameThatCannotFitInMemory) {
+  Scene scene;
+  const int mat = scene.addMaterial(Material{});
+  Mesh m;
+  m.name = "many_quads";
+  for (int k = 0; k < 100000; ++k) {
+    const float x = float(k % 400) * 2, y = float(k / 400) * 2;
+    const int b = int(m.restPositions.size());
+    m.restPositions.insert(m.restPositions.end(), {{x, y, 0}, {x + 1, y, 0}, {x + 1, y + 1, 0}, {x, y + 1, 0}});
+    m.faceVertexCounts.push_back(4);
+    m.faceVertexIndices.insert(m.faceVertexIndices.end(), {b, b + 1, b + 2, b + 3});
+  }
+  m.material = mat;
+  scene.addNode(Scene::kRoot, "mesh", {}, scene.addMesh(std::move(m)));
+  scene.updateWorld();
+  FrameContext context;
+  context.edgeTarget = [](const Bounds3f&) { return 1e-4f; };
+  EmbreeEngine embree;
+  try {
+    embree.beginFrame(scene, context);
+    FAIL() << "a frame of about 1e11 micropolygons was accepted";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("104857600000 micropolygon quads"), std::string::npos) << what;
+    EXPECT_NE(what.find("GiB of memory available"), std::string::npos) << what;
+  }
+  EXPECT_LT(embree.memoryBytes(), size_t(1) << 30);  // refused before the grids were laid out
 }
 
 // A refit keeps the first frame's topology and moves the vertices: the second frame's hits
@@ -331,7 +365,7 @@ void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geo
 
 }  // namespace
 
-TEST(EmbreeEngine, PacketsAnswerAsSingleRaysOnQuads) {
+TEST(EmbreeEngine, PacketsAnswerAsSingleRaysOnGrids) {
   for (EmbreePackets packets : {EmbreePackets::Hybrid, EmbreePackets::Coherent}) {
     expectPacketsAnswerAsSingleRays("courtyard", EmbreeGeometry::Tessellated, packets);
     expectPacketsAnswerAsSingleRays("displacement", EmbreeGeometry::Tessellated, packets);

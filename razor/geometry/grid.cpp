@@ -15,6 +15,7 @@ void GridStore::clear() {
   normals.clear();
   uvs.clear();
   bvh.clear();
+  gridBvhs = true;
 }
 
 size_t GridStore::memoryBytes() const {
@@ -51,6 +52,7 @@ int GridStore::bvhNodeCount(int nu, int nv) {
 
 void GridStore::buildBvh(uint32_t g) {
   Grid& grid = grids[g];
+  if (!gridBvhs) return;
   uint32_t next = grid.firstNode;
   buildNode(g, 0, 0, grid.nu, grid.nv, &next);
   grid.bounds = bvh[grid.firstNode].box;

@@ -51,12 +51,14 @@ class GridStore {
   std::vector<Vec3f> normals;    // world space shading normals, unit length
   std::vector<Vec2f> uvs;        // texture coordinates
   std::vector<GridBvhNode> bvh;
+  bool gridBvhs = true;  // whether grids get BVHs (layoutGrids)
 
   void clear();
   size_t memoryBytes() const;
   size_t micropolygonCount() const;  // cells (quads) over all grids
 
-  // Builds grid g's BVH from its vertices (appends to `bvh`, sets firstNode and bounds).
+  // Builds grid g's BVH from its vertices (appends to `bvh`, sets firstNode and bounds); nothing
+  // where the store keeps no grid BVHs (its grids' bounds stay empty).
   void buildBvh(uint32_t g);
   static int bvhNodeCount(int nu, int nv);
 

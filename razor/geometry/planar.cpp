@@ -205,7 +205,20 @@ void tessellatePlanarGrid(const PlanarPatch& patch, const PatchRates& rates, con
   store->buildBvh(g);
 }
 
-std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStore* store) {
+GridLayoutSize gridLayoutSize(const std::vector<PatchRates>& rates) {
+  GridLayoutSize size;
+  for (const PatchRates& r : rates) {
+    const int cu = std::min(r.nu, kMaxGridCells), cv = std::min(r.nv, kMaxGridCells);
+    const uint64_t grids = r.gridCount();
+    size.grids += grids;
+    size.vertices += grids * (cu + 1) * (cv + 1);
+    size.cells += grids * cu * cv;
+    size.bvhNodes += grids * GridStore::bvhNodeCount(cu, cv);
+  }
+  return size;
+}
+
+std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStore* store, bool gridBvhs) {
   std::vector<uint32_t> firstGrid(rates.size() + 1, 0);
   for (size_t i = 0; i < rates.size(); ++i) firstGrid[i + 1] = firstGrid[i] + rates[i].gridCount();
   store->clear();
@@ -222,13 +235,14 @@ std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStor
       grid.nv = uint16_t(cv);
       grid.basePatch = uint32_t(i);
       vertices += uint64_t(cu + 1) * (cv + 1);
-      nodes += bvhNodes;
+      if (gridBvhs) nodes += bvhNodes;
     }
   }
   store->positions.resize(vertices);
   store->normals.resize(vertices);
   store->uvs.resize(vertices);
   store->bvh.resize(nodes);
+  store->gridBvhs = gridBvhs;
   return firstGrid;
 }
 

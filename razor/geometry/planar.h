@@ -59,8 +59,16 @@ PatchRates planarRates(const PlanarPatch& patch, const EdgeTarget& target);
 // Lays out `store` for patches tessellated at `rates` (a prefix sum: each patch's grids in a row,
 // each grid's vertices and BVH nodes in a row), replacing what it held: fills the grids' offsets,
 // sizes and base patch, and sizes the vertex, normal, uv and BVH arrays for the tessellators to
-// fill in parallel. Returns each patch's first grid (rates.size() + 1 entries).
-std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStore* store);
+// fill in parallel. Returns each patch's first grid (rates.size() + 1 entries). Without
+// `gridBvhs` no BVH nodes are laid out and the tessellators build none (the Embree tracer: Embree
+// builds its own hierarchy over the micropolygons).
+std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStore* store, bool gridBvhs = true);
+
+// What layoutGrids lays out for `rates`, counted before anything is allocated.
+struct GridLayoutSize {
+  uint64_t grids = 0, vertices = 0, cells = 0, bvhNodes = 0;
+};
+GridLayoutSize gridLayoutSize(const std::vector<PatchRates>& rates);
 
 // A rectangle of the patch's vertex lattice: the sub-patch that one grid covers, found by
 // halving the patch along u or v until it fits a grid.

@@ -243,4 +243,27 @@ TEST(PlanarTessellation, DisplacementKeepsSharedVerticesShared) {
   for (size_t k = 0; k + 1 < left.size(); ++k) EXPECT_EQ(right[k], left[k + 1]) << "between patches " << k << " and " << k + 1;
 }
 
+// The Embree tracer sizes its memory from gridLayoutSize before layoutGrids allocates: both must
+// count the same grids, vertices, cells and BVH nodes, at every rate up to several grids a patch.
+TEST(PlanarTessellation, LayoutSizeCountsWhatTheLayoutMakes) {
+  std::vector<PatchRates> rates;
+  for (int nu : {1, 2, 8, kMaxGridCells, 4 * kMaxGridCells})
+    for (int nv : {1, 4, 2 * kMaxGridCells}) {
+      PatchRates r;
+      r.edge = {nu, nv, nu, nv};
+      r.nu = nu, r.nv = nv;
+      rates.push_back(r);
+    }
+  const GridLayoutSize size = gridLayoutSize(rates);
+  for (bool bvhs : {true, false}) {
+    GridStore store;
+    const std::vector<uint32_t> first = layoutGrids(rates, &store, bvhs);
+    EXPECT_EQ(size.grids, store.grids.size());
+    EXPECT_EQ(first.back(), store.grids.size());
+    EXPECT_EQ(size.vertices, store.positions.size());
+    EXPECT_EQ(size.cells, store.micropolygonCount());
+    EXPECT_EQ(bvhs ? size.bvhNodes : 0u, store.bvh.size());
+  }
+}
+
 }  // namespace razor

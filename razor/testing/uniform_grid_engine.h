@@ -3,7 +3,7 @@
 // tessellated uniformly into grids at the rate the camera asks for under a plain SAH kD-tree
 // (kdtree.h), built every frame. The tests keep it because it shares nothing with the engines
 // they check but the tessellation: a fixed-level MultiresEngine must hit its triangles bit for
-// bit (multires_engine_test), the Embree tracer must agree with it on the same quads
+// bit (multires_engine_test), the Embree tracer must agree with it on the same triangles
 // (embree_engine_test), and every engine must see the scene it sees (frame_engine_test).
 #pragma once
 
