@@ -80,9 +80,16 @@ def _git(args: list[str], cwd: Path) -> str | None:
         return None
 
 
+# The harness's own outputs: tracked, and rewritten by every run, so never a sign that the
+# source a row was measured with differs from its commit.
+OUTPUT_DIRS = ("results", "paper_figures")
+
+
 def source_facts(repo: Path = REPO_ROOT) -> dict[str, object]:
-    """The commit and whether the tree had uncommitted changes, plus the date of the run."""
-    status = _git(["status", "--porcelain", "--untracked-files=no"], repo)
+    """The commit and whether its source had uncommitted changes (the harness's outputs aside),
+    plus the date of the run."""
+    status = _git(["status", "--porcelain", "--untracked-files=no", "--", ".",
+                   *(f":(exclude){d}" for d in OUTPUT_DIRS)], repo)
     return {
         "git_commit": _git(["rev-parse", "--short", "HEAD"], repo) or "unknown",
         "git_dirty": None if status is None else bool(status),

@@ -227,3 +227,26 @@ def test_resume_reruns_jobs_whose_settings_changed(tiny_experiment, fake_bin, tm
     fresh = execute.estimate(tiny_experiment, "quick", tmp_path, resume=False, nproc=2)
     assert fresh.finished == 0
     assert fresh.seconds == pytest.approx(df.drop_duplicates(["job_id", "repetition"])["wall_s"].sum())
+
+
+def test_a_row_is_dirty_for_changed_source_not_for_the_harness_outputs(tmp_path):
+    """Every run rewrites results/ and paper_figures/ (tracked): that is not a dirty source."""
+    from razorlab.machine import source_facts
+
+    env = {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t",
+           "GIT_COMMITTER_EMAIL": "t@t", "PATH": os.environ.get("PATH", "/usr/bin:/bin")}
+    git = lambda *a: subprocess.run(["git", "-C", str(tmp_path), *a], check=True, env=env,
+                                    capture_output=True)
+    git("init", "-q")
+    for name in ("razor/engine.cpp", "results/gallery.csv", "results/full/gallery.csv",
+                 "paper_figures/REPORT.md"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("v1\n")
+    git("add", "-A")
+    git("commit", "-q", "-m", "one")
+    assert source_facts(tmp_path)["git_dirty"] is False
+    for name in ("results/gallery.csv", "results/full/gallery.csv", "paper_figures/REPORT.md"):
+        (tmp_path / name).write_text("v2\n")
+    assert source_facts(tmp_path)["git_dirty"] is False
+    (tmp_path / "razor/engine.cpp").write_text("v2\n")
+    assert source_facts(tmp_path)["git_dirty"] is True
