@@ -252,6 +252,13 @@ ANCHORS.update({
 # 1024x1024 image: phase one shades 7.9M microvertices, slightly fewer than the 8M hits a
 # conventional ray tracer would shade.
 ANCHORS.update({
+    # "Rendering times at 1024x1024 take significantly less time per pixel than the 512x512
+    # images": a direction, not a number, so the range is everything below 1.
+    "time_per_pixel_1024_over_512": {
+        "value": (0.0, 1.0), "unit": "x",
+        "conditions": "frame time per pixel at 1024x1024 over 512x512, every scene and configuration of Figure 6",
+        "source": "Section 5.1, Figure 6",
+    },
     "forest_high_microvertices_shaded": {
         "value": 7.9e6, "unit": "microvertices",
         "conditions": "Forest, high quality (2-pixel micropolygons, 8 spp), 1024x1024, one core (Figure 6)",

@@ -262,3 +262,23 @@ def test_each_verdict_stands_beside_the_committed_runs_before_it(tmp_path):
     alone.mkdir()
     parallel_speedup_csv(alone / "parallel_speedup.csv", TWO_CORES, size=2, res=256)
     assert "No earlier run: its folder is not in a git repository" in report.write_report(alone, out).read_text()
+
+
+def test_the_larger_image_is_scored_on_its_time_per_pixel(tmp_path):
+    """Figure 6's claim that 1024x1024 costs less per pixel than 512x512, per scene and quality:
+    one scene where it holds (3 s for 4x the pixels of 1 s: 0.75x) and one where it does not."""
+    from synthetic import BASE
+
+    times = {("courtyard", 512): 1.0, ("courtyard", 1024): 3.0, ("forest", 512): 1.0, ("forest", 1024): 5.0}
+    rows = [{**BASE, "experiment": "performance_table", "job_index": i, "job_id": f"{s}_{w}",
+             "repetition": rep, "scene": s, "scene_size": 64, "quality": "balanced", "threads": 2,
+             "width": w, "height": w, "time_total_s": t, "rays_total": 10 * w * w}
+            for i, ((s, w), t) in enumerate(times.items()) for rep in range(3)]
+    csv = tmp_path / "performance_table.csv"
+    pd.DataFrame(rows).to_csv(csv, index=False)
+    comps = {c.quantity: c for c in report.experiment_comparisons(csv)}
+    holds = comps["Frame time per pixel, 1024x1024 over 512x512, courtyard, balanced"]
+    fails = comps["Frame time per pixel, 1024x1024 over 512x512, forest, balanced"]
+    assert holds.ours == pytest.approx(0.75) and holds.verdict() == "reproduce"
+    assert fails.ours == pytest.approx(1.25) and fails.verdict() == "miss"
+    assert "1024x1024" in holds.scale

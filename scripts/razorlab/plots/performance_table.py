@@ -52,6 +52,29 @@ def compare(df: pd.DataFrame) -> list:
             source=a["source"], like_for_like=False, scale=analysis.scale_of(df, row),
             caveats=["Our Forest has no texture maps, so phase one has nothing to shade; lattice vertices made "
                      "stand in for the paper's microvertices shaded."]))
+    out += per_pixel_comparisons(df, tab)
+    return out
+
+
+def per_pixel_comparisons(df: pd.DataFrame, tab: pd.DataFrame) -> list:
+    """Each scene and quality measured at both 512x512 and 1024x1024: the larger image's frame
+    time per pixel over the smaller's (the paper: "significantly less time per pixel")."""
+    a = paper.anchor("time_per_pixel_1024_over_512")
+    out = []
+    if not {"scene", "quality", "width", "height", "time_total_s"} <= set(tab.columns):
+        return out
+    per_pixel = tab.assign(per_pixel=tab["time_total_s"] / (tab["width"] * tab["height"]))
+    for (scene, quality), rows in per_pixel.groupby(["scene", "quality"], sort=True):
+        by_width = rows.set_index("width")
+        if not {512, 1024} <= set(by_width.index):
+            continue
+        ratio = float(by_width.loc[1024, "per_pixel"] / by_width.loc[512, "per_pixel"])
+        large = rows[rows["width"] == 1024].iloc[0]
+        out.append(paper.Comparison(
+            quantity=f"Frame time per pixel, 1024x1024 over 512x512, {scene}, {quality}",
+            paper=a["value"], ours=ratio, unit=a["unit"], sense="lower",
+            ours_conditions=f"{quality}, frame time per pixel", paper_conditions=a["conditions"],
+            source=a["source"], like_for_like=False, scale=analysis.scale_of(df, large)))
     return out
 
 
