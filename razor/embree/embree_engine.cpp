@@ -271,10 +271,7 @@ void EmbreeEngine::tessellate(const Scene& scene, const FrameContext& context, b
       firstCell_[g + 1] = firstCell_[g] + uint64_t(grid.nu) * grid.nv;
       rtcGrids_[g] = {grid.firstVertex, uint32_t(grid.nu + 1), uint16_t(grid.nu + 1), uint16_t(grid.nv + 1)};
     }
-    const uint64_t vertices = store_.positions.size();
-    if (vertices >= std::numeric_limits<uint32_t>::max())
-      throw Error("Embree engine: {} tessellated vertices exceed 32-bit indices", vertices);
-    store_.positions.resize(vertices + 1);  // one padding element: Embree reads 16 bytes per vertex
+    store_.positions.resize(store_.positions.size() + 1);  // one padding element: Embree reads 16 bytes per vertex
   }
 
   tbb::parallel_for(size_t(0), refs_.size(), [&](size_t i) {
@@ -304,6 +301,10 @@ void EmbreeEngine::reserveMemory(const GridLayoutSize& size) {
                 "of memory available; ask for larger micropolygons (--micropolygon-pixels, or a coarser --quality) "
                 "or a smaller scene",
                 size.cells, size.vertices, (ours + embree) / kGiB, ours / kGiB, embree / kGiB, available / kGiB);
+  if (size.vertices + 1 >= std::numeric_limits<uint32_t>::max())  // Embree's (and our grids') vertex ids
+    throw Error("the Embree tracer's tessellation of this frame has {} vertices, more than 32-bit vertex "
+                "indices address; ask for larger micropolygons (--micropolygon-pixels) or a smaller scene",
+                size.vertices);
   deviceMemory_.limit = deviceMemory_.bytes.load() + int64_t(available - ours);
   deviceMemory_.peak = deviceMemory_.bytes.load();
 }

@@ -9,6 +9,7 @@ it measured, and a resumed run (resume=True) runs only the jobs the CSV lacks.
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -140,8 +141,9 @@ def _load_harness_code(scripts_dir: str) -> str:
     Why afresh: a long-lived worker keeps the modules an earlier run imported, and would
     otherwise run that older harness code against this run's jobs. A worker inside this very
     process (an in-process cluster) already runs this code and keeps its modules."""
-    return ("import os, sys\n"
-            f"if os.getpid() != {os.getpid()}:\n"
+    here = (socket.gethostname(), os.getpid())
+    return ("import os, socket, sys\n"
+            f"if (socket.gethostname(), os.getpid()) != {here!r}:\n"
             "    for name in [m for m in sys.modules if m == 'razorlab' or m.startswith('razorlab.')]:\n"
             "        del sys.modules[name]\n"
             f"if {scripts_dir!r} in sys.path: sys.path.remove({scripts_dir!r})\n"
