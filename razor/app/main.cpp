@@ -2,6 +2,7 @@
 // facts about a scene, export a generated scene, print the version and switches.
 #include <CLI/CLI.hpp>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -62,6 +63,19 @@ std::string framePath(const std::string& path, int frame, bool many) {
   return path.substr(0, dot) + "." + number + path.substr(dot);
 }
 
+// "out.exr" -> "out.a.exr": a name beside `path` for one of a render's companion images.
+std::string withSuffix(const std::string& path, const std::string& suffix) {
+  auto dot = path.rfind('.');
+  if (dot == std::string::npos || path.find('/', dot) != std::string::npos) return path + "." + suffix;
+  return path.substr(0, dot) + "." + suffix + path.substr(dot);
+}
+
+// The image files of a run, each frame's under its own staged name.
+struct ImageOutput {
+  std::string path, option;        // as given, and the option that gave it
+  std::vector<std::string> staged;  // per frame
+};
+
 // Writes the stats JSON to `path`, checking the stream after the last byte (a full disk fails
 // at the flush, not the open).
 void writeStats(const nlohmann::json& json, const std::string& path, const std::string& finalPath) {
@@ -72,30 +86,60 @@ void writeStats(const nlohmann::json& json, const std::string& path, const std::
   if (!stats) throw Error("--stats '{}': writing the file failed ({})", finalPath, std::strerror(errno));
 }
 
+// The outputs of `razor render` beside the image: its two halves and its error estimate.
+struct ErrorOutputs {
+  std::string halfImages, errorImage;  // --half-images, --error-image
+};
+
 int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::string& out,
-              const std::string& png, const std::string& statsPath, const std::string& frames,
-              int frame, bool quiet) {
+              const std::string& png, const ErrorOutputs& errorOutputs, const std::string& statsPath,
+              const std::string& frames, int frame, bool quiet) {
   Scene scene = loadScene(sceneArgs);
   int first = 0, last = 0;
   if (!frames.empty()) std::tie(first, last) = parseFrames(frames, scene.frameCount);
   else if (frame >= 0) std::tie(first, last) = parseFrames(std::to_string(frame), scene.frameCount);
   options.progress = !quiet;
+  options.keepHalves = !errorOutputs.halfImages.empty();
+  options.keepErrorImage = !errorOutputs.errorImage.empty();
+  if (!quiet && options.targetError > 0)
+    options.onPass = [](const FrameStats& s) {
+      const FrameStats::Pass& p = s.passes.back();
+      std::fprintf(stderr, "frame %d pass %zu: %d spp, estimated relmse %.4g (target %.4g), %.3f s\n", s.frame,
+                   s.passes.size(), p.samplesPerPixel, p.estimatedRelMse, s.targetRelMse, p.seconds);
+    };
   // Every output is staged: written under a temporary name, renamed into place only when the
   // whole run has succeeded (StagedOutputs). Their directories are checked before rendering.
   StagedOutputs outputs;
   const bool many = last > first;
-  std::vector<std::string> outFiles, pngFiles;
-  for (int f = first; f <= last; ++f) {
-    if (!out.empty()) outFiles.push_back(outputs.stage(framePath(out, f, many), "--out"));
-    if (!png.empty()) pngFiles.push_back(outputs.stage(framePath(png, f, many), "--png"));
-  }
+  ImageOutput outImages{out, "--out", {}}, pngImages{png, "--png", {}};
+  ImageOutput halfImages[2] = {{withSuffix(errorOutputs.halfImages, "a"), "--half-images", {}},
+                               {withSuffix(errorOutputs.halfImages, "b"), "--half-images", {}}};
+  ImageOutput errorImages{errorOutputs.errorImage, "--error-image", {}};
+  const bool withHalves = !errorOutputs.halfImages.empty();
+  std::vector<ImageOutput*> images = {&outImages, &pngImages, &errorImages};
+  if (withHalves) images.insert(images.end(), {&halfImages[0], &halfImages[1]});
+  std::erase_if(images, [](const ImageOutput* o) { return o->path.empty(); });
+  for (int f = first; f <= last; ++f)
+    for (ImageOutput* o : images) o->staged.push_back(outputs.stage(framePath(o->path, f, many), o->option));
   const std::string statsFile = statsPath.empty() ? "" : outputs.stage(statsPath, "--stats");
   Renderer renderer(scene, options);
   std::vector<FrameStats> records;
   for (int f = first; f <= last; ++f) {
     FrameResult result = renderer.render(f);
-    if (!out.empty()) writeImage(result.image, outFiles[size_t(f - first)], framePath(out, f, many));
-    if (!png.empty()) writeImage(result.image, pngFiles[size_t(f - first)], framePath(png, f, many));
+    const auto write = [&](const Image& image, const ImageOutput& o) {
+      if (!o.path.empty()) writeImage(image, o.staged[size_t(f - first)], framePath(o.path, f, many));
+    };
+    write(result.image, outImages);
+    write(result.image, pngImages);
+    write(result.errorImage, errorImages);
+    if (withHalves) {
+      write(result.halves[0], halfImages[0]);
+      write(result.halves[1], halfImages[1]);
+    }
+    if (options.targetError > 0 && !result.stats.targetReached)
+      std::fprintf(stderr, "razor: warning: frame %d stopped at %d samples per pixel (the limit) with estimated relmse %.4g, "
+                   "above the target %.4g\n", f, result.stats.samplesPerPixel, result.stats.samplingError.error.relmse,
+                   options.targetError);
     if (result.stats.nanPixels > 0)
       std::fprintf(stderr, "razor: warning: frame %d had %llu non-finite pixels (written as black)\n", f,
                    (unsigned long long)result.stats.nanPixels);
@@ -182,6 +226,18 @@ int main(int argc, char** argv) {
   render->add_option("--crop", crop, "render only the window X,Y,W,H of the frame (pixels; same camera and level of detail)")
       ->delimiter(',');
   render->add_option("--stats", stats, "write statistics JSON (one record per frame)");
+  ErrorOutputs errorOutputs;
+  render->add_option("--half-images", errorOutputs.halfImages,
+                     "also write the means of the two halves of each pixel's samples, X.a.exr and X.b.exr for X.exr "
+                     "(their difference estimates the sampling error; the counts are in the stats)");
+  render->add_option("--error-image", errorOutputs.errorImage,
+                     "also write each pixel's estimated relative MSE from the two halves (its mean: the stats' "
+                     "sampling_error relmse)");
+  auto* targetErrorOpt = render->add_option(
+      "--target-error", options.targetError,
+      "render progressively until the estimated sampling error (--metric) is at most this; adds samples per pixel");
+  std::string metric = "relmse";
+  auto* metricOpt = render->add_option("--metric", metric, "the error --target-error is in: relmse");
   render->add_flag("--repeat-trace", options.repeatTrace,
                    "render each frame twice without discarding what the first pass built (time_retrace_s)");
   render->add_flag("--quiet", quiet, "no progress bar or per-frame summary");
@@ -206,14 +262,24 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (*render) {
-      if (out.empty() && png.empty() && stats.empty()) throw Error("render: give --out, --png or --stats");
+      if (out.empty() && png.empty() && stats.empty() && errorOutputs.halfImages.empty() && errorOutputs.errorImage.empty())
+        throw Error("render: give --out, --png, --stats, --half-images or --error-image");
+      if (targetErrorOpt->count() > 0) {
+        if (!(options.targetError > 0) || !std::isfinite(options.targetError))
+          throw Error("--target-error {}: expected a relative MSE above 0 (e.g. 0.001)", options.targetError);
+        if (metric != "relmse")
+          throw Error("--metric {}: the renderer estimates relmse only; FLIP is estimated by the harness from "
+                      "--half-images (razorlab.image_error.estimated_errors)", metric);
+      } else if (metricOpt->count() > 0) {
+        throw Error("--metric {}: give it with --target-error", metric);
+      }
       if (!crop.empty()) {
         if (crop.size() != 4) throw Error("--crop: expected X,Y,W,H (four integers), got {} values", crop.size());
         std::copy(crop.begin(), crop.end(), options.crop.begin());
       }
       if (shadowRays >= 0) options.shadowRays = shadowRays;
       if (aoRays >= 0) options.aoRays = aoRays;
-      return runRender(renderScene, options, out, png, stats, frames, frame, quiet);
+      return runRender(renderScene, options, out, png, errorOutputs, stats, frames, frame, quiet);
     }
     if (*info) return runInfo(infoScene);
     if (runVerify) return runVerify();

@@ -3,8 +3,11 @@
 // the geometric error against a finer reference). The report (report.cpp) writes each part.
 #pragma once
 
+#include <vector>
+
 #include "razor/accel/engine_stats.h"
 #include "razor/core/stats.h"
+#include "razor/render/error_estimate.h"
 
 namespace razor {
 
@@ -23,6 +26,21 @@ struct FrameStats {
   double geometricErrorMeanPixels = 0, geometricErrorP99Pixels = 0, geometricErrorMaxPixels = 0;
   int geometricErrorReferenceLevel = -1;
   int threads = 1;
+  int samplesPerPixel = 0;  // what the frame took (a progressive render chooses it)
+  // The image's sampling error estimated from its two halves (render/error_estimate.h), and
+  // whether the halves were whole stratified sets (an estimate without bias) or a checkerboard
+  // of one set's strata (an estimate that errs high).
+  SamplingErrorEstimate samplingError;
+  bool halvesWholeSets = false;
+  // A progressive render (RenderOptions::targetError > 0): its target, whether the estimate
+  // reached it, and its passes.
+  double targetRelMse = 0;
+  bool targetReached = false;
+  struct Pass {
+    int samplesPerPixel = 0;  // so far, this pass included
+    double seconds = 0, estimatedRelMse = 0;
+  };
+  std::vector<Pass> passes;
 };
 
 }  // namespace razor

@@ -77,9 +77,19 @@ class ProgressBar {
 struct PixelSampler {
   const PinholeCamera& camera;
   int frameWidth;
-  int strataX, strataY;  // the pixel's samples stratified on this grid
+  int strataX, strataY;  // each set of strataX * strataY samples stratified on this grid
   bool depthOfField;     // a lens sample per (pixel, sample)
   uint64_t frameSeed;
+
+  // The half sample s belongs to (render/error_estimate.h): a checkerboard over the strata of
+  // its stratified set, flipped from one set to the next, so that in two consecutive sets each
+  // half takes every stratum once and is itself a whole stratified set. A checkerboard, not
+  // the first and second half of the strata, so that within one set both halves still cover
+  // the whole pixel.
+  int half(int s) const {
+    const int setSize = strataX * strataY, stratum = s % setSize;
+    return (stratum % strataX + stratum / strataX + s / setSize) & 1;
+  }
 
   SampleStream stream(int x, int y, int s) const {
     return SampleStream(uint32_t(y) * uint32_t(frameWidth) + uint32_t(x), uint32_t(s), frameSeed);
@@ -107,30 +117,42 @@ struct PixelRect {
 constexpr int kBlockSize = 4;
 static_assert(kTileSize % kBlockSize == 0, "blocks tile a tile");
 
-// Renders pixels of the crop window (its top left corner: left, top) into its image, pixel by
-// pixel or block by block; both give the same image, sample for sample.
+// One pixel's samples of a pass: their sum, and each half's.
+struct PixelSums {
+  Vec3f all{0.f}, half[2] = {Vec3f(0.f), Vec3f(0.f)};
+  void add(int whichHalf, Vec3f sample) {
+    all += sample;
+    half[whichHalf] += sample;
+  }
+};
+
+// Renders the samples [sampleBegin, sampleEnd) of pixels of the crop window (its top left
+// corner: left, top) into its film, pixel by pixel or block by block; both give the same
+// film, sample for sample.
 struct WindowRenderer {
   const Integrator& integrator;
   const PixelSampler& sampler;
-  int samplesPerPixel;
-  Image* image;
+  int sampleBegin, sampleEnd;
+  SampleFilm* film;
   int left, top;
 
-  void store(int x, int y, Vec3f sum) const { image->at(x - left, y - top) = sum / float(samplesPerPixel); }
+  void store(int x, int y, const PixelSums& sums) const {
+    film->add(x - left, y - top, sums.all, sums.half[0], sums.half[1]);
+  }
 
   // Each sample's camera ray traced and shaded alone.
   void renderPixels(PixelRect rect, ThreadCounters& counters) const {
     for (int y = rect.y0; y < rect.y1; ++y)
       for (int x = rect.x0; x < rect.x1; ++x) {
-        Vec3f sum(0.f);
-        for (int s = 0; s < samplesPerPixel; ++s) {
+        PixelSums sums;
+        for (int s = sampleBegin; s < sampleEnd; ++s) {
           SampleStream stream = sampler.stream(x, y, s);
           Ray ray;
           RayDifferential diff;
           sampler.cameraRay(x, y, s, stream, &ray, &diff);
-          sum += integrator.radiance(ray, diff, stream, counters);
+          sums.add(sampler.half(s), integrator.radiance(ray, diff, stream, counters));
         }
-        store(x, y, sum);
+        store(x, y, sums);
       }
   }
 
@@ -146,8 +168,8 @@ struct WindowRenderer {
   void renderBlock(PixelRect block, ThreadCounters& counters) const {
     constexpr int kLanes = kBlockSize * kBlockSize;
     const int width = block.x1 - block.x0, count = width * (block.y1 - block.y0);
-    Vec3f sums[kLanes];
-    for (int s = 0; s < samplesPerPixel; ++s) {
+    PixelSums sums[kLanes];
+    for (int s = sampleBegin; s < sampleEnd; ++s) {
       std::optional<SampleStream> streams[kLanes];  // a stream has no empty state
       Ray rays[kLanes];
       RayDifferential diffs[kLanes];
@@ -160,7 +182,7 @@ struct WindowRenderer {
       bool found[kLanes];
       integrator.traceCameraRays(rays, diffs, count, hits, found, counters);
       for (int k = 0; k < count; ++k)
-        sums[k] += integrator.shade(rays[k], diffs[k], found[k] ? &hits[k] : nullptr, *streams[k], counters);
+        sums[k].add(sampler.half(s), integrator.shade(rays[k], diffs[k], found[k] ? &hits[k] : nullptr, *streams[k], counters));
     }
     for (int k = 0; k < count; ++k) store(block.x0 + k % width, block.y0 + k / width, sums[k]);
   }
@@ -199,17 +221,29 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
                   settings_.width, settings_.height);
     settings_.cropX = cx, settings_.cropY = cy, settings_.cropWidth = cw, settings_.cropHeight = ch;
   }
-  // Memory before allocation: the frame's image, a second one for --repeat-trace, and the two
+  // Memory before allocation: the film (the sum of all samples and of each half), the frame's
+  // image, a second film for --repeat-trace, the half and error images asked for, and the two
   // the image writer makes (its copy, and the sRGB conversion of a PNG).
   const std::string filmSource = options.width > 0 || options.height > 0 ? std::string("--width/--height")
                                  : scene.sourcePath.empty()             ? std::string("the scene's film")
                                                                         : "film of " + scene.sourcePath;
-  checkFilmSize(settings_.cropWidth, settings_.cropHeight, options.repeatTrace ? 4 : 3, filmSource,
-                availableMemoryBytes());
+  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
+  checkFilmSize(settings_.cropWidth, settings_.cropHeight, images, filmSource, availableMemoryBytes());
   settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
                               : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
                                                                : q.samplesPerPixel;
-  if (settings_.samplesPerPixel > 65536) throw Error("samples per pixel {} is out of range (1..65536)", settings_.samplesPerPixel);
+  if (settings_.samplesPerPixel > kMaxSamplesPerPixel)
+    throw Error("samples per pixel {} is out of range (1..{})", settings_.samplesPerPixel, kMaxSamplesPerPixel);
+  if (!(options.targetError >= 0) || !std::isfinite(options.targetError))
+    throw Error("--target-error {} is not a positive relative MSE", options.targetError);
+  if (options.targetError > 0 && options.repeatTrace)
+    throw Error("--target-error and --repeat-trace: a progressive render has no one pass to repeat");
+  if ((options.keepHalves || options.keepErrorImage) && options.targetError == 0 && settings_.samplesPerPixel < 2)
+    throw Error("--half-images and --error-image need at least 2 samples per pixel, one for each half (this frame "
+                "takes 1: give --spp 2 or more)");
+  if (options.targetError > 0 && 2 * settings_.samplesPerPixel > kMaxSamplesPerPixel)
+    throw Error("--target-error: a progressive pass takes twice the {} samples per pixel of one stratified set, over "
+                "the limit of {}", settings_.samplesPerPixel, kMaxSamplesPerPixel);
   // An explicit count wins, 0 included (that effect off); the scene file's 0 means "the preset".
   settings_.shadowRays = options.shadowRays        ? *options.shadowRays
                          : scene.settings.shadowRays > 0 ? scene.settings.shadowRays
@@ -265,10 +299,19 @@ FrameResult Renderer::render(int frame) {
   shading.maxDepth = scene_.settings.maxDepth;
   shading.mode = variantShadingMode();
   const Integrator integrator(scene_, *engine_, settings_.effects, shading);
-  result.image = Image(settings_.cropWidth, settings_.cropHeight);
+  SampleFilm film(settings_.cropWidth, settings_.cropHeight);
+  const auto renderSamples = [&](int begin, int end) {
+    arena.execute([&] { renderTiles(integrator, camera, frame, begin, end, &film, &stats.counters); });
+  };
   Stopwatch renderClock;
-  arena.execute([&] { renderTiles(integrator, camera, frame, &result.image, &stats.counters); });
+  if (options_.targetError > 0) renderToTarget(renderSamples, &film, &stats);
+  else renderSamples(0, settings_.samplesPerPixel);
   const double renderSeconds = renderClock.seconds();
+  result.image = film.image();
+  stats.samplesPerPixel = film.samples;
+  stats.samplingError = estimateSamplingError(film, options_.keepErrorImage ? &result.errorImage : nullptr);
+  stats.halvesWholeSets = film.samples % (2 * settings_.samplesPerPixel) == 0;
+  if (options_.keepHalves) result.halves = {film.halfImage(0), film.halfImage(1)};
 
   // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
   // visibility queries (a lazy engine's builds happen inside them and count as trace).
@@ -279,10 +322,10 @@ FrameResult Renderer::render(int frame) {
   stats.timeShade = renderSeconds - stats.timeTrace;
   if (options_.repeatTrace) {
     // The same pixels again over what the first pass built (nothing is discarded in between).
-    Image again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
+    SampleFilm again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
     ThreadCounters counters;
     Stopwatch retraceClock;
-    arena.execute([&] { renderTiles(integrator, camera, frame, &again, &counters); });
+    arena.execute([&] { renderTiles(integrator, camera, frame, 0, settings_.samplesPerPixel, &again, &counters); });
     stats.timeRetrace = retraceClock.seconds();
   }
   double measureSeconds = 0;  // a measurement, not part of the frame's time
@@ -306,11 +349,44 @@ FrameResult Renderer::render(int frame) {
   stats.peakMemoryBytes = peakResidentBytes();
   for (Vec3f& p : result.image.pixels)
     if (!isFinite(p)) { p = Vec3f(0.f); ++stats.nanPixels; }
+  for (Image& half : result.halves)
+    for (Vec3f& p : half.pixels)
+      if (!isFinite(p)) p = Vec3f(0.f);  // as the image's (counted there)
   return result;
 }
 
-void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& camera, int frame,
-                           Image* image, ThreadCounters* counters) {
+void Renderer::renderToTarget(const std::function<void(int, int)>& renderSamples, SampleFilm* film,
+                              FrameStats* stats) const {
+  // Every pass adds whole pairs of stratified sets, so that after each one both halves are
+  // whole sets (PixelSampler::half) and the estimate is without bias. The sampling error's
+  // relmse falls as 1 / samples: a pass adds what that law says the target needs, aimed a
+  // little below it (so that a pass landing just above it does not cost one more), at most
+  // three times the samples so far (the estimate's own error shrinks with the samples: at few
+  // of them relmse errs high, error_estimate.h) and within the limit.
+  constexpr double kAim = 0.95;
+  const int pair = 2 * settings_.samplesPerPixel;
+  stats->targetRelMse = options_.targetError;
+  for (int next = pair;;) {
+    Stopwatch passClock;
+    renderSamples(film->samples, film->samples + next);
+    const double relmse = estimateSamplingError(*film).error.relmse;
+    stats->passes.push_back({film->samples, passClock.seconds(), relmse});
+    if (options_.onPass) options_.onPass(*stats);
+    if (relmse <= options_.targetError) {
+      stats->targetReached = true;
+      return;
+    }
+    const int room = kMaxSamplesPerPixel - film->samples;
+    if (room < pair) return;  // at the limit, short of the target
+    const double samples = film->samples;
+    const double needed = samples * relmse / (kAim * options_.targetError) - samples;
+    const double wanted = std::clamp(needed, double(pair), 3 * samples);
+    next = std::min(int(std::ceil(wanted / pair)) * pair, room / pair * pair);
+  }
+}
+
+void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& camera, int frame, int sampleBegin,
+                           int sampleEnd, SampleFilm* film, ThreadCounters* counters) {
   // Pixels are numbered in the whole frame (so a crop renders exactly the samples of the whole
   // frame there); the tiles cover the crop window.
   const int spp = settings_.samplesPerPixel;
@@ -318,13 +394,13 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
   const int right = left + settings_.cropWidth, bottom = top + settings_.cropHeight;
   const int tilesX = (settings_.cropWidth + kTileSize - 1) / kTileSize;
   const int tilesY = (settings_.cropHeight + kTileSize - 1) / kTileSize;
-  // Stratify the pixel samples on the squarest grid the count allows.
+  // Stratify each set of spp samples on the squarest grid the count allows.
   int strataX = int(std::sqrt(float(spp)));
   while (spp % strataX) --strataX;
   const PixelSampler sampler{camera, settings_.width, strataX, spp / strataX,
                              settings_.effects.depthOfField && camera.aperture() > 0,
                              mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
-  const WindowRenderer window{integrator, sampler, spp, image, left, top};
+  const WindowRenderer window{integrator, sampler, sampleBegin, sampleEnd, film, left, top};
   const bool cameraPackets = settings_.cameraPackets;
   tbb::enumerable_thread_specific<ThreadCounters> perThread;
   ProgressBar progress(options_.progress, tilesX * tilesY);
@@ -343,6 +419,8 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
     local.busyCycles += cycleCount() - start;
   }, tbb::simple_partitioner());
   for (const ThreadCounters& c : perThread) counters->add(c);
+  film->samples += sampleEnd - sampleBegin;
+  for (int s = sampleBegin; s < sampleEnd; ++s) ++film->halfSamples[size_t(sampler.half(s))];
 }
 
 }  // namespace razor

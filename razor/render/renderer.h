@@ -6,20 +6,23 @@
 
 #include <array>
 #include <cstdint>
-#include <string>
-
+#include <functional>
 #include <memory>
 #include <optional>
+#include <string>
 
 #include "razor/accel/frame_engine.h"
 #include "razor/core/stats.h"
 #include "razor/render/frame_stats.h"
 #include "razor/render/image.h"
 #include "razor/render/quality.h"
+#include "razor/render/sample_film.h"
 #include "razor/scene/effects.h"
 #include "razor/scene/scene.h"
 
 namespace razor {
+
+inline constexpr int kMaxSamplesPerPixel = 65536;
 
 struct RenderOptions {
   int threads = 0;          // 0: every core
@@ -46,6 +49,16 @@ struct RenderOptions {
   // > 0: the lanes of the engine's ray packets (FrameContext::packetWidth: 4, 8 or 16; 1: every
   // ray alone), over the variant's; for tests of packets in any build.
   int packetWidth = 0;
+  // > 0: render each frame progressively until its estimated sampling error, relmse
+  // (render/error_estimate.h), is at most this (render --target-error). The samples per pixel
+  // (the scene's, the preset's or samplesPerPixel) are then one stratified set, and passes add
+  // whole pairs of them; the other knobs stay as set.
+  double targetError = 0;
+  // Progressive renders: called after every pass with the frame's record so far (its last
+  // entry of passes is that pass; the progress line of render --target-error).
+  std::function<void(const FrameStats&)> onPass;
+  bool keepHalves = false;       // FrameResult::halves: the two half images (render --half-images)
+  bool keepErrorImage = false;   // FrameResult::errorImage (render --error-image)
 };
 
 // What a frame's settings came to, after the scene, the preset and the options.
@@ -63,6 +76,8 @@ struct ResolvedSettings {
 struct FrameResult {
   Image image;
   FrameStats stats;
+  std::array<Image, 2> halves;  // RenderOptions::keepHalves: each half's mean (error_estimate.h)
+  Image errorImage;             // RenderOptions::keepErrorImage: each pixel's estimated relmse
 };
 
 class PinholeCamera;
@@ -79,8 +94,12 @@ class Renderer {
   const ResolvedSettings& settings() const { return settings_; }
 
  private:
-  void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera,
-                   int frame, Image* image, ThreadCounters* counters);
+  // Adds the samples [sampleBegin, sampleEnd) of every pixel of the crop window to `film`.
+  void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera, int frame,
+                   int sampleBegin, int sampleEnd, SampleFilm* film, ThreadCounters* counters);
+  // Passes of whole stratified sets into `film` (`renderSamples(begin, end)` renders one) until
+  // its estimated relmse reaches the target or the samples per pixel their limit.
+  void renderToTarget(const std::function<void(int, int)>& renderSamples, SampleFilm* film, FrameStats* stats) const;
 
   Scene& scene_;
   RenderOptions options_;

@@ -34,6 +34,23 @@ const char* shadingRan(uint64_t split, uint64_t atHit) {
   return "none";
 }
 
+// The frame's sampling error estimated from its two halves (render/error_estimate.h): how the
+// samples were split, then the three measures the harness also computes against a reference.
+nlohmann::json samplingErrorJson(const FrameStats& s) {
+  const SamplingErrorEstimate& e = s.samplingError;
+  nlohmann::json j = {{"available", e.available()},
+                      {"estimator", "half_buffers"},
+                      {"halves", s.halvesWholeSets ? "whole_stratified_sets" : "strata_checkerboard"},
+                      {"samples_a", e.samples[0]},
+                      {"samples_b", e.samples[1]}};
+  if (!e.available()) return j;
+  j["mse"] = e.error.mse;
+  j["relmse"] = e.error.relmse;
+  j["relmse_epsilon"] = kRelMseEpsilon;
+  j["relative_rmse"] = e.error.relativeRmse;
+  return j;
+}
+
 }  // namespace
 
 nlohmann::json frameJson(const FrameStats& s) {
@@ -77,6 +94,14 @@ nlohmann::json frameJson(const FrameStats& s) {
                             {"p99_pixels", s.geometricErrorP99Pixels},
                             {"max_pixels", s.geometricErrorMaxPixels},
                             {"reference_level", s.geometricErrorReferenceLevel}};
+  j["sampling_error"] = samplingErrorJson(s);
+  if (s.targetRelMse > 0) {
+    nlohmann::json passes = nlohmann::json::array();
+    for (const FrameStats::Pass& p : s.passes)
+      passes.push_back({{"spp", p.samplesPerPixel}, {"seconds", p.seconds}, {"estimated_relmse", p.estimatedRelMse}});
+    j["target_error"] = {{"metric", "relmse"}, {"target", s.targetRelMse}, {"reached", s.targetReached},
+                         {"spp", s.samplesPerPixel}, {"passes", passes}};
+  }
   return j;
 }
 

@@ -50,3 +50,41 @@ def test_reads_the_exr_the_renderer_writes(tmp_path):
     with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}, {"RGB": a}) as f:
         f.write(str(path))
     np.testing.assert_array_equal(image_error.read_exr(path), a)
+
+
+def _reference_and_halves(noise: float, samples_a: int, samples_b: int, seed: int = 3):
+    """A reference with edges and gradients, and the two half means of a render of it whose
+    samples scatter around each pixel's value with relative standard deviation `noise`."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:96, 0:128] / 96.0
+    reference = np.stack([0.2 + x, 0.5 + 0.4 * np.sin(6 * y), 0.1 + (x + y > 1.0)], axis=-1)
+    def half(samples):
+        return reference * (1 + noise / np.sqrt(samples) * rng.standard_normal(reference.shape))
+    return reference, half(samples_a), half(samples_b)
+
+
+@pytest.mark.parametrize("samples", [(4, 4), (5, 3)])
+def test_the_estimate_from_two_halves_matches_the_error_against_the_reference(samples):
+    # The noise is known, so the measured error is the estimate's target: relative MSE within
+    # 5% (the mean of 36864 squared differences has a relative standard deviation of 0.7%; M in
+    # the reference's place adds about 3 Var/M^2 = 1%), FLIP, whose estimate is not derived,
+    # within a factor of 1.25. Both measures are far from their value for twice the noise.
+    na, nb = samples
+    reference, a, b = _reference_and_halves(0.3, na, nb)
+    image = (na * a + nb * b) / (na + nb)
+    estimate = image_error.estimated_errors(a, b, na, nb)
+    measured = {"relative_mse": image_error.relative_mse(reference, image),
+                "relative_rmse": image_error.relative_rmse(reference, image),
+                "mean_flip": image_error.mean_flip(reference, image)}
+    assert estimate["relative_mse"] == pytest.approx(measured["relative_mse"], rel=0.05)
+    assert estimate["relative_rmse"] == pytest.approx(measured["relative_rmse"], rel=0.03)
+    assert 1 / 1.25 < estimate["mean_flip"] / measured["mean_flip"] < 1.25
+    noisier = image_error.mean_flip(reference, reference + 2 * (image - reference))
+    assert noisier / measured["mean_flip"] > 1.25
+
+
+def test_the_estimate_needs_both_halves():
+    a = _image()
+    with pytest.raises(ValueError, match="both halves need samples"):
+        image_error.estimated_errors(a, a, 1, 0)
+    assert image_error.estimated_errors(a, a, 2, 2)["relative_mse"] == 0.0

@@ -1,0 +1,46 @@
+// The frame's samples as they accumulate, one pass after another: per pixel of the crop window
+// the sum of every sample (the image is that sum over the count) and the sums of its two halves,
+// the independent sample sets whose difference estimates the image's sampling error without a
+// reference (render/error_estimate.h). Every pixel takes the same samples, so the counts are the
+// film's, not the pixels'.
+#pragma once
+
+#include <array>
+
+#include "razor/render/image.h"
+
+namespace razor {
+
+struct SampleFilm {
+  SampleFilm() = default;
+  SampleFilm(int width, int height) : sum(width, height), halfSum{Image(width, height), Image(width, height)} {}
+
+  int width() const { return sum.width; }
+  int height() const { return sum.height; }
+  // Adds one pixel's samples of a pass: all of them, and each half's share. Tiles own their
+  // pixels, so threads never add to one pixel at once.
+  void add(int x, int y, Vec3f all, Vec3f half0, Vec3f half1) {
+    sum.at(x, y) += all;
+    halfSum[0].at(x, y) += half0;
+    halfSum[1].at(x, y) += half1;
+  }
+  Image image() const { return average(sum, samples); }               // the frame's image
+  Image halfImage(int half) const { return average(halfSum[half], halfSamples[half]); }
+
+  Image sum;                           // every sample
+  std::array<Image, 2> halfSum;        // the samples of half 0 and of half 1
+  int samples = 0;                     // samples per pixel so far, both halves
+  std::array<int, 2> halfSamples{0, 0};
+
+ private:
+  // sum / count pixel by pixel: the division the frame loop has always made (sum / spp), so an
+  // image is the same bits as before the film kept halves.
+  static Image average(const Image& sums, int count) {
+    Image out(sums.width, sums.height);
+    if (count <= 0) return out;
+    for (size_t i = 0; i < sums.pixels.size(); ++i) out.pixels[i] = sums.pixels[i] / float(count);
+    return out;
+  }
+};
+
+}  // namespace razor
