@@ -456,3 +456,144 @@ TEST(Renderer, CameraPacketsRenderTheImageOfSingleRays) {
 }
 
 }  // namespace razor
+
+namespace razor {
+
+// Issue 18: the sampling error estimated from the two halves of each pixel's samples
+// (render/error_estimate.h), against errors known without it.
+namespace {
+
+// A frame of `scene` with the given samples per pixel and sample seed, 2 threads.
+FrameResult renderWith(Scene& scene, int spp, uint64_t seed, RenderOptions options = {}) {
+  options.threads = 2;
+  options.samplesPerPixel = spp;
+  options.seed = seed;
+  Renderer renderer(scene, options);
+  return renderer.render(0);
+}
+
+Image constantImage(int width, int height, float value) {
+  Image image(width, height);
+  for (Vec3f& p : image.pixels) p = Vec3f(value);
+  return image;
+}
+
+}  // namespace
+
+// The plane under a quad light is known in closed form (within 1% over the view, so its
+// squared bias is under 1e-4 of the value squared, 1% of the error measured here): one shadow
+// ray per sample makes the noise, 8 samples per pixel (halves: a checkerboard of the 2 x 4
+// strata, which see the same light). Over 64 x 64 gray pixels both the estimate and the
+// measurement have a relative standard deviation of about 2-3%; M in the reference's place
+// adds about 3 Var(M) / M^2 (2%) to the estimated relmse: within 20% is over 4 deviations.
+TEST(SamplingError, TheEstimateMatchesTheErrorOfAPlaneUnderALightAgainstItsClosedForm) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  RenderOptions options;
+  options.width = options.height = 64;
+  options.shadowRays = 1;
+  const FrameResult result = renderWith(scene, 8, 5, options);
+  const SamplingErrorEstimate& estimate = result.stats.samplingError;
+  ASSERT_TRUE(estimate.available());
+  EXPECT_EQ(estimate.samples[0], 4);
+  EXPECT_EQ(estimate.samples[1], 4);
+  const float expected = float(0.5 / kPi * rectangleIrradiance(10, 1, 1, 1));
+  const ImageError measured = measureImageError(result.image, constantImage(64, 64, expected));
+  EXPECT_GT(measured.relmse, 1e-3);  // noise to measure
+  EXPECT_NEAR(estimate.error.mse / measured.mse, 1.0, 0.2) << estimate.error.mse << " " << measured.mse;
+  EXPECT_NEAR(estimate.error.relmse / measured.relmse, 1.0, 0.2) << estimate.error.relmse << " " << measured.relmse;
+}
+
+// A generated scene against its converged reference (256 samples per pixel, another sample
+// seed; its own noise adds 1.6% to the measured error at 4 samples): edges, shadows and ambient
+// occlusion, halves that take different strata of each pixel. Within the issue's factor 1.5.
+TEST(SamplingError, TheEstimateIsWithinAFactorOf1_5OfTheErrorAgainstAConvergedReference) {
+  for (const char* name : {"courtyard", "shadow_wall"}) {
+    SCOPED_TRACE(name);
+    Scene scene = generateScene(name, {1, 1});
+    RenderOptions options;
+    options.width = options.height = 32;
+    options.quality = "fast";
+    const Image reference = renderWith(scene, 256, 99, options).image;
+    const FrameResult result = renderWith(scene, 4, 1, options);
+    const ImageError measured = measureImageError(result.image, reference);
+    const ImageError& estimated = result.stats.samplingError.error;
+    EXPECT_GT(measured.relmse, 1e-3);
+    EXPECT_LT(estimated.relmse / measured.relmse, 1.5) << estimated.relmse << " " << measured.relmse;
+    EXPECT_GT(estimated.relmse / measured.relmse, 1 / 1.5) << estimated.relmse << " " << measured.relmse;
+    EXPECT_NEAR(estimated.relativeRmse / measured.relativeRmse, 1.0, 0.25);
+  }
+}
+
+// The halves are the film's samples split in two: together they are the image, and every
+// sample of a stratified set goes to one of them.
+TEST(SamplingError, TheHalvesTogetherAreTheImage) {
+  Scene scene = generateScene("courtyard", {1, 1});
+  RenderOptions options;
+  options.width = options.height = 16;
+  options.quality = "fast";
+  options.keepHalves = true;
+  for (int spp : {2, 5, 9}) {
+    const FrameResult result = renderWith(scene, spp, 3, options);
+    const int a = result.stats.samplingError.samples[0], b = result.stats.samplingError.samples[1];
+    EXPECT_EQ(a + b, spp);
+    EXPECT_LE(std::abs(a - b), 1);
+    EXPECT_FALSE(result.stats.halvesWholeSets);
+    for (size_t i = 0; i < result.image.pixels.size(); ++i)
+      for (int c = 0; c < 3; ++c)
+        EXPECT_NEAR((a * result.halves[0].pixels[i][c] + b * result.halves[1].pixels[i][c]) / spp,
+                    result.image.pixels[i][c], 1e-5f * (1 + result.image.pixels[i][c]));
+  }
+  options.samplesPerPixel = 1;  // one sample per pixel: no second half to write
+  EXPECT_THROW(Renderer(scene, options), Error);
+}
+
+// render --target-error: passes of whole pairs of stratified sets until the estimate is at the
+// target, which the error against the closed form then meets within the issue's factor 1.5.
+TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorIsThere) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  const float expected = float(0.5 / kPi * rectangleIrradiance(10, 1, 1, 1));
+  for (double target : {3e-3, 3e-4}) {
+    SCOPED_TRACE(target);
+    RenderOptions options;
+    options.width = options.height = 32;
+    options.shadowRays = 1;
+    options.targetError = target;
+    int calls = 0;
+    options.onPass = [&calls](const FrameStats&) { ++calls; };
+    const FrameResult result = renderWith(scene, 2, 11, options);
+    const FrameStats& stats = result.stats;
+    EXPECT_TRUE(stats.targetReached);
+    ASSERT_FALSE(stats.passes.empty());
+    EXPECT_EQ(calls, int(stats.passes.size()));
+    EXPECT_EQ(stats.passes.back().samplesPerPixel, stats.samplesPerPixel);
+    EXPECT_EQ(stats.samplesPerPixel % 4, 0);  // whole pairs of 2-sample sets
+    EXPECT_TRUE(stats.halvesWholeSets);
+    EXPECT_EQ(stats.samplingError.samples[0], stats.samplingError.samples[1]);
+    EXPECT_LE(stats.samplingError.error.relmse, target);
+    for (size_t p = 1; p < stats.passes.size(); ++p)
+      EXPECT_GT(stats.passes[p].samplesPerPixel, stats.passes[p - 1].samplesPerPixel);
+    const double measured = measureImageError(result.image, constantImage(32, 32, expected)).relmse;
+    EXPECT_LT(measured, 1.5 * target);
+    EXPECT_GT(measured, target / 1.5);
+  }
+}
+
+TEST(ProgressiveRender, BadTargetsAreRefusedNamingTheOption) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  for (double bad : {-1.0, double(NAN), double(INFINITY)}) {
+    RenderOptions options;
+    options.targetError = bad;
+    try {
+      Renderer renderer(scene, options);
+      ADD_FAILURE() << "target " << bad << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("--target-error"), std::string::npos) << e.what();
+    }
+  }
+  RenderOptions options;
+  options.targetError = 1e-3;
+  options.repeatTrace = true;
+  EXPECT_THROW(Renderer(scene, options), Error);
+}
+
+}  // namespace razor
