@@ -205,7 +205,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember(presetNames));
   auto* frameOpt = render->add_option("--frame", frame, "render one frame")->check(CLI::NonNegativeNumber);
   render->add_option("--frames", frames, "render frames A:B (inclusive) in one process")->excludes(frameOpt);
-  render->add_option("--spp", options.samplesPerPixel, "samples per pixel")->check(CLI::Range(1, 65536));
+  auto* sppOpt = render->add_option("--spp", options.samplesPerPixel, "samples per pixel")->check(CLI::Range(1, 65536));
   render->add_option("--width", options.width, "image width")->check(CLI::Range(1, 32768));
   render->add_option("--height", options.height, "image height")->check(CLI::Range(1, 32768));
   render->add_option("--sample-seed", options.seed, "seed of the sample pattern");
@@ -267,6 +267,8 @@ int main(int argc, char** argv) {
       if (targetErrorOpt->count() > 0) {
         if (!(options.targetError > 0) || !std::isfinite(options.targetError))
           throw Error("--target-error {}: expected a relative MSE above 0 (e.g. 0.001)", options.targetError);
+        if (sppOpt->count() > 0)
+          throw Error("--spp and --target-error: the target chooses the samples per pixel");
         if (metric != "relmse")
           throw Error("--metric {}: the renderer estimates relmse only; FLIP is estimated by the harness from "
                       "--half-images (razorlab.image_error.estimated_errors)", metric);

@@ -77,18 +77,22 @@ class ProgressBar {
 struct PixelSampler {
   const PinholeCamera& camera;
   int frameWidth;
-  int strataX, strataY;  // each set of strataX * strataY samples stratified on this grid
+  // The pass's samples, from firstSample on, come in sets of strataX * strataY, each set
+  // stratified on this grid.
+  int firstSample;
+  int strataX, strataY;
   bool depthOfField;     // a lens sample per (pixel, sample)
   uint64_t frameSeed;
 
+  int stratum(int s) const { return (s - firstSample) % (strataX * strataY); }
   // The half sample s belongs to (render/error_estimate.h): a checkerboard over the strata of
   // its stratified set, flipped from one set to the next, so that in two consecutive sets each
   // half takes every stratum once and is itself a whole stratified set. A checkerboard, not
   // the first and second half of the strata, so that within one set both halves still cover
   // the whole pixel.
   int half(int s) const {
-    const int setSize = strataX * strataY, stratum = s % setSize;
-    return (stratum % strataX + stratum / strataX + s / setSize) & 1;
+    const int k = stratum(s), set = (s - firstSample) / (strataX * strataY);
+    return (k % strataX + k / strataX + set) & 1;
   }
 
   SampleStream stream(int x, int y, int s) const {
@@ -98,7 +102,7 @@ struct PixelSampler {
   void cameraRay(int x, int y, int s, SampleStream& stream, Ray* ray, RayDifferential* diff) const {
     const float jx = stream.next(), jy = stream.next();
     float fx, fy;
-    Stratified2D::sample(s, strataX, strataY, jx, jy, &fx, &fy);
+    Stratified2D::sample(uint32_t(stratum(s)), strataX, strataY, jx, jy, &fx, &fy);
     if (depthOfField) {
       const float lu = stream.next(), lv = stream.next();
       camera.generate(x + fx, y + fy, lu, lv, ray, diff);
@@ -241,9 +245,6 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   if ((options.keepHalves || options.keepErrorImage) && options.targetError == 0 && settings_.samplesPerPixel < 2)
     throw Error("--half-images and --error-image need at least 2 samples per pixel, one for each half (this frame "
                 "takes 1: give --spp 2 or more)");
-  if (options.targetError > 0 && 2 * settings_.samplesPerPixel > kMaxSamplesPerPixel)
-    throw Error("--target-error: a progressive pass takes twice the {} samples per pixel of one stratified set, over "
-                "the limit of {}", settings_.samplesPerPixel, kMaxSamplesPerPixel);
   // An explicit count wins, 0 included (that effect off); the scene file's 0 means "the preset".
   settings_.shadowRays = options.shadowRays        ? *options.shadowRays
                          : scene.settings.shadowRays > 0 ? scene.settings.shadowRays
@@ -300,17 +301,17 @@ FrameResult Renderer::render(int frame) {
   shading.mode = variantShadingMode();
   const Integrator integrator(scene_, *engine_, settings_.effects, shading);
   SampleFilm film(settings_.cropWidth, settings_.cropHeight);
-  const auto renderSamples = [&](int begin, int end) {
-    arena.execute([&] { renderTiles(integrator, camera, frame, begin, end, &film, &stats.counters); });
+  const auto renderSamples = [&](int begin, int end, int setSize) {
+    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, end, setSize}, &film, &stats.counters); });
   };
   Stopwatch renderClock;
   if (options_.targetError > 0) renderToTarget(renderSamples, &film, &stats);
-  else renderSamples(0, settings_.samplesPerPixel);
+  else renderSamples(0, settings_.samplesPerPixel, settings_.samplesPerPixel);
   const double renderSeconds = renderClock.seconds();
   result.image = film.image();
   stats.samplesPerPixel = film.samples;
   stats.samplingError = estimateSamplingError(film, options_.keepErrorImage ? &result.errorImage : nullptr);
-  stats.halvesWholeSets = film.samples % (2 * settings_.samplesPerPixel) == 0;
+  stats.halvesWholeSets = options_.targetError > 0;  // renderToTarget's passes are pairs of sets
   if (options_.keepHalves) result.halves = {film.halfImage(0), film.halfImage(1)};
 
   // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
@@ -325,7 +326,8 @@ FrameResult Renderer::render(int frame) {
     SampleFilm again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
     ThreadCounters counters;
     Stopwatch retraceClock;
-    arena.execute([&] { renderTiles(integrator, camera, frame, 0, settings_.samplesPerPixel, &again, &counters); });
+    const int spp = settings_.samplesPerPixel;
+    arena.execute([&] { renderTiles(integrator, camera, frame, {0, spp, spp}, &again, &counters); });
     stats.timeRetrace = retraceClock.seconds();
   }
   double measureSeconds = 0;  // a measurement, not part of the frame's time
@@ -355,20 +357,19 @@ FrameResult Renderer::render(int frame) {
   return result;
 }
 
-void Renderer::renderToTarget(const std::function<void(int, int)>& renderSamples, SampleFilm* film,
-                              FrameStats* stats) const {
-  // Every pass adds whole pairs of stratified sets, so that after each one both halves are
-  // whole sets (PixelSampler::half) and the estimate is without bias. The sampling error's
-  // relmse falls as 1 / samples: a pass adds what that law says the target needs, aimed a
-  // little below it (so that a pass landing just above it does not cost one more), at most
-  // three times the samples so far (the estimate's own error shrinks with the samples: at few
-  // of them relmse errs high, error_estimate.h) and within the limit.
+void Renderer::renderToTarget(const RenderSamples& renderSamples, SampleFilm* film, FrameStats* stats) const {
+  // Every pass is two stratified sets of its samples, so that after each one both halves are
+  // whole sets (PixelSampler::half) and the estimate is without bias. The first pass takes 2
+  // samples (two sets of 1). The sampling error's relmse falls as 1 / samples: each next pass
+  // adds what that law says the target needs, aimed a little below it (so that a pass landing
+  // just above it does not cost one more), at most three times the samples so far (the
+  // estimate's own error shrinks with the samples: at few of them relmse errs high,
+  // error_estimate.h) and within the limit.
   constexpr double kAim = 0.95;
-  const int pair = 2 * settings_.samplesPerPixel;
   stats->targetRelMse = options_.targetError;
-  for (int next = pair;;) {
+  for (int next = 2;;) {
     Stopwatch passClock;
-    renderSamples(film->samples, film->samples + next);
+    renderSamples(film->samples, film->samples + next, next / 2);
     const double relmse = estimateSamplingError(*film).error.relmse;
     stats->passes.push_back({film->samples, passClock.seconds(), relmse});
     if (options_.onPass) options_.onPass(*stats);
@@ -377,30 +378,30 @@ void Renderer::renderToTarget(const std::function<void(int, int)>& renderSamples
       return;
     }
     const int room = kMaxSamplesPerPixel - film->samples;
-    if (room < pair) return;  // at the limit, short of the target
+    if (room < 2) return;  // at the limit, short of the target
     const double samples = film->samples;
     const double needed = samples * relmse / (kAim * options_.targetError) - samples;
-    const double wanted = std::clamp(needed, double(pair), 3 * samples);
-    next = std::min(int(std::ceil(wanted / pair)) * pair, room / pair * pair);
+    const double wanted = std::clamp(needed, 2.0, 3 * samples);
+    next = std::min(2 * int(std::ceil(wanted / 2)), room / 2 * 2);
   }
 }
 
-void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& camera, int frame, int sampleBegin,
-                           int sampleEnd, SampleFilm* film, ThreadCounters* counters) {
+void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& camera, int frame, SampleRange range,
+                           SampleFilm* film, ThreadCounters* counters) {
   // Pixels are numbered in the whole frame (so a crop renders exactly the samples of the whole
   // frame there); the tiles cover the crop window.
-  const int spp = settings_.samplesPerPixel;
+  const int spp = range.setSize;
   const int left = settings_.cropX, top = settings_.cropY;
   const int right = left + settings_.cropWidth, bottom = top + settings_.cropHeight;
   const int tilesX = (settings_.cropWidth + kTileSize - 1) / kTileSize;
   const int tilesY = (settings_.cropHeight + kTileSize - 1) / kTileSize;
-  // Stratify each set of spp samples on the squarest grid the count allows.
+  // Stratify each set of samples on the squarest grid its size allows.
   int strataX = int(std::sqrt(float(spp)));
   while (spp % strataX) --strataX;
-  const PixelSampler sampler{camera, settings_.width, strataX, spp / strataX,
+  const PixelSampler sampler{camera, settings_.width, range.begin, strataX, spp / strataX,
                              settings_.effects.depthOfField && camera.aperture() > 0,
                              mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
-  const WindowRenderer window{integrator, sampler, sampleBegin, sampleEnd, film, left, top};
+  const WindowRenderer window{integrator, sampler, range.begin, range.end, film, left, top};
   const bool cameraPackets = settings_.cameraPackets;
   tbb::enumerable_thread_specific<ThreadCounters> perThread;
   ProgressBar progress(options_.progress, tilesX * tilesY);
@@ -419,8 +420,8 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
     local.busyCycles += cycleCount() - start;
   }, tbb::simple_partitioner());
   for (const ThreadCounters& c : perThread) counters->add(c);
-  film->samples += sampleEnd - sampleBegin;
-  for (int s = sampleBegin; s < sampleEnd; ++s) ++film->halfSamples[size_t(sampler.half(s))];
+  film->samples += range.end - range.begin;
+  for (int s = range.begin; s < range.end; ++s) ++film->halfSamples[size_t(sampler.half(s))];
 }
 
 }  // namespace razor

@@ -50,9 +50,9 @@ struct RenderOptions {
   // ray alone), over the variant's; for tests of packets in any build.
   int packetWidth = 0;
   // > 0: render each frame progressively until its estimated sampling error, relmse
-  // (render/error_estimate.h), is at most this (render --target-error). The samples per pixel
-  // (the scene's, the preset's or samplesPerPixel) are then one stratified set, and passes add
-  // whole pairs of them; the other knobs stay as set.
+  // (render/error_estimate.h), is at most this (render --target-error): passes add samples per
+  // pixel, two stratified sets at a time (Renderer::renderToTarget), and choose how many;
+  // samplesPerPixel and the scene's and preset's counts are not used. The other knobs stay as set.
   double targetError = 0;
   // Progressive renders: called after every pass with the frame's record so far (its last
   // entry of passes is that pass; the progress line of render --target-error).
@@ -94,12 +94,18 @@ class Renderer {
   const ResolvedSettings& settings() const { return settings_; }
 
  private:
-  // Adds the samples [sampleBegin, sampleEnd) of every pixel of the crop window to `film`.
-  void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera, int frame,
-                   int sampleBegin, int sampleEnd, SampleFilm* film, ThreadCounters* counters);
-  // Passes of whole stratified sets into `film` (`renderSamples(begin, end)` renders one) until
-  // its estimated relmse reaches the target or the samples per pixel their limit.
-  void renderToTarget(const std::function<void(int, int)>& renderSamples, SampleFilm* film, FrameStats* stats) const;
+  // The samples [begin, end) of every pixel, in stratified sets of setSize samples (end - begin
+  // a multiple of it).
+  struct SampleRange {
+    int begin, end, setSize;
+  };
+  // Adds the range's samples of every pixel of the crop window to `film`.
+  void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera, int frame, SampleRange range,
+                   SampleFilm* film, ThreadCounters* counters);
+  // Passes of two stratified sets each into `film` (`renderSamples(begin, end, setSize)` renders
+  // one) until its estimated relmse reaches the target or the samples per pixel their limit.
+  using RenderSamples = std::function<void(int, int, int)>;
+  void renderToTarget(const RenderSamples& renderSamples, SampleFilm* film, FrameStats* stats) const;
 
   Scene& scene_;
   RenderOptions options_;
