@@ -79,5 +79,35 @@ assert rays["camera"] > 0 and rays["ambient_occlusion"] == 0 and rays["area_shad
 PY
 expect 105 "--ao-rays" "$razor" render courtyard --ao-rays -1 --out "$tmp/x.exr"
 
+# Issue 18: the sampling error without a reference (the two half images, the per-pixel
+# estimate, the stats), and a progressive render to a target error.
+expect 0 "" "$razor" render courtyard --size 1 --width 16 --height 16 --quality balanced --quiet --frames 0:1 \
+  --out "$tmp/e.exr" --half-images "$tmp/h.exr" --error-image "$tmp/err.exr" --stats "$tmp/e.json"
+[ -s "$tmp/h.a.0001.exr" ] && [ -s "$tmp/h.b.0001.exr" ] && [ -s "$tmp/err.0000.exr" ] ||
+  { echo "FAIL: --half-images / --error-image outputs missing"; failures=$((failures + 1)); }
+python3 - "$tmp/e.json" <<'PY' || { echo "FAIL: sampling_error in the stats"; failures=$((failures + 1)); }
+import json, sys
+for frame in json.load(open(sys.argv[1]))["frames"]:
+    e = frame["sampling_error"]
+    assert e["available"] and e["samples_a"] == 2 and e["samples_b"] == 2 and e["relmse"] > 0, e
+    assert e["halves"] == "strata_checkerboard" and "target_error" not in frame, frame
+PY
+out=$("$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --target-error 0.01 --stats "$tmp/t.json" 2>&1)
+grep -q "frame 0 pass 1: 2 spp, estimated relmse" <<<"$out" || { echo "FAIL: no progress line: $out"; failures=$((failures + 1)); }
+python3 - "$tmp/t.json" <<'PY' || { echo "FAIL: target_error in the stats"; failures=$((failures + 1)); }
+import json, sys
+frame = json.load(open(sys.argv[1]))["frames"][0]
+t, e = frame["target_error"], frame["sampling_error"]
+assert t["reached"] and t["metric"] == "relmse" and t["target"] == 0.01 and t["spp"] == t["passes"][-1]["spp"], t
+assert e["halves"] == "whole_stratified_sets" and e["relmse"] <= 0.01 and e["samples_a"] + e["samples_b"] == t["spp"], e
+PY
+expect 1 "--target-error 0: expected a relative MSE above 0" "$razor" render courtyard --target-error 0 --out "$tmp/x.exr"
+expect 1 "--target-error -1: expected a relative MSE above 0" "$razor" render courtyard --target-error -1 --out "$tmp/x.exr"
+expect 1 "--metric flip: the renderer estimates relmse only" "$razor" render courtyard --target-error 0.01 --metric flip --out "$tmp/x.exr"
+expect 1 "--metric relmse: give it with --target-error" "$razor" render courtyard --metric relmse --out "$tmp/x.exr"
+expect 1 "--spp and --target-error" "$razor" render courtyard --target-error 0.01 --spp 4 --out "$tmp/x.exr"
+expect 1 "need at least 2 samples per pixel" "$razor" render courtyard --size 1 --quality fast --half-images "$tmp/x.exr"
+[ ! -e "$tmp/x.a.exr" ] || { echo "FAIL: a refused --half-images left its files"; failures=$((failures + 1)); }
+
 if [ "$failures" -ne 0 ]; then echo "$failures CLI checks failed"; exit 1; fi
 echo "all CLI checks passed"
