@@ -25,6 +25,9 @@
 //   relative_rmse  sqrt(mse / mean R^2): the harness's image_relative_rmse (rmse over the
 //                  reference's RMS); the estimate takes mean R^2 = mean M^2 - mse, since
 //                  E[M^2] = R^2 + Var(M)
+// M in R's place in relmse's denominator costs a second-order bias: E[1 / (M^2 + eps)] exceeds
+// 1 / (R^2 + eps) by about 3 Var(M) / R^2, 3% where a pixel's noise is 10% of its value (the
+// estimates at 2 spp, 30-50% noise in dark pixels, came out up to 1.2x the measured relmse).
 // Non-finite pixels (the frame loop writes them black and counts them) are left out.
 #pragma once
 
