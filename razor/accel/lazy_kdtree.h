@@ -253,13 +253,23 @@ class LazyKdTree {
   template <int W>
   struct Packet {
     static_assert(W >= 1 && W <= 32);
-    // Zeroed: the walk's vector steps read all W lanes, lanes past `count` included.
+    // The lanes [0, count) are set by the caller, the others by clearUnusedLanes (the walk's
+    // vector steps read all W lanes). Not zero-initialised as a whole: a packet is made per W
+    // rays, and clearing it all (memset) cost a tenth of a shadow packet's setup.
     int count = 0;
-    float origin[3][W]{}, inverse[3][W]{}, direction[3][W]{};
-    float tMin[W]{}, tMax[W]{};
-    float limit[W]{};  // per lane: tMax, then the closest hit so far
+    float origin[3][W], inverse[3][W], direction[3][W];
+    float tMin[W], tMax[W];
+    float limit[W];  // per lane: tMax, then the closest hit so far
     // Multi-scale trees: each lane's LevelWindows (read at multi-scale leaves only).
-    const LevelWindows* windows[W]{};
+    const LevelWindows* windows[W];
+
+    void clearUnusedLanes() {
+      for (int i = count; i < W; ++i) {
+        for (int a = 0; a < 3; ++a) origin[a][i] = inverse[a][i] = direction[a][i] = 0;
+        tMin[i] = tMax[i] = limit[i] = 0;
+        windows[i] = nullptr;
+      }
+    }
   };
   struct PacketCounters {
     uint64_t packets = 0, nodes = 0, activeLanes = 0;  // active lanes summed over visited nodes

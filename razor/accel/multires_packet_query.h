@@ -41,7 +41,10 @@ struct MultiresEngine::PacketQuery {
   // large and trivially destructible, and only usable rays get one.
   alignas(Q) unsigned char storage[W][sizeof(Q)];
   Q* query[W];
-  Hit hit[W];
+  // Each lane's closest hit, placed in `hitStorage` for the usable rays only (as the queries:
+  // a default Hit array was cleared as a whole, a memset per packet).
+  alignas(Hit) unsigned char hitStorage[W][sizeof(Hit)];
+  Hit* hit[W];
   Mask blocked = 0;  // any hit: lanes found blocked
   bool geomorph = false;
   // Lane-wise copies of what the kernels read beyond the packet's rays: their shear (triangle
@@ -59,7 +62,8 @@ struct MultiresEngine::PacketQuery {
       if (!Q::usable(r) || e.tree_.empty()) continue;
       const int i = packet.count++;
       ray[i] = first + k;
-      query[i] = new (storage[i]) Q(e, r, diffs[first + k], e.settings_.fixedLevel, &hit[i]);
+      hit[i] = new (hitStorage[i]) Hit;
+      query[i] = new (storage[i]) Q(e, r, diffs[first + k], e.settings_.fixedLevel, hit[i]);
       const Q& q = *query[i];
       geomorph = q.geomorph;  // the same for every lane: the frame's mode
       for (int a = 0; a < 3; ++a) {
@@ -73,6 +77,9 @@ struct MultiresEngine::PacketQuery {
       packet.windows[i] = query[i]->windows();
       wray.set(i, q.wray);
     }
+    packet.clearUnusedLanes();
+    wray.clearUnusedLanes(packet.count);
+    lod.clearUnusedLanes(packet.count);
   }
 
   F limit() const { return L::load(packet.limit); }
@@ -181,7 +188,7 @@ struct MultiresEngine::PacketQuery {
               packet.limit[i] = -kInfinity;
               continue;
             }
-            Hit& h = hit[i];
+            Hit& h = *hit[i];
             h.t = packet.limit[i] = x.t[i];
             h.b0 = x.b0[i], h.b1 = x.b1[i], h.b2 = x.b2[i];
             h.lattice = &lattice;
@@ -231,9 +238,9 @@ void MultiresEngine::tracePackets(const Ray* rays, const RayDifferential* diffs,
       const int r = p.ray[i];
       if (kAnyHit) {
         result[r] = (p.blocked >> i) & 1;
-      } else if (p.hit[i].lattice) {
+      } else if (p.hit[i]->lattice) {
         result[r] = true;
-        hits[r] = surfaceHit(rays[r], p.hit[i]);
+        hits[r] = surfaceHit(rays[r], *p.hit[i]);
       }
     }
   }

@@ -115,14 +115,24 @@ struct MultiresEngine::Query {
     const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
     const int all = segmentsInScene(e, fixedLevel, overlap);
     auto widening = [&](float t) { return overlap > 0 ? overlap * lod.apexDistance(t) : 0.f; };
+    // Segment k ends where k + 1 starts (lodSegments: the same float), so each boundary's
+    // widening is computed once and serves both windows.
+    const float tMin = ray.tMin, tMax = ray.tMax;
+    float widenedStart = 0;  // segment k's t0 widened backwards (k > 0)
     for (int k = 0; k < all; ++k) {
-      float a = k > 0 ? segs[k].t0 - widening(segs[k].t0) : segs[k].t0;
-      float b = k + 1 < all ? segs[k].t1 + widening(segs[k].t1) : segs[k].t1;
-      a = std::max(a, ray.tMin);
-      b = std::min(b, ray.tMax);
+      const LodSegment s = segs[k];
+      float a = k > 0 ? widenedStart : s.t0, b = s.t1;
+      if (k + 1 < all) {
+        const float w = widening(s.t1);
+        b = s.t1 + w;
+        widenedStart = segs[k + 1].t0 - w;
+      }
+      a = std::max(a, tMin);
+      b = std::min(b, tMax);
       // A segment before tMin is kept only where its window reaches past tMin (segmentsInScene).
       if (!(b > a) && n == 0 && k + 1 < all) continue;
-      segs[n] = segs[k], lo[n] = a, hi[n] = b, levelOf[n] = segs[k].fine;
+      if (n != k) segs[n] = s;
+      lo[n] = a, hi[n] = b, levelOf[n] = s.fine;
       ++n;
     }
     std::fill(mailbox, mailbox + kMailboxSize, ~uint64_t(0));
@@ -149,7 +159,7 @@ struct MultiresEngine::Query {
     float e0, e1;
     if (!intersectBox(e.tree_.bounds(), ray, invDir, ray.tMax, &e0, &e1)) return 0;
     constexpr float kRounding = 1e-5f;
-    const bool pinhole = lod.ax == Vec3f(0.f) && lod.ay == Vec3f(0.f);
+    const bool pinhole = lod.pinhole;
     const float start = std::max(ray.tMin, e0);  // where the ray can first meet the scene
     if (start > 0 && pinhole) {
       span.tMin = start / (1 + overlap) * (1 - kRounding);

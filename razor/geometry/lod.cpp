@@ -19,7 +19,7 @@ int lodSegments(const Ray& ray, const RayLod& lod, const LevelScales& scales, in
     out[0] = {ray.tMin, ray.tMax, std::max(fixedLevel, 0)};
     return 1;
   }
-  if (lod.ax == Vec3f(0.f) && lod.ay == Vec3f(0.f) && ray.tMin >= 0) {
+  if (lod.pinhole && ray.tMin >= 0) {
     // Camera and light rays: the neighbours leave from the same origin, so the scale
     // s(t) = max(s_0, k t) grows with t and lambda falls: level l is crossed at S_l / k.
     const double k = std::sqrt(std::min(double(dot(lod.bx, lod.bx)), double(dot(lod.by, lod.by))));
@@ -34,15 +34,18 @@ int lodSegments(const Ray& ray, const RayLod& lod, const LevelScales& scales, in
     if (start > 0 && std::isfinite(C / start) && C / start > 0) top = std::min(top, std::ilogb(C / start) + 1);
     // C 2^-top, the power of two made from its bits (std::ldexp is a library call per ray).
     double crossing = top >= 0 ? C * std::bit_cast<double>(uint64_t(1023 - top) << 52) : 0.0;
-    for (int l = top; l >= 0 && k > 0; --l, crossing *= 2) {
-      const double S = scales.scale[l];
-      if (!(S > s0)) continue;  // lambda <= l all along: never crossed
-      const double t = crossing;
-      if (!(t < double(ray.tMax))) break;
-      if (!(t > start)) continue;
-      // Before the crossing lambda lies in (l, l + 1]: the pair (l, l + 1).
-      out[count++] = {float(start), float(t), l + 1};
-      start = t;
+    // Three runs down from `top`, each a prefix of the next (the scales S_l grow as l falls, and
+    // so do the crossings): levels whose S_l never exceeds the origin's scale (lambda <= l all
+    // along: never crossed), then crossings at or before the start, then those before tMax.
+    int l = top;
+    if (k > 0) {
+      for (; l >= 0 && !(scales.scale[l] > s0); --l) crossing *= 2;
+      for (; l >= 0 && !(crossing > start) && crossing < double(ray.tMax); --l) crossing *= 2;
+      for (; l >= 0 && crossing < double(ray.tMax); --l, crossing *= 2) {
+        // Before the crossing lambda lies in (l, l + 1]: the pair (l, l + 1).
+        out[count++] = {float(start), float(crossing), l + 1};
+        start = crossing;
+      }
     }
     const int last = count > 0 ? out[count - 1].fine - 1
                                : int(std::ceil(lod.lambda(float(std::isfinite(ray.tMax) ? 0.5 * (start + ray.tMax)

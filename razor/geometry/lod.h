@@ -39,12 +39,17 @@ struct RayLod : BeamWidth {
   float invDirectionLength2;
   float logE0m;
   float maxLevel;
+  // The beam has no width at the ray's origin (camera and light rays from a pinhole): decided
+  // once here, read by every widening and segment rule (a Vec3f comparison per use was a tenth
+  // of a camera ray's setup).
+  bool pinhole;
 
   RayLod(const Ray& ray, const RayDifferential& d, const LevelScales& scales)
       : BeamWidth(ray, d), origin(ray.origin), direction(ray.direction) {
     invDirectionLength2 = 1 / dot(ray.direction, ray.direction);
     logE0m = scales.logE0m;
     maxLevel = float(scales.count - 1);
+    pinhole = ax == Vec3f(0.f) && ay == Vec3f(0.f);
   }
   float lambda(float t) const {
     const float l = logE0m - 0.5f * std::log2(squared(t));
@@ -71,7 +76,7 @@ struct RayLod : BeamWidth {
   // windows near the origin shrank to nothing and a ray crossing there could slip between two
   // pairs' blends).
   float apexDistance(float t) const {
-    if (ax == Vec3f(0.f) && ay == Vec3f(0.f)) return std::abs(t);
+    if (pinhole) return std::abs(t);
     const Vec3f x = ax + bx * t, y = ay + by * t;
     const float wx = dot(x, x), wy = dot(y, y);
     const float slope = wx <= wy ? std::abs(dot(x, bx)) : std::abs(dot(y, by));  // |w| d|w|/dt of the narrower
@@ -96,12 +101,20 @@ template <int W>
 struct RayLodLanes {
   using L = Lanes<W>;
   using F = typename L::F;
-  F invDirectionLength2{}, ax[3]{}, bx[3]{}, ay[3]{}, by[3]{}, originScale2{};
+  // Lane i is set by set(i, ...); lanes never set, by clearUnusedLanes (vector steps read all W).
+  F invDirectionLength2, ax[3], bx[3], ay[3], by[3], originScale2;
 
   void set(int i, const RayLod& lod) {
     for (int a = 0; a < 3; ++a) ax[a][i] = lod.ax[a], bx[a][i] = lod.bx[a], ay[a][i] = lod.ay[a], by[a][i] = lod.by[a];
     invDirectionLength2[i] = lod.invDirectionLength2;
     originScale2[i] = lod.originScale2;
+  }
+  // Lanes [count, W) zeroed.
+  void clearUnusedLanes(int count) {
+    for (int i = count; i < W; ++i) {
+      for (int a = 0; a < 3; ++a) ax[a][i] = bx[a][i] = ay[a][i] = by[a][i] = 0;
+      invDirectionLength2[i] = originScale2[i] = 0;
+    }
   }
   // Where p projects onto each lane's ray (never behind its origin), origins `o` and directions
   // `dir` given in p's frame.

@@ -16,9 +16,10 @@ namespace razor {
 template <int W>
 struct WatertightRays {
   using L = Lanes<W>;
-  typename L::F origin[3]{};
-  typename L::I kxIs0{}, kxIs1{}, kyIs0{}, kyIs1{}, kzIs0{}, kzIs1{};
-  typename L::F sx{}, sy{}, sz{};
+  // Lane i is set by set(i, ...); lanes never set, by clearUnusedLanes (vector steps read all W).
+  typename L::F origin[3];
+  typename L::I kxIs0, kxIs1, kyIs0, kyIs1, kzIs0, kzIs1;
+  typename L::F sx, sy, sz;
   WatertightRay lane[W];  // for the lanes the scalar test decides
   // Whether every lane set has the same permutation (kx, ky, kz): a coherent packet's usual case,
   // where shear() indexes the axes instead of selecting them lane by lane.
@@ -34,6 +35,14 @@ struct WatertightRays {
     kyIs0[i] = r.ky == 0 ? -1 : 0, kyIs1[i] = r.ky == 1 ? -1 : 0;
     kzIs0[i] = r.kz == 0 ? -1 : 0, kzIs1[i] = r.kz == 1 ? -1 : 0;
     sx[i] = r.sx, sy[i] = r.sy, sz[i] = r.sz;
+  }
+  // Lanes [count, W) zeroed.
+  void clearUnusedLanes(int count) {
+    for (int i = count; i < W; ++i) {
+      for (int a = 0; a < 3; ++a) origin[a][i] = 0;
+      kxIs0[i] = kxIs1[i] = kyIs0[i] = kyIs1[i] = kzIs0[i] = kzIs1[i] = 0;
+      sx[i] = sy[i] = sz[i] = 0;
+    }
   }
 };
 
