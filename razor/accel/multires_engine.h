@@ -205,6 +205,7 @@ class MultiresEngine final : public Accelerator, private LevelRefiner {
     std::unique_ptr<LazyKdTree> tree;  // per-thread trees: this thread's, started by its first ray
   };
   struct Hit;
+  struct RaySetup;
   template <bool kAnyHit, bool kAll = false, bool kCount = false>
   struct Query;
   template <int W, bool kAnyHit, bool kCount>

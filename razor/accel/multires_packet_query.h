@@ -54,33 +54,65 @@ struct MultiresEngine::PacketQuery {
   RayLodLanes<W> lod;
   [[no_unique_address]] TraversalCountsIf<kCount> counts{};  // the thread's record of the rays' type
 
-  // Lanes for rays[first, first + count) (count <= W), the unusable rays left out.
+  // Lanes for rays[first, first + count) (count <= W), the unusable rays left out. What each
+  // lane's scalar query derives from its ray (RaySetup) is computed for all lanes at once
+  // (setUpLanes); each query then makes its own segments.
   PacketQuery(const MultiresEngine& e, const Ray* rays, const RayDifferential* diffs, int first, int count)
       : engine(e) {
+    const RayDifferential* diff[W];
     for (int k = 0; k < count; ++k) {
       const Ray& r = rays[first + k];
       if (!Q::usable(r) || e.tree_.empty()) continue;
       const int i = packet.count++;
       ray[i] = first + k;
-      hit[i] = new (hitStorage[i]) Hit;
-      query[i] = new (storage[i]) Q(e, r, diffs[first + k], e.settings_.fixedLevel, hit[i]);
-      const Q& q = *query[i];
-      geomorph = q.geomorph;  // the same for every lane: the frame's mode
-      for (int a = 0; a < 3; ++a) {
-        packet.origin[a][i] = r.origin[a];
-        packet.inverse[a][i] = q.invDir[a];
-        packet.direction[a][i] = r.direction[a];
-      }
-      lod.set(i, q.lod);
+      diff[i] = &diffs[first + k];
+      for (int a = 0; a < 3; ++a) packet.origin[a][i] = r.origin[a], packet.direction[a][i] = r.direction[a];
       packet.tMin[i] = r.tMin;
       packet.tMax[i] = packet.limit[i] = r.tMax;
-      packet.windows[i] = query[i]->windows();
-      wray.set(i, q.wray);
     }
     packet.clearUnusedLanes();
-    wray.clearUnusedLanes(packet.count);
-    lod.clearUnusedLanes(packet.count);
+    const Mask inScene = setUpLanes(diff);
+    for (int i = 0; i < packet.count; ++i) {
+      const Ray& r = rays[ray[i]];
+      RaySetup setup;
+      for (int a = 0; a < 3; ++a) setup.invDir[a] = packet.inverse[a][i];
+      setup.wray = wray.lane[i];
+      setup.lod = lod.lane(i, r.origin, r.direction, diff[i]->originScale, e.scales_);
+      setup.inScene = (inScene >> i) & 1;
+      setup.sceneEnter = sceneEnter[i], setup.sceneExit = sceneExit[i];
+      hit[i] = new (hitStorage[i]) Hit;
+      query[i] = new (storage[i]) Q(e, r, setup, e.settings_.fixedLevel, hit[i]);
+      geomorph = query[i]->geomorph;  // the same for every lane: the frame's mode
+      packet.windows[i] = query[i]->windows();
+    }
   }
+
+  // RaySetup for every lane as vector steps, the scalar operations in the scalar order (lane for
+  // lane the bits of RaySetup(engine, ray, diff)): reciprocal directions into the packet, the
+  // shears, the levels of detail and each lane's interval in the scene's box (returns the lanes
+  // that meet it).
+  Mask setUpLanes(const RayDifferential* const* diff) {
+    const int n = packet.count;
+    F o[3], d[3], inverse[3];
+    load(packet.origin, o);
+    load(packet.direction, d);
+    for (int a = 0; a < 3; ++a) {
+      inverse[a] = 1.f / d[a];  // reciprocal(); lanes past count: 1 / 0, cleared below
+      L::store(packet.inverse[a], inverse[a]);
+    }
+    for (int i = n; i < W; ++i)
+      for (int a = 0; a < 3; ++a) packet.inverse[a][i] = 0;
+    wray.set(o, d, n);
+    lod.set(d, diff, n);
+    F enter, exit;
+    const Mask used = (Mask(1) << n) - 1;
+    const Mask inScene = boxLanes<W>(engine.tree_.bounds(), o, inverse, L::load(packet.tMin), L::load(packet.tMax),
+                                     used, &enter, &exit);
+    L::store(sceneEnter, enter);
+    L::store(sceneExit, exit);
+    return inScene;
+  }
+  alignas(64) float sceneEnter[W], sceneExit[W];
 
   F limit() const { return L::load(packet.limit); }
 

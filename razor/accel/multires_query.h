@@ -67,6 +67,25 @@ struct MultiresEngine::Hit {
 };
 
 
+// What a query derives from its ray before its segments: the reciprocal direction, the
+// watertight shear, the level of detail and the ray's interval in the scene's box (the kD
+// root's). A scalar query makes it from its ray here; a packet makes its lanes' all at once
+// (PacketQuery::setUpLanes), lane for lane the same bits, so that the divisions and square
+// roots of W rays overlap instead of each ray's chain waiting for the one before.
+struct MultiresEngine::RaySetup {
+  Vec3f invDir;
+  WatertightRay wray;
+  RayLod lod;
+  bool inScene = false;  // the ray meets the scene's box, within [tMin, tMax]
+  float sceneEnter = 0, sceneExit = 0;
+
+  RaySetup() = default;
+  RaySetup(const MultiresEngine& e, const Ray& r, const RayDifferential& diff)
+      : invDir(reciprocal(r.direction)), wray(r), lod(r, diff, e.scales_) {
+    inScene = intersectBox(e.tree_.bounds(), r, invDir, r.tMax, &sceneEnter, &sceneExit);
+  }
+};
+
 // One ray's query: its level-of-detail segments, their widened windows and its mailbox, set up
 // once; then every patch the kD walk meets is tested through testPatch. A scalar walk and a
 // packet walk (one query per lane) run the same tests. kAll (the verifier's crossings()):
@@ -105,15 +124,16 @@ struct MultiresEngine::Query {
   }
 
   Query(const MultiresEngine& e, const Ray& r, const RayDifferential& diff, int fixedLevel, Hit* hit)
-      : engine(e), ray(r), invDir(reciprocal(r.direction)), wray(r),
-        lod(r, diff, e.scales_), best(hit) {
+      : Query(e, r, RaySetup(e, r, diff), fixedLevel, hit) {}
+  Query(const MultiresEngine& e, const Ray& r, const RaySetup& setup, int fixedLevel, Hit* hit)
+      : engine(e), ray(r), invDir(setup.invDir), wray(setup.wray), lod(setup.lod), best(hit) {
     const bool adaptive = fixedLevel < 0 && e.levels_.count > 1;
     geomorph = adaptive && e.settings_.mode == LodMode::Geomorph;
     // Overlap: see MultiresSettings::segmentOverlap. Hits are accepted anywhere within the
     // widened window and the closest one wins, so the overlap cannot add a wrong hit in front
     // of a right one by more than the window's width; it only closes the seam between pairs.
     const float overlap = geomorph ? e.settings_.segmentOverlap : 0.f;
-    const int all = segmentsInScene(e, fixedLevel, overlap);
+    const int all = setup.inScene ? segmentsInScene(e, setup.sceneEnter, setup.sceneExit, fixedLevel, overlap) : 0;
     auto widening = [&](float t) { return overlap > 0 ? overlap * lod.apexDistance(t) : 0.f; };
     // Segment k ends where k + 1 starts (lodSegments: the same float), so each boundary's
     // widening is computed once and serves both windows.
@@ -141,7 +161,7 @@ struct MultiresEngine::Query {
 
   // The ray's segments where they can meet the scene: a camera ray from a pinhole crosses every
   // level between the eye and infinity, but only a few inside the scene's box (the kD root's,
-  // outside which nothing can be hit). The span is the box's interval [e0, e1] widened so that
+  // outside which nothing can be hit). The span is the box's interval [e0, e1] (RaySetup) widened so that
   // every segment whose window (widened by `overlap`) reaches into it is kept: the same
   // segments there, so the same hits. Returns their count.
   // A ray is the half-line from its origin, and tMin only clips it: a ray from tMin > 0 keeps
@@ -154,10 +174,8 @@ struct MultiresEngine::Query {
   // reaches back from a start s > 0 by overlap apexDistance(s) / (1 - overlap), not before the
   // origin. Forwards apexDistance grows by at most 1 per unit t, so a segment that starts beyond
   // e1 + overlap apexDistance(e1) / (1 - overlap) has a window beyond e1.
-  int segmentsInScene(const MultiresEngine& e, int fixedLevel, float overlap) {
+  int segmentsInScene(const MultiresEngine& e, float e0, float e1, int fixedLevel, float overlap) {
     Ray span = ray;
-    float e0, e1;
-    if (!intersectBox(e.tree_.bounds(), ray, invDir, ray.tMax, &e0, &e1)) return 0;
     constexpr float kRounding = 1e-5f;
     const bool pinhole = lod.pinhole;
     const float start = std::max(ray.tMin, e0);  // where the ray can first meet the scene

@@ -92,6 +92,21 @@ struct Lanes {
   static F max(F a, F b) { return select(a < b, b, a); }
   static F min(F a, F b) { return select(b < a, b, a); }
   static F abs(F a) { return F((I)a & 0x7fffffff); }
+  // std::sqrt lane by lane (correctly rounded, as the scalar one).
+  static F sqrt(F x) {
+#if defined(__AVX512F__)
+    if constexpr (W == 16) return std::bit_cast<F>(_mm512_sqrt_ps(std::bit_cast<__m512>(x)));
+#endif
+#if defined(__AVX__)
+    if constexpr (W == 8) return std::bit_cast<F>(_mm256_sqrt_ps(std::bit_cast<__m256>(x)));
+#endif
+#if defined(__SSE__)
+    if constexpr (W == 4) return std::bit_cast<F>(_mm_sqrt_ps(std::bit_cast<__m128>(x)));
+#endif
+    F r;
+    for (int i = 0; i < W; ++i) r[i] = __builtin_sqrtf(x[i]);
+    return r;
+  }
   // Lane-wise fastLog2 (core/vecmath.h) for positive, finite, normal x: the same bits.
   static F fastLog2(F x) {
     const I bits = (I)x;

@@ -44,6 +44,7 @@ struct RayLod : BeamWidth {
   // of a camera ray's setup).
   bool pinhole;
 
+  RayLod() = default;  // set field by field (the packets' lane-wise setup)
   RayLod(const Ray& ray, const RayDifferential& d, const LevelScales& scales)
       : BeamWidth(ray, d), origin(ray.origin), direction(ray.direction) {
     invDirectionLength2 = 1 / dot(ray.direction, ray.direction);
@@ -108,6 +109,45 @@ struct RayLodLanes {
     for (int a = 0; a < 3; ++a) ax[a][i] = lod.ax[a], bx[a][i] = lod.bx[a], ay[a][i] = lod.ay[a], by[a][i] = lod.by[a];
     invDirectionLength2[i] = lod.invDirectionLength2;
     originScale2[i] = lod.originScale2;
+  }
+  // Lanes [0, count) from their rays' directions and differentials at once: BeamWidth's
+  // perpendicular parts and RayLod's 1 / |direction|^2 as vector steps (the same operations in
+  // the same order, so lane for lane the bits of set(i, RayLod(...))), the other lanes cleared.
+  void set(const F direction[3], const RayDifferential* const* diffs, int count) {
+    F v[4][3], scale;
+    constexpr RayDifferential kNone{};  // lanes past count: zeros (then cleared)
+    for (int i = 0; i < W; ++i) {
+      const RayDifferential& d = i < count ? *diffs[i] : kNone;
+      for (int a = 0; a < 3; ++a)
+        v[0][a][i] = d.dOriginX[a], v[1][a][i] = d.dDirectionX[a], v[2][a][i] = d.dOriginY[a], v[3][a][i] = d.dDirectionY[a];
+      scale[i] = d.originScale;
+    }
+    const F* dir = direction;
+    const F length2 = dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2];  // dot(d, d)
+    const F length = L::sqrt(length2);
+    F u[3];
+    for (int a = 0; a < 3; ++a) u[a] = dir[a] / length;  // normalize
+    F* out[4] = {ax, bx, ay, by};
+    for (int k = 0; k < 4; ++k) {
+      const F along = v[k][0] * u[0] + v[k][1] * u[1] + v[k][2] * u[2];  // perp: v - u dot(v, u)
+      for (int a = 0; a < 3; ++a) out[k][a] = v[k][a] - u[a] * along;
+    }
+    invDirectionLength2 = 1.f / length2;
+    originScale2 = scale * scale;
+    clearUnusedLanes(count);
+  }
+  // Lane i as the scalar RayLod of its ray (origin, direction and differential's scale given).
+  RayLod lane(int i, Vec3f origin, Vec3f direction, float originScale, const LevelScales& scales) const {
+    RayLod r;
+    for (int a = 0; a < 3; ++a) r.ax[a] = ax[a][i], r.bx[a] = bx[a][i], r.ay[a] = ay[a][i], r.by[a] = by[a][i];
+    r.originScale = originScale;
+    r.originScale2 = originScale2[i];
+    r.origin = origin, r.direction = direction;
+    r.invDirectionLength2 = invDirectionLength2[i];
+    r.logE0m = scales.logE0m;
+    r.maxLevel = float(scales.count - 1);
+    r.pinhole = r.ax == Vec3f(0.f) && r.ay == Vec3f(0.f);
+    return r;
   }
   // Lanes [count, W) zeroed.
   void clearUnusedLanes(int count) {

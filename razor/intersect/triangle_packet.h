@@ -36,6 +36,37 @@ struct WatertightRays {
     kzIs0[i] = r.kz == 0 ? -1 : 0, kzIs1[i] = r.kz == 1 ? -1 : 0;
     sx[i] = r.sx, sy[i] = r.sy, sz[i] = r.sz;
   }
+  // Lanes [0, count) from their rays' origins and directions at once: WatertightRay's
+  // permutation and shear as vector steps (the same comparisons and divisions, so lane for lane
+  // the bits set(i, WatertightRay(ray)) gives), the other lanes cleared.
+  void set(const typename L::F o[3], const typename L::F d[3], int count) {
+    using F = typename L::F;
+    using I = typename L::I;
+    const F ad[3] = {L::abs(d[0]), L::abs(d[1]), L::abs(d[2])};
+    // maxDimension: (x > y) ? (x > z ? 0 : 2) : (y > z ? 1 : 2).
+    const I xOverY = ad[0] > ad[1];
+    const I z0 = xOverY & (ad[0] > ad[2]), z1 = ~xOverY & (ad[1] > ad[2]), z2 = ~(z0 | z1);
+    const F dz = L::select(z0, d[0], L::select(z1, d[1], d[2]));
+    // kx = (kz + 1) % 3 and ky = (kx + 1) % 3, swapped where the direction along kz is negative.
+    const I flip = dz < 0.f;
+    kzIs0 = z0, kzIs1 = z1;
+    kxIs0 = L::select(flip, z1, z2), kxIs1 = L::select(flip, z2, z0);
+    kyIs0 = L::select(flip, z2, z1), kyIs1 = L::select(flip, z0, z2);
+    const F dx = L::select(kxIs0, d[0], L::select(kxIs1, d[1], d[2]));
+    const F dy = L::select(kyIs0, d[0], L::select(kyIs1, d[1], d[2]));
+    sx = dx / dz, sy = dy / dz, sz = 1.f / dz;
+    for (int a = 0; a < 3; ++a) origin[a] = o[a];
+    auto axis = [](int lane, I is0, I is1) { return is0[lane] ? 0 : is1[lane] ? 1 : 2; };
+    for (int i = 0; i < count; ++i) {
+      WatertightRay& r = lane[i];
+      r.origin = Vec3f(o[0][i], o[1][i], o[2][i]);
+      r.kx = axis(i, kxIs0, kxIs1), r.ky = axis(i, kyIs0, kyIs1), r.kz = axis(i, kzIs0, kzIs1);
+      r.sx = sx[i], r.sy = sy[i], r.sz = sz[i];
+      if (kx < 0) kx = r.kx, ky = r.ky, kz = r.kz;
+      uniform = uniform && r.kx == kx && r.ky == ky && r.kz == kz;
+    }
+    clearUnusedLanes(count);
+  }
   // Lanes [count, W) zeroed.
   void clearUnusedLanes(int count) {
     for (int i = count; i < W; ++i) {
