@@ -1,7 +1,9 @@
 #include "razor/geometry/levels.h"
+#include "razor/geometry/lod.h"
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <cstring>
 #include <map>
 #include <random>
@@ -372,6 +374,54 @@ TEST(Levels, CatmullClarkRatesFromKeptCurveLengthsAreTheMeasuredRates) {
       });
     }
   EXPECT_GT(differ, 0);  // the instances' rates differ: a length kept for the wrong one would show
+}
+
+
+// RayLodLanes::set from directions and differentials (the packets' setup, all lanes at once)
+// gives every lane the bits of the scalar RayLod: camera-like and secondary differentials,
+// unnormalised directions.
+TEST(RayLodLanes, LaneWiseSetupIsTheScalarOne) {
+  constexpr int W = 8;
+  using F = Lanes<W>::F;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1, 1);
+  LevelScales scales;
+  scales.count = 9;
+  scales.logE0m = 3.5f;
+  for (int round = 0; round < 300; ++round) {
+    const int count = 1 + round % W;
+    Ray rays[W];
+    RayDifferential diffs[W];
+    const RayDifferential* diff[W];
+    F d[3]{};
+    for (int k = 0; k < count; ++k) {
+      rays[k].origin = Vec3f(u(rng), u(rng), u(rng)) * 10.f;
+      rays[k].direction = Vec3f(u(rng), u(rng), u(rng)) * (1 + 9 * (u(rng) + 1));
+      RayDifferential& df = diffs[k];
+      if (round % 2) df.dOriginX = Vec3f(u(rng), u(rng), u(rng)) * 1e-3f, df.dOriginY = Vec3f(u(rng), u(rng), u(rng)) * 1e-3f;
+      df.dDirectionX = Vec3f(u(rng), u(rng), u(rng)) * 1e-2f;
+      df.dDirectionY = Vec3f(u(rng), u(rng), u(rng)) * 1e-2f;
+      df.originScale = round % 3 ? 0.f : 1e-3f * (u(rng) + 1);
+      diff[k] = &df;
+      for (int a = 0; a < 3; ++a) d[a][k] = rays[k].direction[a];
+    }
+    RayLodLanes<W> atOnce;
+    atOnce.set(d, diff, count);
+    auto same = [](float a, float b) { return std::bit_cast<uint32_t>(a) == std::bit_cast<uint32_t>(b); };
+    for (int k = 0; k < count; ++k) {
+      const RayLod scalar(rays[k], diffs[k], scales);
+      const RayLod lane = atOnce.lane(k, rays[k].origin, rays[k].direction, diffs[k].originScale, scales);
+      for (int a = 0; a < 3; ++a) {
+        ASSERT_TRUE(same(lane.ax[a], scalar.ax[a]) && same(lane.bx[a], scalar.bx[a]) && same(lane.ay[a], scalar.ay[a]) &&
+                    same(lane.by[a], scalar.by[a]))
+            << "round " << round << " lane " << k << " axis " << a;
+      }
+      ASSERT_TRUE(same(lane.invDirectionLength2, scalar.invDirectionLength2));
+      ASSERT_TRUE(same(lane.originScale2, scalar.originScale2) && same(lane.originScale, scalar.originScale));
+      ASSERT_EQ(lane.pinhole, scalar.pinhole);
+      ASSERT_TRUE(same(lane.logE0m, scalar.logE0m) && same(lane.maxLevel, scalar.maxLevel));
+    }
+  }
 }
 
 }  // namespace razor

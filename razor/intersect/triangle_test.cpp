@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <bit>
 #include <random>
+#include <tuple>
 #include <vector>
 
 namespace razor {
@@ -275,6 +277,47 @@ TEST(WatertightTriangle, SliversAreHitFromInFrontAndNeverByRaysLeavingThem) {
   EXPECT_EQ(missed, 0) << "of " << trials << " rays from 1e-4 in front of a sliver missed it";
   EXPECT_EQ(selfHits, 0) << "of " << trials << " rays leaving a sliver hit it";
   EXPECT_EQ(packetDisagrees, 0);
+}
+
+
+// WatertightRays::set from directions (the packets' setup, all lanes at once) gives every lane
+// the bits of the scalar WatertightRay: each axis the largest, ties, signs, zeros, negative zero.
+TEST(WatertightTriangle, LaneWiseShearsAreTheScalarOnes) {
+  constexpr int W = 8;
+  using L = Lanes<W>;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-1, 1);
+  const float special[] = {0.f, -0.f, 1.f, -1.f, 0.5f, -0.5f};
+  std::uniform_int_distribution<int> pick(0, 5), coin(0, 3);
+  for (int round = 0; round < 500; ++round) {
+    const int count = 1 + round % W;
+    Ray rays[W];
+    typename L::F o[3]{}, d[3]{};
+    for (int k = 0; k < count; ++k) {
+      Vec3f dir;
+      for (int a = 0; a < 3; ++a) dir[a] = coin(rng) == 0 ? special[pick(rng)] : u(rng);
+      if (dir == Vec3f(0.f)) dir.y = -1;
+      rays[k].origin = Vec3f(u(rng), u(rng), u(rng)) * 100.f;
+      rays[k].direction = dir;
+      for (int a = 0; a < 3; ++a) o[a][k] = rays[k].origin[a], d[a][k] = dir[a];
+    }
+    WatertightRays<W> byLane, atOnce;
+    for (int k = 0; k < count; ++k) byLane.set(k, WatertightRay(rays[k]));
+    atOnce.set(o, d, count);
+    ASSERT_EQ(atOnce.uniform, byLane.uniform);
+    for (int k = 0; k < count; ++k) {
+      const WatertightRay &a = atOnce.lane[k], &b = byLane.lane[k];
+      ASSERT_EQ(std::tie(a.kx, a.ky, a.kz), std::tie(b.kx, b.ky, b.kz)) << "round " << round << " lane " << k;
+      ASSERT_EQ(std::bit_cast<uint32_t>(a.sx), std::bit_cast<uint32_t>(b.sx));
+      ASSERT_EQ(std::bit_cast<uint32_t>(a.sy), std::bit_cast<uint32_t>(b.sy));
+      ASSERT_EQ(std::bit_cast<uint32_t>(a.sz), std::bit_cast<uint32_t>(b.sz));
+      for (auto [x, y] : {std::pair{atOnce.kxIs0, byLane.kxIs0}, {atOnce.kxIs1, byLane.kxIs1}, {atOnce.kyIs0, byLane.kyIs0},
+                          {atOnce.kyIs1, byLane.kyIs1}, {atOnce.kzIs0, byLane.kzIs0}, {atOnce.kzIs1, byLane.kzIs1}})
+        ASSERT_EQ(x[k], y[k]);
+      ASSERT_EQ(std::bit_cast<uint32_t>(atOnce.sx[k]), std::bit_cast<uint32_t>(byLane.sx[k]));
+    }
+    for (int k = count; k < W; ++k) ASSERT_EQ(atOnce.sz[k], 0.f) << "unused lanes are cleared";
+  }
 }
 
 }  // namespace razor
