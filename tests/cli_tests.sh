@@ -90,14 +90,16 @@ import json, sys
 for frame in json.load(open(sys.argv[1]))["frames"]:
     e = frame["sampling_error"]
     assert e["available"] and e["samples_a"] == 2 and e["samples_b"] == 2 and e["relmse"] > 0, e
-    assert e["halves"] == "strata_checkerboard" and "target_error" not in frame, frame
+    assert e["halves"] == "strata_checkerboard" and "target_error" not in frame and frame["spp"] == 4, frame
 PY
 out=$("$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --target-error 0.01 --stats "$tmp/t.json" 2>&1)
 grep -q "frame 0 pass 1: 2 spp, estimated relmse" <<<"$out" || { echo "FAIL: no progress line: $out"; failures=$((failures + 1)); }
 python3 - "$tmp/t.json" <<'PY' || { echo "FAIL: target_error in the stats"; failures=$((failures + 1)); }
 import json, sys
-frame = json.load(open(sys.argv[1]))["frames"][0]
+run = json.load(open(sys.argv[1]))
+frame = run["frames"][0]
 t, e = frame["target_error"], frame["sampling_error"]
+assert run["spp"] is None and frame["spp"] == t["spp"], (run["spp"], frame["spp"])  # chosen per frame
 assert t["reached"] and t["metric"] == "relmse" and t["target"] == 0.01 and t["spp"] == t["passes"][-1]["spp"], t
 assert e["halves"] == "whole_stratified_sets" and e["relmse"] <= 0.01 and e["samples_a"] + e["samples_b"] == t["spp"], e
 PY

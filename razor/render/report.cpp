@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+
 #include "razor/core/config.h"
 #include "razor/embree/embree_engine.h"
 
@@ -59,6 +61,7 @@ nlohmann::json frameJson(const FrameStats& s) {
   const uint64_t total = s.counters.totalRays();
   nlohmann::json j = {
       {"frame", s.frame},
+      {"spp", s.samplesPerPixel},  // what the frame rendered (--target-error chooses it per frame)
       {"time_total_s", s.timeTotal},
       {"time_build_s", s.timeBuild},
       {"time_trace_s", s.timeTrace},
@@ -107,6 +110,7 @@ nlohmann::json frameJson(const FrameStats& s) {
 
 nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t seed,
                        const ResolvedSettings& settings, const std::vector<FrameStats>& frames) {
+  const bool targetError = std::any_of(frames.begin(), frames.end(), [](const FrameStats& f) { return f.targetRelMse > 0; });
   nlohmann::json j = {
       {"razor_version", config::kVersion},
       {"variant", config::kVariant},
@@ -120,7 +124,8 @@ nlohmann::json runJson(const std::string& sceneName, int sceneSize, uint64_t see
       {"quality", settings.quality->name},
       {"width", settings.width},
       {"height", settings.height},
-      {"spp", settings.samplesPerPixel},
+      // Under --target-error each frame chooses its own samples (frames[i].spp): no one value.
+      {"spp", targetError ? nlohmann::json(nullptr) : nlohmann::json(settings.samplesPerPixel)},
       {"shadow_rays", settings.shadowRays},
       {"ao_rays", settings.aoRays},
       {"micropolygon_pixels", settings.micropolygonPixels},
