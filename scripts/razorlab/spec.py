@@ -61,8 +61,12 @@ class Scene:
 
     @property
     def label(self) -> str:
-        """A short, file-name-safe label: why: job ids and image names are built from it."""
-        base = Path(self.name).stem if self.name.endswith(".json") else self.name
+        """A short, file-name-safe label: why: job ids and image names are built from it. A
+        scene file named scene.json takes its folder's name (scenes/cornell/scene.json: cornell),
+        else two such files in one preset would share their job ids and overwrite their images."""
+        path = Path(self.name)
+        base = (path.parent.name if path.stem == "scene" and path.parent.name else path.stem) \
+            if self.name.endswith(".json") else self.name
         parts = [base]
         if self.size is not None:
             parts.append(f"s{self.size}")

@@ -205,6 +205,8 @@ def test_full_presets_render_courtyard_and_forest_at_paper_scale_where_they_time
 def test_scene_labels_and_frame_arguments():
     assert spec.Scene("courtyard", 64).label == "courtyard-s64"
     assert spec.Scene("scenes/cornell.json", seed=3).label == "cornell-seed3"
+    assert spec.Scene("scenes/cornell/scene.json").label == "cornell"  # not "scene": two would collide
+    assert spec.Scene("scenes/textured/effects/no_bump.json").label == "no_bump"
     assert spec.frames_arg(4) == ["--frame", "4"]
     assert spec.frames_arg("0:9") == ["--frames", "0:9"]
     assert spec.usable_cores() >= 1
