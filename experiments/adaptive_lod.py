@@ -41,7 +41,7 @@ EXPERIMENT = {
                  "repetitions": 1},
             ],
             "timeout_s": 600,
-            "budget_s": 140,
+            "budget_s": 110,
         },
         "full": {
             "threads": "all",

@@ -49,7 +49,7 @@ EXPERIMENT = {
             "scenes": [{"name": "courtyard", "size": 4}],
             "resolutions": [[256, 256]],
             "timeout_s": 300,
-            "budget_s": 100,
+            "budget_s": 90,
         },
         "full": {
             "scenes": [{"name": "courtyard", "size": "paper"}],

@@ -42,7 +42,7 @@ EXPERIMENT = {
             "repetitions": 2,
             "settings": _settings(_QUICK_SWEEP) + [_REFERENCE],
             "timeout_s": 600,
-            "budget_s": 230,
+            "budget_s": 180,
         },
         "full": {
             "resolutions": [[1024, 1024]],

@@ -3,7 +3,8 @@
 An accuracy experiment declares `"reference": {"setting": "<label>"[, "variant": "<name>"]}`:
 the reference is the image of that setting (and that variant, else the row's own) for the same
 scene, scene size and seed, frame and resolution. Each row gains image_rmse,
-image_relative_rmse and image_mean_flip (razorlab/image_error.py); the reference rows get 0.
+image_relative_rmse, image_relative_mse (the renderer's relmse, measured) and image_mean_flip
+(razorlab/image_error.py); the reference rows get 0.
 Naming a variant makes one reference for every renderer, so that their errors compare: each
 variant's images are measured against that variant's reference image, and another variant's
 render of the reference setting gets its distance from it (how far apart the two converge).
@@ -23,7 +24,7 @@ from . import image_error
 from .analysis import row_key
 
 MATCH_KEYS = ["scene", "scene_size", "scene_seed", "frame", "width", "height"]
-ERROR_COLUMNS = ["image_rmse", "image_relative_rmse", "image_mean_flip"]
+ERROR_COLUMNS = ["image_rmse", "image_relative_rmse", "image_relative_mse", "image_mean_flip"]
 
 
 def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, str]) -> pd.DataFrame:

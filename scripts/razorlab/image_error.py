@@ -79,8 +79,9 @@ def mean_flip(reference: np.ndarray, test: np.ndarray) -> float:
 
 
 def errors(reference: np.ndarray, test: np.ndarray, flip: bool = True) -> dict[str, float]:
-    """All three measures, as columns for a results table."""
-    out = {"rmse": rmse(reference, test), "relative_rmse": relative_rmse(reference, test)}
+    """Every measure, as columns for a results table."""
+    out = {"rmse": rmse(reference, test), "relative_rmse": relative_rmse(reference, test),
+           "relative_mse": relative_mse(reference, test)}
     if flip:
         out["mean_flip"] = mean_flip(reference, test)
     return out

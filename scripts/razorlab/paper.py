@@ -270,3 +270,21 @@ ANCHORS.update({
         "source": "Section 5.5",
     },
 })
+
+# Issue 18's targets for --target-error (not paper numbers): the measured error within 1.5x of
+# the requested on 90% of runs; at equal measured error no slower than the fixed-spp sweep
+# (a point value of 1: within the tolerance is "no slower" within timing noise, below it faster).
+ANCHORS.update({
+    "issue18_target_error_within_band": {
+        "value": (0.9, 1.0), "unit": "",
+        "conditions": "issue 18 target (not a paper number): measured relmse within 1.5x of the requested "
+                      "on at least 90% of runs, across scenes and renderers",
+        "source": "issue 18 targets",
+    },
+    "issue18_target_error_over_fixed": {
+        "value": 1.0, "unit": "x",
+        "conditions": "issue 18 target (not a paper number): at equal measured error, --target-error no "
+                      "slower than the fixed-spp sweep of that scene",
+        "source": "issue 18 targets",
+    },
+})

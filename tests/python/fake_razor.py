@@ -16,12 +16,18 @@ A render with --sample-seed (what the accuracy experiments pass) writes a real E
 against a finer, better sampled render falls as the knobs rise (noise ~ 1/sqrt(rays), a
 geometric error ~ the micropolygon size, a small offset for an embree* variant); the others
 write a placeholder, so that the fake stays quick where no one reads the image.
+
+A frame with --sample-seed records its sampling_error: the relmse that noise is expected to give (known in
+closed form here, where the renderer estimates it). --target-error E chooses the fewest even
+samples per pixel whose expected relmse is at most E (at least 2, one pass) and records it in
+the frame's target_error, as the renderer does.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import struct
 import sys
@@ -86,6 +92,35 @@ def knobs(args: argparse.Namespace) -> tuple[int, int, int, float]:
             args.ao_rays or ao, args.micropolygon_pixels or mp)
 
 
+RELMSE_EPSILON = 0.01
+
+
+def picture(args: argparse.Namespace):
+    """The noiseless image (at most 64x64) and its pixel grid."""
+    import numpy as np
+
+    w, h = min(args.width, 64), min(args.height, 64)
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32) / 64
+    return 0.5 + 0.3 * np.sin(6 * x + len(args.scene)) * np.cos(4 * y), x, y
+
+
+def noise_sigma(spp: int, shadow: int, ao: int) -> float:
+    return 0.1 * ((1 + 4 / shadow + 4 / ao) / spp) ** 0.5
+
+
+def expected_relmse(args: argparse.Namespace, spp: int) -> float:
+    """The relmse the noise of write_exr gives on average (ignoring the clamp at 0)."""
+    _, shadow, ao, _ = knobs(args)
+    pic, _, _ = picture(args)
+    return float((noise_sigma(spp, shadow, ao) ** 2 / (pic ** 2 + RELMSE_EPSILON)).mean())
+
+
+def choose_spp(args: argparse.Namespace) -> int:
+    """The fewest even samples per pixel (at least 2) whose expected relmse is at most the target."""
+    at_one = expected_relmse(args, 1)
+    return max(2, 2 * math.ceil(at_one / args.target_error / 2))
+
+
 def knob_rays(args: argparse.Namespace, pixels: int) -> tuple[int, int, float, float]:
     """Shadow rays, AO rays, the work factor of the geometry and an eager build's seconds."""
     spp, shadow, ao, mp = knobs(args)
@@ -123,14 +158,11 @@ def write_exr(path: str, args: argparse.Namespace) -> None:
     import OpenEXR
 
     spp, shadow, ao, mp = knobs(args)
-    w, h = min(args.width, 64), min(args.height, 64)
-    y, x = np.mgrid[0:h, 0:w].astype(np.float32) / 64
-    picture = 0.5 + 0.3 * np.sin(6 * x + len(args.scene)) * np.cos(4 * y)
-    sigma = 0.1 * np.sqrt((1 + 4 / shadow + 4 / ao) / spp)
-    noise = np.random.default_rng([args.sample_seed, spp, shadow, ao]).normal(0, sigma, (h, w))
+    pic, x, y = picture(args)
+    noise = np.random.default_rng([args.sample_seed, spp, shadow, ao]).normal(0, noise_sigma(spp, shadow, ao), pic.shape)
     geometry = 0.01 * mp * np.sin(40 * x) * np.sin(40 * y)
     offset = 0.002 if variant().startswith("embree") else 0.0
-    rgb = np.repeat((picture + noise + geometry + offset)[..., None], 3, axis=2).astype(np.float32)
+    rgb = np.repeat((pic + noise + geometry + offset)[..., None], 3, axis=2).astype(np.float32)
     with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
                       {"RGB": np.maximum(rgb, 0)}) as f:
         f.write(path)
@@ -145,12 +177,31 @@ def render(args: argparse.Namespace) -> int:
         print(f"razor: error: {args.scene}: cannot open the scene file (it does not exist)", file=sys.stderr)
         return 3
     size = args.size or 1
+    if args.metric is not None and args.target_error is None:
+        print(f"razor: error: --metric {args.metric}: give it with --target-error", file=sys.stderr)
+        return 1
+    if args.target_error is not None:
+        if args.spp is not None:
+            print("razor: error: --spp and --target-error: the target chooses the samples per pixel", file=sys.stderr)
+            return 1
+        args.spp = choose_spp(args)
     frames = [frame_record(args, f, size) for f in frame_list(args)]
+    # The closed form needs numpy, which the fake imports only where an image is made.
+    for record in frames if args.sample_seed is not None or args.target_error is not None else []:
+        spp = knobs(args)[0]
+        relmse = expected_relmse(args, spp)
+        record["spp"] = spp
+        record["sampling_error"] = {"available": True, "relmse": relmse, "samples_a": spp // 2,
+                                    "samples_b": spp - spp // 2}
+        if args.target_error is not None:
+            record["target_error"] = {"metric": "relmse", "target": args.target_error, "reached": True, "spp": spp,
+                                      "passes": [{"spp": spp, "seconds": record["time_total_s"],
+                                                  "estimated_relmse": relmse}]}
     stats = {
         "razor_version": VERSION, "variant": variant(), "switches": switches(),
         "scene": args.scene, "scene_size": size, "seed": args.seed or 1, "threads": args.threads,
         "quality": args.quality, "width": args.width, "height": args.height,
-        "spp": args.spp or 4, "machine": {"cpu": "Fake CPU", "logical_cores": os.cpu_count()},
+        "spp": None if args.target_error is not None else (args.spp or 4), "machine": {"cpu": "Fake CPU", "logical_cores": os.cpu_count()},
         "shadow_rays": knobs(args)[1], "ao_rays": knobs(args)[2], "micropolygon_pixels": knobs(args)[3],
         "frames": frames,
     }
@@ -198,6 +249,8 @@ def main(argv: list[str]) -> int:
     r.add_argument("--ao-rays", type=int)
     r.add_argument("--crop")
     r.add_argument("--repeat-trace", action="store_true")
+    r.add_argument("--target-error", type=float)
+    r.add_argument("--metric", choices=["relmse"])
     i = sub.add_parser("info")
     i.add_argument("scene")
     i.add_argument("--size", type=int, default=1)

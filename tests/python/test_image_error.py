@@ -13,7 +13,7 @@ def _image(seed: int = 0) -> np.ndarray:
 
 def test_identical_images_have_zero_error():
     a = _image()
-    assert image_error.errors(a, a.copy()) == {"rmse": 0.0, "relative_rmse": 0.0, "mean_flip": 0.0}
+    assert image_error.errors(a, a.copy()) == {"rmse": 0.0, "relative_rmse": 0.0, "relative_mse": 0.0, "mean_flip": 0.0}
 
 
 def test_rmse_and_relative_rmse_follow_their_definitions():
