@@ -231,7 +231,7 @@ def _calibration_panel(ax, tab: pd.DataFrame, colors: dict, markers: dict) -> No
     share, scored, apart = share_within_band(tab)
     ax.set_title(f"Calibration: {share:.0%} of {scored} runs within {BAND:g}x ({apart} stopped at the first pass)",
                  fontsize=8)
-    ax.legend(fontsize=5, loc="lower right")
+    ax.legend(fontsize=5, loc="upper center", bbox_to_anchor=(0.5, -0.22), ncol=2)  # below: the points fill the panel
 
 
 def _time_panel(ax, part: pd.DataFrame, scene: str, colors: dict) -> None:
