@@ -205,15 +205,27 @@ void tessellatePlanarGrid(const PlanarPatch& patch, const PatchRates& rates, con
   store->buildBvh(g);
 }
 
+namespace {
+// The cells of each of a patch's grids as layoutGrids lays them out (at most kMaxGridCells a
+// side: the grids of a larger patch are its halvings): one rule for the layout and its size.
+struct GridShape {
+  int cellsU, cellsV;
+  explicit GridShape(const PatchRates& r) : cellsU(std::min(r.nu, kMaxGridCells)), cellsV(std::min(r.nv, kMaxGridCells)) {}
+  uint64_t vertices() const { return uint64_t(cellsU + 1) * uint64_t(cellsV + 1); }
+  uint64_t cells() const { return uint64_t(cellsU) * uint64_t(cellsV); }
+  int bvhNodes() const { return GridStore::bvhNodeCount(cellsU, cellsV); }
+};
+}  // namespace
+
 GridLayoutSize gridLayoutSize(const std::vector<PatchRates>& rates) {
   GridLayoutSize size;
   for (const PatchRates& r : rates) {
-    const int cu = std::min(r.nu, kMaxGridCells), cv = std::min(r.nv, kMaxGridCells);
+    const GridShape shape(r);
     const uint64_t grids = r.gridCount();
     size.grids += grids;
-    size.vertices += grids * (cu + 1) * (cv + 1);
-    size.cells += grids * cu * cv;
-    size.bvhNodes += grids * GridStore::bvhNodeCount(cu, cv);
+    size.vertices += grids * shape.vertices();
+    size.cells += grids * shape.cells();
+    size.bvhNodes += grids * uint64_t(shape.bvhNodes());
   }
   return size;
 }
@@ -225,17 +237,16 @@ std::vector<uint32_t> layoutGrids(const std::vector<PatchRates>& rates, GridStor
   store->grids.resize(firstGrid.back());
   uint64_t vertices = 0, nodes = 0;
   for (size_t i = 0; i < rates.size(); ++i) {
-    const int cu = std::min(rates[i].nu, kMaxGridCells), cv = std::min(rates[i].nv, kMaxGridCells);
-    const int bvhNodes = GridStore::bvhNodeCount(cu, cv);
+    const GridShape shape(rates[i]);
     for (uint32_t g = firstGrid[i]; g < firstGrid[i + 1]; ++g) {
       Grid& grid = store->grids[g];
       grid.firstVertex = uint32_t(vertices);
       grid.firstNode = uint32_t(nodes);
-      grid.nu = uint16_t(cu);
-      grid.nv = uint16_t(cv);
+      grid.nu = uint16_t(shape.cellsU);
+      grid.nv = uint16_t(shape.cellsV);
       grid.basePatch = uint32_t(i);
-      vertices += uint64_t(cu + 1) * (cv + 1);
-      if (gridBvhs) nodes += bvhNodes;
+      vertices += shape.vertices();
+      if (gridBvhs) nodes += uint64_t(shape.bvhNodes());
     }
   }
   store->positions.resize(vertices);
