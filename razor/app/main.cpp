@@ -51,23 +51,20 @@ std::pair<int, int> parseFrames(const std::string& text, int frameCount) {
   return {a, b};
 }
 
+// "out.exr" -> "out.a.exr": a name beside `path` for one of a render's companion images.
+std::string withSuffix(const std::string& path, const std::string& suffix) {
+  auto dot = path.rfind('.');
+  if (dot == std::string::npos || path.find('/', dot) != std::string::npos) return path + "." + suffix;
+  return path.substr(0, dot) + "." + suffix + path.substr(dot);
+}
+
 // "out.exr" -> "out.0007.exr" when rendering several frames; "out.####.exr" -> "out.0007.exr".
 std::string framePath(const std::string& path, int frame, bool many) {
   char number[16];
   std::snprintf(number, sizeof number, "%04d", frame);
   auto hashes = path.find("####");
   if (hashes != std::string::npos) return path.substr(0, hashes) + number + path.substr(hashes + 4);
-  if (!many) return path;
-  auto dot = path.rfind('.');
-  if (dot == std::string::npos || path.find('/', dot) != std::string::npos) return path + "." + number;
-  return path.substr(0, dot) + "." + number + path.substr(dot);
-}
-
-// "out.exr" -> "out.a.exr": a name beside `path` for one of a render's companion images.
-std::string withSuffix(const std::string& path, const std::string& suffix) {
-  auto dot = path.rfind('.');
-  if (dot == std::string::npos || path.find('/', dot) != std::string::npos) return path + "." + suffix;
-  return path.substr(0, dot) + "." + suffix + path.substr(dot);
+  return many ? withSuffix(path, number) : path;
 }
 
 // The image files of a run, each frame's under its own staged name.

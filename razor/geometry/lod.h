@@ -102,17 +102,12 @@ template <int W>
 struct RayLodLanes {
   using L = Lanes<W>;
   using F = typename L::F;
-  // Lane i is set by set(i, ...); lanes never set, by clearUnusedLanes (vector steps read all W).
+  // Set by set(direction, diffs, count), which clears the lanes past count (vector steps read all W).
   F invDirectionLength2, ax[3], bx[3], ay[3], by[3], originScale2;
 
-  void set(int i, const RayLod& lod) {
-    for (int a = 0; a < 3; ++a) ax[a][i] = lod.ax[a], bx[a][i] = lod.bx[a], ay[a][i] = lod.ay[a], by[a][i] = lod.by[a];
-    invDirectionLength2[i] = lod.invDirectionLength2;
-    originScale2[i] = lod.originScale2;
-  }
   // Lanes [0, count) from their rays' directions and differentials at once: BeamWidth's
   // perpendicular parts and RayLod's 1 / |direction|^2 as vector steps (the same operations in
-  // the same order, so lane for lane the bits of set(i, RayLod(...))), the other lanes cleared.
+  // the same order, so lane for lane the bits of the scalar RayLod), the other lanes cleared.
   void set(const F direction[3], const RayDifferential* const* diffs, int count) {
     F v[4][3], scale;
     constexpr RayDifferential kNone{};  // lanes past count: zeros (then cleared)
