@@ -59,8 +59,8 @@ class Accelerator {
   virtual bool intersect(const Ray& ray, const RayDifferential& diff, SurfaceHit* hit) const = 0;
   // Whether anything blocks the ray within (ray.tMin, ray.tMax).
   virtual bool occluded(const Ray& ray, const RayDifferential& diff) const = 0;
-  // Any hit for each of `count` rays (blocked[i]), e.g. one hit point's shadow rays to one
-  // light. Engines that trace packets override it; the answers equal occluded() ray by ray.
+  // Any hit for each of `count` rays (blocked[i]), e.g. the shadow and AO rays of a camera
+  // packet's hits (Integrator::shade groups them). Engines that trace packets override it; the answers equal occluded() ray by ray.
   virtual void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const {
     for (int i = 0; i < count; ++i) blocked[i] = occluded(rays[i], diffs[i]);
   }

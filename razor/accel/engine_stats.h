@@ -31,7 +31,7 @@ struct EngineStats {
   // next finer level's subtree, the finer levels' subtrees rays started, and the grids
   // (sub-patches) those subtrees were built over.
   uint64_t kdMultiScaleLeaves = 0, kdLevelSubtrees = 0, kdLevelItems = 0;
-  // Ray packets (camera rays of a pixel block, shadow and AO rays of one point): lanes per
+  // Ray packets (camera rays of a pixel block, shadow and AO rays of two neighbouring points): lanes per
   // packet, packets walked, and the mean share of a packet's lanes still active at the kD nodes
   // it visited (0 without packets).
   int packetWidth = 1;

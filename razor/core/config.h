@@ -40,8 +40,8 @@
 #ifndef RAZOR_SPLIT_SHADING
 #define RAZOR_SPLIT_SHADING 1
 #endif
-// SIMD ray packets (issue 4 item 5): a 4x4 pixel block's camera rays and one point's shadow and
-// AO rays are traced together, as many lanes as the instruction set has (16 with AVX-512, 8 with
+// SIMD ray packets (issue 4 item 5): a 4x4 pixel block's camera rays, and its hits' shadow and
+// AO rays two neighbouring points at a time (Integrator::shade), are traced together, as many lanes as the instruction set has (16 with AVX-512, 8 with
 // AVX2, else 4): the kD walk fetches each node once for all lanes and the patch, lattice and
 // triangle tests run on all lanes at once (accel/multires_packet_query.h). Off (variants/
 // single_ray): every ray alone. The images are the same either way (tested).

@@ -553,6 +553,27 @@ bool EmbreeEngine::occluded(const Ray& ray, const RayDifferential&) const {
   return r.tfar < 0;  // Embree sets tfar to -inf on a hit
 }
 
+void EmbreeEngine::occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const {
+  if (settings_.packets == EmbreePackets::Off) return Accelerator::occludedPacket(rays, diffs, count, blocked);
+  constexpr int kLanes = 8;  // the integrator's packets: two neighbouring points' rays to one light
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);  // hybrid, also where camera packets are coherent (see the header)
+  for (int first = 0; first < count; first += kLanes) {
+    const int n = std::min(kLanes, count - first);
+    RTCRay8 packet;
+    RTCRayN* lanes = reinterpret_cast<RTCRayN*>(&packet);
+    alignas(32) int valid[kLanes];
+    for (int k = 0; k < kLanes; ++k) {
+      RTCRay ray{};
+      valid[k] = k < n && validRay(rays[first + k]) ? -1 : 0;
+      if (valid[k]) toRtcRay(rays[first + k], &ray);
+      copyRayToRayN(ray, lanes, kLanes, k);
+    }
+    rtcOccluded8(valid, scene_, &context, &packet);
+    for (int k = 0; k < n; ++k) blocked[first + k] = valid[k] && RTCRayN_tfar(lanes, kLanes, k) < 0;
+  }
+}
+
 void EmbreeEngine::gridTriangle(uint32_t g, float u, float v, uint32_t idx[3], float w[3], uint64_t* triangle) const {
   const Grid& grid = store_.grids[g];
   // Embree's cell (x, y) and the hit's place in it; stored bottom row first, Embree's row y is

@@ -87,10 +87,13 @@ class EmbreeEngine final : public FrameEngine {
   bool occluded(const Ray& ray, const RayDifferential& diff) const override;
   void intersectPacket(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits,
                        bool* found) const override;
-  // Shadow and AO bundles go ray by ray (Accelerator::occludedPacket: rtcOccluded1), the fastest
-  // here for one point's 4 rays per light: measured against it (forest --size 4, 256x256,
-  // balanced, 1 thread, trace time; Embree 3.13.5, AVX2): rtcOccluded4/8/16 hybrid 1.5x, the
-  // same coherent 1.6-2x, rtcOccluded1M coherent 1.6x.
+  // Shadow and AO rays as the integrator groups them (two neighbouring points' rays to the
+  // same strata of one light, or to the sky, per 8 rays): rtcOccluded8, Embree's hybrid walk
+  // (packets that thin out go on ray by ray), whose answers equal rtcOccluded1's (tested). Measured
+  // on those groups (courtyard --size 8, 256x256, balanced, frame 0, 1 thread, AVX2, two runs each):
+  // trace 0.44-0.47 s against rtcOccluded1's 0.56-0.57 s; coherent rtcOccluded8 0.65-0.71 s (AO
+  // rays spread over the hemisphere do not share a frustum). With packets Off: rtcOccluded1 each.
+  void occludedPacket(const Ray* rays, const RayDifferential* diffs, int count, bool* blocked) const override;
 
   // Every primitive hit along the ray (a context filter that records and rejects each hit);
   // needs FrameContext::enumerateCrossings at beginFrame.

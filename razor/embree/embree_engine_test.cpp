@@ -309,9 +309,10 @@ void packetTestRays(const Rig& rig, int width, std::vector<Ray>* rays, std::vect
   diffs->insert(diffs->begin() + 21, 2, RayDifferential{});
 }
 
-// intersectPacket against intersect() (rtcIntersect1) and occludedPacket against occluded()
-// (rtcOccluded1) ray by ray, in packets of 1 to 40 rays (a partial packet, several 16-wide calls). Hybrid packets must give the very same hits;
-// coherent ones the same hits up to the rounding of Embree's packet kernels.
+// intersectPacket against intersect() (rtcIntersect1) and occludedPacket (rtcOccluded8) against
+// occluded() (rtcOccluded1) ray by ray, in packets of 1 to 40 rays (partial packets, several
+// calls). Hybrid packets must give the very same hits; coherent ones the same hits up to the
+// rounding of Embree's packet kernels; occlusion (always hybrid) the same answers.
 void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geometry, EmbreePackets packets) {
   SCOPED_TRACE(testing::Message() << name << (packets == EmbreePackets::Coherent ? " coherent" : " hybrid"));
   const int width = 64;
@@ -332,7 +333,7 @@ void expectPacketsAnswerAsSingleRays(const std::string& name, EmbreeGeometry geo
     bool found[40];
     embree.intersectPacket(&rays[first], &diffs[first], count, packetHits, found);
     // The same rays as occlusion queries, shortened to end halfway to their hits so that about
-    // half of the hitting rays are free (rtcOccluded16 against rtcOccluded1).
+    // half of the hitting rays are free (rtcOccluded8 against rtcOccluded1).
     Ray shortened[40];
     bool blocked[40];
     for (int k = 0; k < count; ++k) {

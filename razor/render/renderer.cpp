@@ -167,8 +167,9 @@ struct WindowRenderer {
         renderBlock({x, y, std::min(x + kBlockSize, tile.x1), std::min(y + kBlockSize, tile.y1)}, counters);
   }
 
-  // Per sample, the block's camera rays traced as one packet, then each pixel's hit shaded with
-  // the pixel's stream continuing after the camera ray's draws.
+  // Per sample, the block's camera rays traced as one packet, then its hits shaded together
+  // (their shadow and AO rays in shared packets), each with the pixel's stream continuing after
+  // the camera ray's draws.
   void renderBlock(PixelRect block, ThreadCounters& counters) const {
     constexpr int kLanes = kBlockSize * kBlockSize;
     const int width = block.x1 - block.x0, count = width * (block.y1 - block.y0);
@@ -185,8 +186,12 @@ struct WindowRenderer {
       SurfaceHit hits[kLanes];
       bool found[kLanes];
       integrator.traceCameraRays(rays, diffs, count, hits, found, counters);
-      for (int k = 0; k < count; ++k)
-        sums[k].add(sampler.half(s), integrator.shade(rays[k], diffs[k], found[k] ? &hits[k] : nullptr, *streams[k], counters));
+      const SurfaceHit* hitOf[kLanes];
+      SampleStream* streamOf[kLanes];
+      for (int k = 0; k < count; ++k) hitOf[k] = found[k] ? &hits[k] : nullptr, streamOf[k] = &*streams[k];
+      Vec3f radiance[kLanes];
+      integrator.shade(count, rays, diffs, hitOf, streamOf, counters, radiance);
+      for (int k = 0; k < count; ++k) sums[k].add(sampler.half(s), radiance[k]);
     }
     for (int k = 0; k < count; ++k) store(block.x0 + k % width, block.y0 + k / width, sums[k]);
   }

@@ -47,6 +47,14 @@ class Integrator {
   // e.g. by traceCameraRays. radiance() is the trace followed by this.
   Vec3f shade(const Ray& ray, const RayDifferential& diff, const SurfaceHit* hit, SampleStream& stream,
               ThreadCounters& counters, int depth = 0) const;
+  // The same for `count` rays at once (a camera packet's hits; hits[k] null: ray k missed), each
+  // with its own stream: every hit makes its shadow and AO rays first, in its own sample order,
+  // then all of them are traced together, grouped by light, pairs of neighbouring hits and sample
+  // (OcclusionRays::Entry::key), so that a packet holds two neighbouring points' rays to the same
+  // strata of a light: coherent in the kD walk and, per point, in the lattices. Visibility does
+  // not depend on the grouping: radiance[k] is what shade() gives hit k alone, bit for bit.
+  void shade(int count, const Ray* rays, const RayDifferential* diffs, const SurfaceHit* const* hits,
+             SampleStream* const* streams, ThreadCounters& counters, Vec3f* radiance, int depth = 0) const;
   // The closest hits of `count` camera rays traced together (Accelerator::intersectPacket),
   // counted and timed as camera rays; shade() each afterwards.
   void traceCameraRays(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits, bool* found,
@@ -58,21 +66,24 @@ class Integrator {
  private:
   bool traceClosest(const Ray& ray, const RayDifferential& diff, RayType type, SurfaceHit* hit,
                     ThreadCounters& counters) const;
-  bool traceOccluded(const Ray& ray, const RayDifferential& diff, RayType type,
-                     ThreadCounters& counters) const;
-  // Rays from one point traced together (Accelerator::occludedPacket).
-  struct ShadowBatch {
-    static constexpr int kSize = 16;
-    int count = 0;
-    Ray rays[kSize];
-    RayDifferential diffs[kSize];
-  };
-  void traceOccluded(const ShadowBatch& batch, RayType type, bool* blocked, ThreadCounters& counters) const;
+  struct OcclusionRays;
+  struct PendingShade;
+  // Hit `owner`'s shading up to its visibility: the surface values, the BRDF's weights, its
+  // shadow and AO rays appended to `rays` (the stream's draws in the order of shading it alone)
+  // and its mirror or glossy reflection, traced and shaded now (its own rays are its own).
+  PendingShade prepare(const Ray& ray, const RayDifferential& diff, const SurfaceHit* traced, SampleStream& stream,
+                       uint32_t owner, OcclusionRays& rays, ThreadCounters& counters, int depth) const;
   // `footprint`: the arriving beam's width at the hit, where the rays these spawn start.
-  Vec3f direct(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo, SampleStream& stream,
-               ThreadCounters& counters) const;
-  Vec3f ambient(const SurfaceHit& hit, Vec3f n, float footprint, Vec3f albedo, SampleStream& stream,
-                ThreadCounters& counters) const;
+  void directRays(const SurfaceHit& hit, Vec3f n, float footprint, SampleStream& stream, uint32_t owner,
+                  OcclusionRays& rays, ThreadCounters& counters) const;
+  void ambientRays(const SurfaceHit& hit, Vec3f n, float footprint, SampleStream& stream, uint32_t owner,
+                   OcclusionRays& rays, ThreadCounters& counters) const;
+  // Every ray of `rays` traced, a ray type at a time, in packets of the grouped order.
+  void traceOcclusion(OcclusionRays& rays, ThreadCounters& counters) const;
+  // The radiance of a prepared hit once its rays are traced.
+  Vec3f finish(const PendingShade& pending, const OcclusionRays& rays) const;
+  Vec3f directSum(const PendingShade& pending, const OcclusionRays& rays) const;
+  Vec3f ambientSum(const PendingShade& pending, const OcclusionRays& rays) const;
 
   // The surface shader's values at the hit: phase one interpolated, or evaluated there.
   SurfacePoint surface(const Ray& ray, const RayDifferential& diff, const SurfaceHit& hit, SurfacePoint base,
@@ -86,6 +97,7 @@ class Integrator {
   PhaseOneCache phaseOne_;
   std::vector<uint8_t> shaded_;  // per material: has a texture or bump map in use
   int shadowGridX_, shadowGridY_;  // strata of the shadow-ray samples on each light
+  size_t raysPerHit_ = 0;          // the most shadow and AO rays one hit makes
 };
 
 // The origin of a ray leaving a surface point in direction w: moved off the surface by the

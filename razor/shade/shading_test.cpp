@@ -290,3 +290,123 @@ TEST_F(TexturedScene, CountersSayWhichModeShadedThePoints) {
 }
 
 }  // namespace razor
+
+namespace razor {
+
+namespace {
+
+// A Lambertian floor, a mirror wall and a Schlick box under two quad lights (one dark), a point
+// light and a sky: every term a hit's shading has, reflections included.
+Scene everyTermScene() {
+  Scene scene;
+  Material floor;
+  floor.name = "floor";
+  floor.albedo = Vec3f(0.7f, 0.6f, 0.5f);
+  const int floorMaterial = scene.addMaterial(floor);
+  Material mirror;
+  mirror.name = "mirror";
+  mirror.type = MaterialType::Mirror;
+  mirror.reflectance = Vec3f(0.9f);
+  const int mirrorMaterial = scene.addMaterial(mirror);
+  Material coat;
+  coat.name = "coat";
+  coat.type = MaterialType::Schlick;
+  coat.albedo = Vec3f(0.3f, 0.5f, 0.7f);
+  coat.reflectance = Vec3f(0.04f);
+  const int coatMaterial = scene.addMaterial(coat);
+  auto quad = [&](const char* name, std::vector<Vec3f> corners, int material) {
+    Mesh mesh;
+    mesh.name = name;
+    mesh.restPositions = std::move(corners);
+    mesh.faceVertexCounts = {4};
+    mesh.faceVertexIndices = {0, 1, 2, 3};
+    mesh.material = material;
+    scene.addNode(Scene::kRoot, name, {}, scene.addMesh(mesh));
+  };
+  quad("floor", {{-3, 0, -3}, {-3, 0, 3}, {3, 0, 3}, {3, 0, -3}}, floorMaterial);
+  quad("mirror", {{-3, 0, -2}, {3, 0, -2}, {3, 3, -2}, {-3, 3, -2}}, mirrorMaterial);
+  quad("coat", {{-1, 0.5f, 0}, {-1, 0.5f, 1}, {0, 1.5f, 1}, {0, 1.5f, 0}}, coatMaterial);
+  scene.quadLights.push_back({{-0.5f, 3, -0.5f}, {1, 0, 0}, {0, 0, 1}, Vec3f(20.f)});
+  scene.quadLights.push_back({{1.5f, 3, 0.5f}, {0, 0, 1}, {1, 0, 0}, Vec3f(0.f)});  // dark: no rays
+  scene.quadLights.push_back({{0.5f, 2.5f, 1.5f}, {0.5f, 0, 0}, {0, 0, 0.5f}, Vec3f(30.f, 20.f, 10.f)});
+  scene.pointLights.push_back({{1.5f, 2, 1}, Vec3f(4.f)});
+  scene.settings.background = Vec3f(0.3f);
+  scene.camera.eye = {0, 2, 4};
+  scene.camera.target = {0, 0.5f, -1};
+  scene.camera.fovYDegrees = 60;
+  scene.updateWorld();
+  return scene;
+}
+
+}  // namespace
+
+// Integrator::shade of a batch (the renderer's camera packets) traces the hits' shadow and AO
+// rays together, grouped across hits: each hit's radiance must be the one of shading it alone,
+// bit for bit, with the same rays counted. 37 rays: two full batches of 16 and a partial one,
+// misses among them; Razor's engine and the Embree tracer (rtcOccluded8 against rtcOccluded1).
+TEST(Integrator, ABatchOfHitsShadesEachHitAsItAlone) {
+  Scene scene = everyTermScene();
+  const int size = 24;
+  const PinholeCamera camera(scene.camera, size, size);
+  FrameContext context;
+  context.width = context.height = size;
+  context.edgeTarget = [&](const Bounds3f& r) { return camera.pixelWidthNear(r); };
+  context.cameraRay = [&](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  EmbreeSettings embree;
+  embree.packets = EmbreePackets::Hybrid;
+  std::unique_ptr<FrameEngine> engines[] = {makeMultiresFrameEngine(true), makeEmbreeFrameEngine(embree)};
+  for (auto& engine : engines) {
+    SCOPED_TRACE(engine->name());
+    engine->beginFrame(scene, context);
+    EffectSet effects = EffectSet::fromScene(scene);
+    ASSERT_TRUE(effects.softShadows && effects.hardShadows && effects.ambientOcclusion && effects.mirror && effects.glossy);
+    ShadingSettings shading;
+    shading.shadowRaysPerLight = 6;
+    shading.aoRays = 3;
+    {
+      const Integrator integrator(scene, *engine, effects, shading);
+      constexpr int kRays = 37;
+      Ray rays[kRays];
+      RayDifferential diffs[kRays];
+      SurfaceHit hits[kRays];
+      const SurfaceHit* hitOf[kRays];
+      std::vector<SampleStream> batchStreams, aloneStreams;
+      int missed = 0;
+      for (int k = 0; k < kRays; ++k) {
+        // Pixels along a diagonal band, one in nine from the sky above the scene.
+        const float px = float((k * 7) % size) + 0.5f, py = k % 9 == 0 ? 0.5f : float(size / 2 + (k * 5) % (size / 2));
+        camera.generate(px, py, &rays[k], &diffs[k]);
+        hitOf[k] = engine->intersect(rays[k], diffs[k], &hits[k]) ? &hits[k] : nullptr;
+        missed += hitOf[k] == nullptr;
+        batchStreams.emplace_back(uint32_t(k), 0u, 5);
+        aloneStreams.emplace_back(uint32_t(k), 0u, 5);
+      }
+      EXPECT_GT(missed, 0);
+      EXPECT_LT(missed, kRays / 2);
+      SampleStream* streamOf[kRays];
+      for (int k = 0; k < kRays; ++k) streamOf[k] = &batchStreams[size_t(k)];
+      Vec3f batch[kRays];
+      ThreadCounters batchCounters, aloneCounters;
+      integrator.shade(kRays, rays, diffs, hitOf, streamOf, batchCounters, batch);
+      int lit = 0;
+      for (int k = 0; k < kRays; ++k) {
+        const Vec3f alone = integrator.shade(rays[k], diffs[k], hitOf[k], aloneStreams[size_t(k)], aloneCounters);
+        EXPECT_EQ(std::memcmp(&alone, &batch[k], sizeof(Vec3f)), 0)
+            << "ray " << k << ": alone " << alone.x << " " << alone.y << " " << alone.z << ", in the batch " << batch[k].x
+            << " " << batch[k].y << " " << batch[k].z;
+        lit += maxComponent(alone) > 0;
+      }
+      EXPECT_GT(lit, kRays / 2);
+      for (size_t type = 0; type < batchCounters.rays.size(); ++type)
+        EXPECT_EQ(batchCounters.rays[type], aloneCounters.rays[type]) << rayTypeName(RayType(type));
+      EXPECT_GT(batchCounters.rays[size_t(RayType::AreaShadow)], 0u);
+      EXPECT_GT(batchCounters.rays[size_t(RayType::PointShadow)], 0u);
+      EXPECT_GT(batchCounters.rays[size_t(RayType::AmbientOcclusion)], 0u);
+      EXPECT_GT(batchCounters.rays[size_t(RayType::Reflection)], 0u);
+    }
+    EngineStats stats;
+    engine->endFrame(&stats);
+  }
+}
+
+}  // namespace razor
