@@ -347,20 +347,28 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
   const PatchRates& fr = L->rates;
   const PatchRates& cr = L->coarseRates;
   const size_t vertices = L->vertexCount();
+  // What a ray's test reads first, in the order it reads it: the header, the BVH's nodes, the
+  // positions and their coarse points (one run of cache lines from the header on); the shading
+  // arrays, which only hits read, after them.
+  const bool ownCoarse = level > 0 && !(fr == cr);
+  L->nodeCount = uint32_t(nodeCount(0, 0, fr.nu, fr.nv));
+  L->nodes = allocateArray<LatticeNode>(arena, L->nodeCount, &L->bytes);
   L->position = allocateArray<Vec3f>(arena, vertices, &L->bytes);
+  if (ownCoarse) L->coarsePosition = allocateArray<Vec3f>(arena, vertices, &L->bytes);
   L->normal = allocateArray<Vec3f>(arena, vertices, &L->bytes);
   L->uv = allocateArray<Vec2f>(arena, vertices, &L->bytes);
+  if (ownCoarse) {
+    L->coarseNormal = allocateArray<Vec3f>(arena, vertices, &L->bytes);
+    L->coarseUv = allocateArray<Vec2f>(arena, vertices, &L->bytes);
+  }
   evaluateLattice(patch, fr, L->position, L->normal, L->uv);
 
-  if (level == 0 || fr == cr) {
+  if (!ownCoarse) {
     // No coarser level, or the same lattice: the vertices are their own corresponding points.
     L->coarsePosition = L->position;
     L->coarseNormal = L->normal;
     L->coarseUv = L->uv;
   } else {
-    L->coarsePosition = allocateArray<Vec3f>(arena, vertices, &L->bytes);
-    L->coarseNormal = allocateArray<Vec3f>(arena, vertices, &L->bytes);
-    L->coarseUv = allocateArray<Vec2f>(arena, vertices, &L->bytes);
     // The coarse level's lattice, evaluated into scratch memory (its own slot may never be
     // made: only what rays ask for is kept).
     thread_local std::vector<Vec3f> cp, cn;
@@ -395,8 +403,6 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
       }
   }
 
-  L->nodeCount = uint32_t(nodeCount(0, 0, fr.nu, fr.nv));
-  L->nodes = allocateArray<LatticeNode>(arena, L->nodeCount, &L->bytes);
   uint32_t next = 0;
   buildNode(L, 0, 0, fr.nu, fr.nv, &next);
   return L;
