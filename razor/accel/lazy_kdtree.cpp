@@ -1,6 +1,7 @@
 #include "razor/accel/lazy_kdtree.h"
 
 #include "razor/accel/kd_sah.h"
+#include "razor/core/stats.h"
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -538,6 +539,7 @@ void LazyKdTree::expandAll() {
 uint64_t LazyKdTree::expand(uint32_t index) const {
   const uint64_t w = word(index);
   if (!isLazy(w)) return w;
+  const LazyBuildClock clock;  // expanding, or waiting for the thread that does
   LazyNode* n = (*lazy_)[payloadOf(w)];
   uint8_t state = 0;
   if (n->state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) {

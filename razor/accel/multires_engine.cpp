@@ -36,6 +36,7 @@ MultiresEngine::PatchSlots& MultiresEngine::slotsOf(uint32_t patch) const {
 }
 
 MultiresEngine::Slot MultiresEngine::makeOrAwaitSlot(uint32_t patch, int level) const {
+  const LazyBuildClock clock;  // making the lattice, or waiting for the thread that does
   std::atomic<uintptr_t>& word = slotsOf(patch).word[level];
   for (;;) {
     uintptr_t w = word.load(std::memory_order_acquire);

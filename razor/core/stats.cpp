@@ -8,6 +8,17 @@
 
 namespace razor {
 
+uint64_t& lazyBuildCycles() {
+  thread_local uint64_t cycles = 0;
+  return cycles;
+}
+
+int& LazyBuildClock::depth() {
+  thread_local int d = 0;
+  return d;
+}
+
+
 uint64_t peakResidentBytes() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);

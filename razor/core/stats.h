@@ -29,6 +29,7 @@ constexpr const char* effectTimerName(EffectTimer t) {
 struct ThreadCounters {
   std::array<uint64_t, size_t(RayType::Count)> rays{};
   uint64_t traceCycles = 0;  // time stamp counter cycles inside visibility queries
+  uint64_t lazyBuildCycles = 0;  // of those, building lazily (LazyBuildClock)
   uint64_t busyCycles = 0;   // cycles spent rendering tiles (trace + shade)
   uint64_t shadedHits = 0;
   // Shading work (shade/phase_one.h): texture lookups; split-phase shading's phase one (grids
@@ -46,6 +47,7 @@ struct ThreadCounters {
   void add(const ThreadCounters& o) {
     for (size_t i = 0; i < rays.size(); ++i) rays[i] += o.rays[i];
     traceCycles += o.traceCycles;
+    lazyBuildCycles += o.lazyBuildCycles;
     busyCycles += o.busyCycles;
     shadedHits += o.shadedHits;
     textureLookups += o.textureLookups;
@@ -78,6 +80,27 @@ class Stopwatch {
 // Converts time stamp counter cycles to seconds, calibrated against the steady clock over an
 // interval the caller measured both ways.
 inline uint64_t cycleCount() { return __rdtsc(); }
+
+// A lazy engine builds inside its visibility queries (kD nodes expanded, lattices made, and the
+// waits for another thread's): this thread's cycles spent so, which the integrator reads around
+// each query to split trace time into traversal and lazy build. LazyBuildClock times a build;
+// nested builds (a lattice made while a kD node expands) count once, in the outermost.
+uint64_t& lazyBuildCycles();
+class LazyBuildClock {
+ public:
+  LazyBuildClock() : outermost_(depth()++ == 0), start_(outermost_ ? cycleCount() : 0) {}
+  ~LazyBuildClock() {
+    --depth();
+    if (outermost_) lazyBuildCycles() += cycleCount() - start_;
+  }
+  LazyBuildClock(const LazyBuildClock&) = delete;
+  LazyBuildClock& operator=(const LazyBuildClock&) = delete;
+
+ private:
+  static int& depth();
+  bool outermost_;
+  uint64_t start_;
+};
 
 
 // The process's peak resident set size, in bytes (getrusage).

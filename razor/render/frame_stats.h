@@ -14,6 +14,10 @@ namespace razor {
 struct FrameStats {
   int frame = 0;
   double timeTotal = 0, timeBuild = 0, timeTrace = 0, timeShade = 0;  // build: the engine's beginFrame
+  // Of timeTrace, what a lazy engine spent building inside its queries (kD nodes, lattices and
+  // the waits for them; 0 for engines that build everything in beginFrame): timeTrace minus it
+  // is the traversal alone, the part comparable with an eager tracer's trace.
+  double timeLazyBuild = 0;
   ThreadCounters counters;
   EngineStats engine;
   // --repeat-trace: the frame rendered a second time over what the first pass built (trace and

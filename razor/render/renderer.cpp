@@ -326,6 +326,9 @@ FrameResult Renderer::render(int frame) {
                                 : 0;
   stats.timeTrace = renderSeconds * traceShare;
   stats.timeShade = renderSeconds - stats.timeTrace;
+  stats.timeLazyBuild = stats.counters.busyCycles > 0 ? renderSeconds * double(stats.counters.lazyBuildCycles) /
+                                                            double(stats.counters.busyCycles)
+                                                      : 0;
   if (options_.repeatTrace) {
     // The same pixels again over what the first pass built (nothing is discarded in between).
     SampleFilm again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass

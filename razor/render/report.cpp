@@ -65,6 +65,7 @@ nlohmann::json frameJson(const FrameStats& s) {
       {"time_total_s", s.timeTotal},
       {"time_build_s", s.timeBuild},
       {"time_trace_s", s.timeTrace},
+      {"time_lazy_build_s", s.timeLazyBuild},
       {"time_shade_s", s.timeShade},
       {"rays", rays},
       {"rays_total", total},

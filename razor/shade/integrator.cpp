@@ -64,13 +64,28 @@ Integrator::Integrator(const Scene& scene, const Accelerator& accel, const Effec
                 size_t(std::max(0, settings_.aoRays));
 }
 
+namespace {
+
+// Runs one visibility query, its cycles counted as trace and, of them, the ones a lazy engine
+// spent building (LazyBuildClock) apart; returns its cycles.
+template <typename Query>
+uint64_t timeQuery(ThreadCounters& counters, Query&& query) {
+  const uint64_t start = cycleCount(), building = lazyBuildCycles();
+  query();
+  const uint64_t cycles = cycleCount() - start;
+  counters.traceCycles += cycles;
+  counters.lazyBuildCycles += lazyBuildCycles() - building;
+  return cycles;
+}
+
+}  // namespace
+
 bool Integrator::traceClosest(const Ray& ray, const RayDifferential& diff, RayType type,
                               SurfaceHit* hit, ThreadCounters& counters) const {
   counters.rays[size_t(type)]++;
   const RayTypeLabel label(type);  // for engines that count their traversal per ray type
-  const uint64_t start = cycleCount();
-  bool found = accel_.intersect(ray, diff, hit);
-  counters.traceCycles += cycleCount() - start;
+  bool found = false;
+  timeQuery(counters, [&] { found = accel_.intersect(ray, diff, hit); });
   return found;
 }
 
@@ -78,9 +93,7 @@ void Integrator::traceCameraRays(const Ray* rays, const RayDifferential* diffs, 
                                  bool* found, ThreadCounters& counters) const {
   counters.rays[size_t(RayType::Camera)] += uint64_t(count);
   const RayTypeLabel label(RayType::Camera);
-  const uint64_t start = cycleCount();
-  accel_.intersectPacket(rays, diffs, count, hits, found);
-  counters.traceCycles += cycleCount() - start;
+  timeQuery(counters, [&] { accel_.intersectPacket(rays, diffs, count, hits, found); });
 }
 
 Vec3f Integrator::radiance(const Ray& ray, const RayDifferential& diff, SampleStream& stream,
@@ -381,10 +394,9 @@ void Integrator::traceOcclusion(OcclusionRays& rays, ThreadCounters& counters) c
     const int count = int(end - first);
     counters.rays[size_t(type)] += uint64_t(count);
     const RayTypeLabel label(type);  // for engines that count their traversal per ray type
-    const uint64_t start = cycleCount();
-    accel_.occludedPacket(rays.packetRays.data(), rays.packetDiffs.data(), count, rays.packetBlocked.get());
-    const uint64_t cycles = cycleCount() - start;
-    counters.traceCycles += cycles;
+    const uint64_t cycles = timeQuery(counters, [&] {
+      accel_.occludedPacket(rays.packetRays.data(), rays.packetDiffs.data(), count, rays.packetBlocked.get());
+    });
     const EffectTimer effect = type == RayType::AreaShadow    ? EffectTimer::SoftShadows
                                : type == RayType::PointShadow ? EffectTimer::HardShadows
                                                               : EffectTimer::AmbientOcclusion;

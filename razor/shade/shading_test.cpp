@@ -409,4 +409,44 @@ TEST(Integrator, ABatchOfHitsShadesEachHitAsItAlone) {
   }
 }
 
+// The trace time's lazy-build part (ThreadCounters::lazyBuildCycles): Razor's lazy engine builds
+// its kD nodes and lattices inside the first queries that reach them, so part of their cycles is
+// building, never more than the queries took; an engine built in beginFrame (the Embree tracer)
+// builds nothing inside them.
+TEST(Integrator, TraceTimeSaysWhatALazyEngineBuiltInsideItsQueries) {
+  Scene scene = everyTermScene();
+  const int size = 16;
+  const PinholeCamera camera(scene.camera, size, size);
+  FrameContext context;
+  context.width = context.height = size;
+  context.edgeTarget = [&](const Bounds3f& r) { return camera.pixelWidthNear(r); };
+  context.cameraRay = [&](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  std::unique_ptr<FrameEngine> engines[] = {makeMultiresFrameEngine(true), makeEmbreeFrameEngine({})};
+  for (auto& engine : engines) {
+    SCOPED_TRACE(engine->name());
+    const bool lazy = &engine == &engines[0];
+    engine->beginFrame(scene, context);
+    ThreadCounters counters;
+    {
+      const Integrator integrator(scene, *engine, EffectSet::fromScene(scene), ShadingSettings{});
+      for (int k = 0; k < size * size; k += 3) {
+        Ray ray;
+        RayDifferential diff;
+        camera.generate(float(k % size) + 0.5f, float(k / size) + 0.5f, &ray, &diff);
+        SampleStream stream(uint32_t(k), 0u, 1);
+        integrator.radiance(ray, diff, stream, counters);
+      }
+    }
+    EXPECT_GT(counters.traceCycles, 0u);
+    if (lazy) {
+      EXPECT_GT(counters.lazyBuildCycles, 0u);
+      EXPECT_LT(counters.lazyBuildCycles, counters.traceCycles);
+    } else {
+      EXPECT_EQ(counters.lazyBuildCycles, 0u);
+    }
+    EngineStats stats;
+    engine->endFrame(&stats);
+  }
+}
+
 }  // namespace razor

@@ -1,8 +1,11 @@
 """Rays/s per core of Razor and of the Embree tracer (paper 5.1, issue 6), side by side.
 
 Trace only: rays_total / time_trace_s; with build: rays_total / time_total_s; both divided by
-the thread count. Razor's ratio to each Embree variant is computed row by row from the same
-run's medians (the issue's target: Razor's trace-only rays/s at least 0.5x Embree's).
+the thread count. Traversal only: rays_total / (time_trace_s - time_lazy_build_s), the trace
+without what a lazy engine builds inside its queries (an eager tracer's trace holds no build:
+this is the column that compares traversal with traversal). Razor's ratio to each Embree variant
+is computed row by row from the same run's medians (the issue's target: Razor's trace-only rays/s
+at least 0.5x Embree's).
 """
 
 from __future__ import annotations
@@ -14,8 +17,9 @@ import pandas as pd
 from .. import analysis, paper
 from .base import FigureContext, plt, save
 
-METRICS = ["time_total_s", "time_trace_s", "time_build_s", "rays_total", "micropolygons",
+METRICS = ["time_total_s", "time_trace_s", "time_lazy_build_s", "time_build_s", "rays_total", "micropolygons",
            "built_memory_bytes"]
+RATES = ["trace_rays_per_s_per_core", "traversal_rays_per_s_per_core", "rays_per_s_per_core_with_build"]
 RAZOR = "full"
 
 
@@ -23,16 +27,17 @@ def table(df: pd.DataFrame) -> pd.DataFrame:
     med = analysis.medians(df, METRICS)
     med["trace_rays_per_s_per_core"] = med["rays_total"] / med["time_trace_s"] / med["threads"]
     med["rays_per_s_per_core_with_build"] = med["rays_total"] / med["time_total_s"] / med["threads"]
+    # Runs older than the column (results made before it) have no traversal-only rate.
+    lazy = med["time_lazy_build_s"] if "time_lazy_build_s" in med else float("nan")
+    med["traversal_rays_per_s_per_core"] = med["rays_total"] / (med["time_trace_s"] - lazy) / med["threads"]
     keys = [c for c in ["scene", "scene_size", "width", "height", "quality", "threads"] if c in med]
     razor = med[med["variant"] == RAZOR].set_index(keys)
-    for col in ["trace_rays_per_s_per_core", "rays_per_s_per_core_with_build"]:
+    for col in RATES:
         ref = med.set_index(keys).index.map(razor[col].to_dict().get) if len(razor) else None
         med[f"razor_over_this_{col}"] = (pd.Series(list(ref), index=med.index, dtype=float) / med[col]
                                           if ref is not None else float("nan"))
-    cols = keys + ["variant", "trace_rays_per_s_per_core", "rays_per_s_per_core_with_build",
-                   "razor_over_this_trace_rays_per_s_per_core",
-                   "razor_over_this_rays_per_s_per_core_with_build", "time_build_s", "time_total_s",
-                   "micropolygons", "built_memory_bytes", "n"]
+    cols = keys + ["variant", *RATES, *[f"razor_over_this_{c}" for c in RATES], "time_build_s",
+                   "time_lazy_build_s", "time_total_s", "micropolygons", "built_memory_bytes", "n"]
     return med[[c for c in cols if c in med]].reset_index(drop=True)
 
 
