@@ -101,8 +101,11 @@ int runRender(const SceneArgs& sceneArgs, RenderOptions options, const std::stri
   if (!quiet && options.targetError > 0)
     options.onPass = [](const FrameStats& s) {
       const FrameStats::Pass& p = s.passes.back();
-      std::fprintf(stderr, "frame %d pass %zu: %d spp, estimated relmse %.4g (target %.4g), %.3f s\n", s.frame,
-                   s.passes.size(), p.samplesPerPixel, p.estimatedRelMse, s.targetRelMse, p.seconds);
+      std::fprintf(stderr,
+                   "frame %d pass %zu: +%d spp at %d shadow, %d AO rays (%d spp in all), estimated relmse %.4g "
+                   "(target %.4g), %.3f s\n",
+                   s.frame, s.passes.size(), p.samples, p.rays.shadow, p.rays.ao, p.samplesPerPixel, p.estimatedRelMse,
+                   s.targetRelMse, p.seconds);
     };
   // Every output is staged: written under a temporary name, renamed into place only when the
   // whole run has succeeded (StagedOutputs). Their directories are checked before rendering.
@@ -232,7 +235,8 @@ int main(int argc, char** argv) {
                      "sampling_error relmse)");
   auto* targetErrorOpt = render->add_option(
       "--target-error", options.targetError,
-      "render progressively until the estimated sampling error (--metric) is at most this; adds samples per pixel");
+      "render progressively until the estimated sampling error (--metric) is at most this; chooses samples per pixel "
+      "and the shadow and AO rays not given (--shadow-rays, --ao-rays)");
   std::string metric = "relmse";
   auto* metricOpt = render->add_option("--metric", metric, "the error --target-error is in: relmse");
   render->add_flag("--repeat-trace", options.repeatTrace,

@@ -34,7 +34,10 @@ struct ErrorSums {
 
 }  // namespace
 
-SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPixel) {
+namespace {
+
+// The estimate, relative to `scale`'s values where given, else to the film's own mean.
+SamplingErrorEstimate estimate(const SampleFilm& film, const Image* scale, Image* perPixel) {
   SamplingErrorEstimate out;
   out.samples[0] = film.halfSamples[0];
   out.samples[1] = film.halfSamples[1];
@@ -48,16 +51,30 @@ SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPi
     if (!isFinite(sumA) || !isFinite(sumB)) continue;
     for (int c = 0; c < 3; ++c) {
       const double a = sumA[c] / nA, b = sumB[c] / nB;
-      const double mean = (sumA[c] + double(sumB[c])) / n;
+      const double mean = scale ? double(scale->pixels[i][c]) : (sumA[c] + double(sumB[c])) / n;
       const double squared = k * (a - b) * (a - b);
       sums.add(squared, mean);
       if (perPixel) perPixel->pixels[i][c] = float(squared / (mean * mean + kRelMseEpsilon));
     }
   }
-  // mean M^2 overstates mean R^2 by the mean variance, which the estimate itself gives.
+  // mean M^2 overstates mean R^2 by the mean variance, which the estimate itself gives (a scale
+  // image stands for R itself).
   const double values = double(std::max<uint64_t>(1, sums.values));
-  out.error = sums.finish(std::max(0.0, sums.reference / values - sums.squared / values));
+  out.error = sums.finish(scale ? sums.reference / values : std::max(0.0, sums.reference / values - sums.squared / values));
   return out;
+}
+
+}  // namespace
+
+SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPixel) {
+  return estimate(film, nullptr, perPixel);
+}
+
+SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, const Image& scale) {
+  if (scale.width != film.width() || scale.height != film.height())
+    throw Error("scale image {}x{} and film {}x{} differ in size", scale.width, scale.height, film.width(),
+                film.height());
+  return estimate(film, &scale, nullptr);
 }
 
 ImageError measureImageError(const Image& image, const Image& reference) {

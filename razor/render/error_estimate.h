@@ -56,6 +56,12 @@ struct SamplingErrorEstimate {
 // relmse term per channel, k (A - B)^2 / (M^2 + eps): its mean is the estimate's relmse.
 SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPixel = nullptr);
 
+// The same estimate with `scale`'s values in M's place in the relative terms (same size as the
+// film; throws razor::Error otherwise): a progressive render's pass, a few samples, judged
+// relative to the frame's image so far, whose values are steadier than the pass's own mean
+// (render/progressive_plan.h).
+SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, const Image& scale);
+
 // `image` against `reference`, same size (throws razor::Error otherwise).
 ImageError measureImageError(const Image& image, const Image& reference);
 

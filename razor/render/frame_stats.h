@@ -8,6 +8,7 @@
 #include "razor/accel/engine_stats.h"
 #include "razor/core/stats.h"
 #include "razor/render/error_estimate.h"
+#include "razor/render/progressive_plan.h"
 
 namespace razor {
 
@@ -38,7 +39,10 @@ struct FrameStats {
   bool targetReached = false;
   struct Pass {
     int samplesPerPixel = 0;  // so far, this pass included
-    double seconds = 0, estimatedRelMse = 0;
+    double seconds = 0, estimatedRelMse = 0;  // estimatedRelMse: the frame's image so far
+    int samples = 0;          // this pass's own, per pixel
+    RayCounts rays;           // this pass's shadow rays (per area light) and AO rays per sample
+    double passRelMse = 0;    // this pass's samples alone (render/progressive_plan.h)
   };
   std::vector<Pass> passes;
 };

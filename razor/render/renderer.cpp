@@ -22,6 +22,7 @@
 #include "razor/core/rng.h"
 #include "razor/render/camera.h"
 #include "razor/render/geometric_error.h"
+#include "razor/render/progressive_plan.h"
 #include "razor/shade/integrator.h"
 
 namespace razor {
@@ -192,6 +193,23 @@ struct WindowRenderer {
   }
 };
 
+// What a progressive render's pass measured: its samples' own estimated relmse (relative to the
+// frame's image so far) and its time, split by its threads' cycles in soft shadows and AO.
+PassMeasure measurePass(const ProgressivePlan::Step& step, const SampleFilm& pass, const Image& frameImage,
+                        double seconds, const ThreadCounters& counters) {
+  PassMeasure m;
+  m.rays = step.rays;
+  m.samples = step.samples;
+  m.relmse = estimateSamplingError(pass, frameImage).error.relmse;
+  m.seconds = seconds;
+  const double busy = double(counters.busyCycles);
+  if (busy > 0) {
+    m.shadowShare = double(counters.effectCycles[size_t(EffectTimer::SoftShadows)]) / busy;
+    m.aoShare = double(counters.effectCycles[size_t(EffectTimer::AmbientOcclusion)]) / busy;
+  }
+  return m;
+}
+
 }  // namespace
 
 FrameContext cameraFrameContext(const PinholeCamera& camera, const ResolvedSettings& settings, int packetWidth) {
@@ -231,7 +249,8 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   const std::string filmSource = options.width > 0 || options.height > 0 ? std::string("--width/--height")
                                  : scene.sourcePath.empty()             ? std::string("the scene's film")
                                                                         : "film of " + scene.sourcePath;
-  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
+  // A progressive render's pass has its own film (3) and the frame's image so far (1).
+  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.targetError > 0 ? 4 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
   checkFilmSize(settings_.cropWidth, settings_.cropHeight, images, filmSource, availableMemoryBytes());
   settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
                               : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
@@ -299,14 +318,16 @@ FrameResult Renderer::render(int frame) {
   shading.aoRays = settings_.aoRays;
   shading.maxDepth = scene_.settings.maxDepth;
   shading.mode = variantShadingMode();
-  const Integrator integrator(scene_, *engine_, settings_.effects, shading);
+  Integrator integrator(scene_, *engine_, settings_.effects, shading);
   SampleFilm film(settings_.cropWidth, settings_.cropHeight);
-  const auto renderSamples = [&](int begin, int end, int setSize) {
-    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, end, setSize}, &film, &stats.counters); });
+  const auto renderPass = [&](int begin, int samples, RayCounts rays, SampleFilm* passFilm, ThreadCounters* counters) {
+    integrator.setRayCounts(rays.shadow, rays.ao);
+    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, begin + samples, samples / 2}, passFilm, counters); });
   };
   Stopwatch renderClock;
-  if (options_.targetError > 0) renderToTarget(renderSamples, &film, &stats);
-  else renderSamples(0, settings_.samplesPerPixel, settings_.samplesPerPixel);
+  const int spp = settings_.samplesPerPixel;
+  if (options_.targetError > 0) renderToTarget(renderPass, &film, &stats);
+  else arena.execute([&] { renderTiles(integrator, camera, frame, {0, spp, spp}, &film, &stats.counters); });
   const double renderSeconds = renderClock.seconds();
   result.image = film.image();
   stats.samplesPerPixel = film.samples;
@@ -326,7 +347,6 @@ FrameResult Renderer::render(int frame) {
     SampleFilm again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
     ThreadCounters counters;
     Stopwatch retraceClock;
-    const int spp = settings_.samplesPerPixel;
     arena.execute([&] { renderTiles(integrator, camera, frame, {0, spp, spp}, &again, &counters); });
     stats.timeRetrace = retraceClock.seconds();
   }
@@ -357,32 +377,37 @@ FrameResult Renderer::render(int frame) {
   return result;
 }
 
-void Renderer::renderToTarget(const RenderSamples& renderSamples, SampleFilm* film, FrameStats* stats) const {
-  // Every pass is two stratified sets of its samples, so that after each one both halves are
-  // whole sets (PixelSampler::half) and the estimate is without bias. The first pass takes 2
-  // samples (two sets of 1). The sampling error's relmse falls as 1 / samples: each next pass
-  // adds what that law says the target needs, aimed a little below it (so that a pass landing
-  // just above it does not cost one more), at most three times the samples so far (the
-  // estimate's own error shrinks with the samples: at few of them relmse errs high,
-  // error_estimate.h) and within the limit.
-  constexpr double kAim = 0.95;
+void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, FrameStats* stats) const {
+  // Each pass renders into a film of its own, so that its halves estimate its own samples'
+  // variance (what the plan fits on), then joins the frame's film; every pass is two stratified
+  // sets, one per half (PixelSampler::half), so both halves of the frame's film hold the same
+  // mix of passes and ray counts, and the estimate stays without bias. A knob is free unless its
+  // effect is off or the user gave its count.
   stats->targetRelMse = options_.targetError;
-  for (int next = 2;;) {
+  const RayCounts start{settings_.effects.softShadows ? settings_.shadowRays : 0,
+                        settings_.effects.ambientOcclusion ? settings_.aoRays : 0};  // 0: that effect is off
+  const ProgressivePlan plan(start,
+                             settings_.effects.softShadows && !options_.shadowRays,
+                             settings_.effects.ambientOcclusion && !options_.aoRays, options_.targetError);
+  std::vector<PassMeasure> measures;
+  double relmse = 0;
+  while (kMaxSamplesPerPixel - film->samples >= 2) {  // else at the limit, short of the target
+    const ProgressivePlan::Step step = plan.next(measures, film->samples, relmse, kMaxSamplesPerPixel - film->samples);
     Stopwatch passClock;
-    renderSamples(film->samples, film->samples + next, next / 2);
-    const double relmse = estimateSamplingError(*film).error.relmse;
-    stats->passes.push_back({film->samples, passClock.seconds(), relmse});
+    SampleFilm pass(film->width(), film->height());
+    ThreadCounters counters;
+    renderPass(film->samples, step.samples, step.rays, &pass, &counters);
+    const double tileSeconds = passClock.seconds();
+    film->merge(pass);
+    stats->counters.add(counters);
+    relmse = estimateSamplingError(*film).error.relmse;
+    measures.push_back(measurePass(step, pass, film->image(), tileSeconds, counters));
+    stats->passes.push_back({film->samples, passClock.seconds(), relmse, step.samples, step.rays, measures.back().relmse});
     if (options_.onPass) options_.onPass(*stats);
     if (relmse <= options_.targetError) {
       stats->targetReached = true;
       return;
     }
-    const int room = kMaxSamplesPerPixel - film->samples;
-    if (room < 2) return;  // at the limit, short of the target
-    const double samples = film->samples;
-    const double needed = samples * relmse / (kAim * options_.targetError) - samples;
-    const double wanted = std::clamp(needed, 2.0, 3 * samples);
-    next = std::min(2 * int(std::ceil(wanted / 2)), room / 2 * 2);
   }
 }
 

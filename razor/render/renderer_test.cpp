@@ -572,10 +572,51 @@ TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorI
     EXPECT_LE(stats.samplingError.error.relmse, target);
     for (size_t p = 1; p < stats.passes.size(); ++p)
       EXPECT_GT(stats.passes[p].samplesPerPixel, stats.passes[p - 1].samplesPerPixel);
+    for (const FrameStats::Pass& p : stats.passes) EXPECT_EQ(p.rays.shadow, 1);  // given: not the plan's to change
     const double measured = measureImageError(result.image, constantImage(32, 32, expected)).relmse;
     EXPECT_LT(measured, 1.5 * target);
     EXPECT_GT(measured, target / 1.5);
   }
+}
+
+// With the shadow rays free the plan starts at the scene's count, probes a quarter of it, then
+// chooses from its model. Every pass records the counts it rendered (the shadow rays counted are
+// theirs, sample for sample), both halves hold the same mix of passes, and the mixed image still
+// meets the closed form within the factor 1.5 (every count's expectation is the same).
+TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  scene.settings.shadowRays = 4;
+  const float expected = float(0.5 / kPi * rectangleIrradiance(10, 1, 1, 1));
+  constexpr double kTarget = 3e-4;
+  RenderOptions options;
+  options.width = options.height = 32;
+  options.targetError = kTarget;
+  const FrameResult result = renderWith(scene, 2, 11, options);
+  const FrameStats& stats = result.stats;
+  EXPECT_TRUE(stats.targetReached);
+  ASSERT_GE(stats.passes.size(), 3u);
+  EXPECT_EQ(stats.passes[0].rays, (RayCounts{4, 0}));  // the scene's count; AO off (no sky)
+  EXPECT_EQ(stats.passes[1].rays, (RayCounts{1, 0}));  // the probe
+  // The noise is all the shadow rays' (the irradiance varies by under 1% over the image), so
+  // the model goes back to more rays than the probe's: a camera sample would have to cost under
+  // a tenth of a shadow ray for 1 or 2 to be cheaper.
+  EXPECT_GE(stats.passes[2].rays.shadow, 4);
+  uint64_t shadowRays = 0;
+  int samples = 0;
+  for (const FrameStats::Pass& p : stats.passes) {
+    samples += p.samples;
+    EXPECT_EQ(p.samplesPerPixel, samples);
+    EXPECT_EQ(p.samples % 2, 0);
+    EXPECT_EQ(p.rays.ao, 0);
+    EXPECT_LE(p.rays.shadow, ProgressivePlan::kMaxRays);
+    shadowRays += uint64_t(p.samples) * uint64_t(p.rays.shadow) * 32 * 32;
+  }
+  EXPECT_EQ(stats.counters.rays[size_t(RayType::AreaShadow)], shadowRays);
+  EXPECT_EQ(stats.samplingError.samples[0], stats.samplingError.samples[1]);
+  EXPECT_LE(stats.samplingError.error.relmse, kTarget);
+  const double measured = measureImageError(result.image, constantImage(32, 32, expected)).relmse;
+  EXPECT_LT(measured, 1.5 * kTarget);
+  EXPECT_GT(measured, kTarget / 1.5);
 }
 
 TEST(ProgressiveRender, BadTargetsAreRefusedNamingTheOption) {

@@ -101,9 +101,14 @@ nlohmann::json frameJson(const FrameStats& s) {
   if (s.targetRelMse > 0) {
     nlohmann::json passes = nlohmann::json::array();
     for (const FrameStats::Pass& p : s.passes)
-      passes.push_back({{"spp", p.samplesPerPixel}, {"seconds", p.seconds}, {"estimated_relmse", p.estimatedRelMse}});
+      passes.push_back({{"spp", p.samplesPerPixel}, {"pass_spp", p.samples}, {"shadow_rays", p.rays.shadow},
+                        {"ao_rays", p.rays.ao}, {"seconds", p.seconds}, {"estimated_relmse", p.estimatedRelMse},
+                        {"pass_relmse", p.passRelMse}});
+    // The counts it settled on: the last pass's (each pass's are in passes).
+    const RayCounts last = s.passes.empty() ? RayCounts{} : s.passes.back().rays;
     j["target_error"] = {{"metric", "relmse"}, {"target", s.targetRelMse}, {"reached", s.targetReached},
-                         {"spp", s.samplesPerPixel}, {"passes", passes}};
+                         {"spp", s.samplesPerPixel}, {"shadow_rays", last.shadow}, {"ao_rays", last.ao},
+                         {"passes", passes}};
   }
   return j;
 }

@@ -24,6 +24,18 @@ struct SampleFilm {
     halfSum[0].at(x, y) += half0;
     halfSum[1].at(x, y) += half1;
   }
+  // Adds another film's samples of the same pixels (a progressive render's pass, rendered into
+  // a film of its own so that it estimates its own error: render/progressive_plan.h).
+  void merge(const SampleFilm& pass) {
+    for (size_t i = 0; i < sum.pixels.size(); ++i) {
+      sum.pixels[i] += pass.sum.pixels[i];
+      halfSum[0].pixels[i] += pass.halfSum[0].pixels[i];
+      halfSum[1].pixels[i] += pass.halfSum[1].pixels[i];
+    }
+    samples += pass.samples;
+    halfSamples[0] += pass.halfSamples[0];
+    halfSamples[1] += pass.halfSamples[1];
+  }
   Image image() const { return average(sum, samples); }               // the frame's image
   Image halfImage(int half) const { return average(halfSum[half], halfSamples[half]); }
 

@@ -55,6 +55,16 @@ Integrator::Integrator(const Scene& scene, const Accelerator& accel, const Effec
   shadowGridY_ = n / shadowGridX_;
 }
 
+void Integrator::setRayCounts(int shadowRaysPerLight, int aoRays) {
+  settings_.shadowRaysPerLight = shadowRaysPerLight;
+  settings_.aoRays = aoRays;
+  // The constructor's strata for the new count.
+  const int n = std::max(1, shadowRaysPerLight);
+  shadowGridX_ = int(std::sqrt(float(n)));
+  while (n % shadowGridX_) --shadowGridX_;
+  shadowGridY_ = n / shadowGridX_;
+}
+
 bool Integrator::traceClosest(const Ray& ray, const RayDifferential& diff, RayType type,
                               SurfaceHit* hit, ThreadCounters& counters) const {
   counters.rays[size_t(type)]++;

@@ -51,6 +51,10 @@ class Integrator {
   // counted and timed as camera rays; shade() each afterwards.
   void traceCameraRays(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits, bool* found,
                        ThreadCounters& counters) const;
+  // The rays per sample of soft shadows (per area light) and AO (0: none) for the passes that
+  // follow: a progressive render chooses them between passes (render/progressive_plan.h),
+  // keeping the frame's phase-one cache and texture maps. Never while a pass renders.
+  void setRayCounts(int shadowRaysPerLight, int aoRays);
   // The frame's phase-one results so far (split-phase shading); the cache dies with the
   // Integrator, which the renderer makes per frame.
   const PhaseOneCache& phaseOne() const { return phaseOne_; }
