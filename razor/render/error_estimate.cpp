@@ -34,10 +34,7 @@ struct ErrorSums {
 
 }  // namespace
 
-namespace {
-
-// The estimate, relative to `scale`'s values where given, else to the film's own mean.
-SamplingErrorEstimate estimate(const SampleFilm& film, const Image* scale, Image* perPixel) {
+SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPixel) {
   SamplingErrorEstimate out;
   out.samples[0] = film.halfSamples[0];
   out.samples[1] = film.halfSamples[1];
@@ -51,30 +48,41 @@ SamplingErrorEstimate estimate(const SampleFilm& film, const Image* scale, Image
     if (!isFinite(sumA) || !isFinite(sumB)) continue;
     for (int c = 0; c < 3; ++c) {
       const double a = sumA[c] / nA, b = sumB[c] / nB;
-      const double mean = scale ? double(scale->pixels[i][c]) : (sumA[c] + double(sumB[c])) / n;
+      const double mean = (sumA[c] + double(sumB[c])) / n;
       const double squared = k * (a - b) * (a - b);
       sums.add(squared, mean);
       if (perPixel) perPixel->pixels[i][c] = float(squared / (mean * mean + kRelMseEpsilon));
     }
   }
-  // mean M^2 overstates mean R^2 by the mean variance, which the estimate itself gives (a scale
-  // image stands for R itself).
+  // mean M^2 overstates mean R^2 by the mean variance, which the estimate itself gives.
   const double values = double(std::max<uint64_t>(1, sums.values));
-  out.error = sums.finish(scale ? sums.reference / values : std::max(0.0, sums.reference / values - sums.squared / values));
+  out.error = sums.finish(std::max(0.0, sums.reference / values - sums.squared / values));
   return out;
 }
 
-}  // namespace
-
-SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPixel) {
-  return estimate(film, nullptr, perPixel);
+Image samplingSquaredError(const SampleFilm& film) {
+  Image out(film.width(), film.height());
+  if (film.halfSamples[0] <= 0 || film.halfSamples[1] <= 0) return out;
+  const double nA = film.halfSamples[0], nB = film.halfSamples[1], n = nA + nB;
+  const double k = nA * nB / (n * n);
+  for (size_t i = 0; i < out.pixels.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double d = double(film.halfSum[0].pixels[i][c]) / nA - double(film.halfSum[1].pixels[i][c]) / nB;
+      out.pixels[i][c] = float(k * d * d);
+    }
+  return out;
 }
 
-SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, const Image& scale) {
-  if (scale.width != film.width() || scale.height != film.height())
-    throw Error("scale image {}x{} and film {}x{} differ in size", scale.width, scale.height, film.width(),
-                film.height());
-  return estimate(film, &scale, nullptr);
+double relativeMeanSquare(const Image& squared, const Image& scale) {
+  if (squared.width != scale.width || squared.height != scale.height)
+    throw Error("squared errors {}x{} and scale image {}x{} differ in size", squared.width, squared.height, scale.width,
+                scale.height);
+  ErrorSums sums;
+  for (size_t i = 0; i < squared.pixels.size(); ++i) {
+    if (!isFinite(squared.pixels[i]) || !isFinite(scale.pixels[i])) continue;
+    for (int c = 0; c < 3; ++c) sums.add(squared.pixels[i][c], scale.pixels[i][c]);
+  }
+  return sums.finish(0).relmse;
 }
 
 ImageError measureImageError(const Image& image, const Image& reference) {

@@ -10,10 +10,13 @@
 // hence
 //   Var(M) = k E[(A - B)^2],   k = nA nB / n^2   (1/4 for equal halves: Var(mean) = Var(A - B) / 4).
 // k (A - B)^2 is the estimate of the pixel's expected squared sampling error, without bias when
-// the halves have one expectation (each half a whole stratified set of the pixel, as the
-// progressive render's passes make them). When the halves take different strata of one
-// stratified set (a single pass, PixelSampler::half: a checkerboard of strata), the estimate
-// gains k (E[A] - E[B])^2 from what varies across the pixel: it errs high, never low (the
+// the halves have one expectation. A progressive render's halves (render --target-error) are
+// also alike in distribution: each half's pixel positions are its own randomised
+// (0,2)-sequence (core/sobol02.h), its samples dependent within the half (that is how they
+// stratify) but independent of the other half's, and for equal halves of one distribution
+// Var(M) = Var(A) / 2 = E[(A - B)^2] / 4 holds whatever the dependence inside each. When the
+// halves take different strata of one stratified set (a single pass, PixelSampler::half: a
+// checkerboard of strata), the estimate gains k (E[A] - E[B])^2 from what varies across the pixel: it errs high, never low (the
 // collapsed-strata variance estimator of survey sampling; Cochran, Sampling Techniques).
 //
 // The measures, over every pixel and channel (X the image, R the reference; the estimate puts
@@ -56,11 +59,13 @@ struct SamplingErrorEstimate {
 // relmse term per channel, k (A - B)^2 / (M^2 + eps): its mean is the estimate's relmse.
 SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPixel = nullptr);
 
-// The same estimate with `scale`'s values in M's place in the relative terms (same size as the
-// film; throws razor::Error otherwise): a progressive render's pass, a few samples, judged
-// relative to the frame's image so far, whose values are steadier than the pass's own mean
-// (render/progressive_plan.h).
-SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, const Image& scale);
+// Each pixel's k (A - B)^2 per channel, the film's estimated squared sampling error before any
+// division: a progressive render keeps it per pass, to judge every pass against the frame's
+// image as that improves (render/progressive_plan.h).
+Image samplingSquaredError(const SampleFilm& film);
+// The mean of squared / (scale^2 + eps) over every finite value (eps = kRelMseEpsilon): the
+// relmse of those squared errors relative to `scale` (same size; throws razor::Error otherwise).
+double relativeMeanSquare(const Image& squared, const Image& scale);
 
 // `image` against `reference`, same size (throws razor::Error otherwise).
 ImageError measureImageError(const Image& image, const Image& reference);

@@ -32,6 +32,28 @@ SampleFilm gaussianFilm(int width, int height, float mean, float sigma, int samp
 
 }  // namespace
 
+// The squared errors kept per pass of a progressive render: k (A - B)^2 per value, whose mean is
+// the estimate's mse, and relative to the film's own image, its relmse.
+TEST(SamplingError, SquaredErrorsPerValueAreTheEstimatesTerms) {
+  for (auto [samplesA, samplesB] : {std::pair{1, 1}, std::pair{5, 3}}) {
+    const SampleFilm film = gaussianFilm(32, 32, 1.0f, 0.2f, samplesA, samplesB, 3);
+    const Image squared = samplingSquaredError(film);
+    const SamplingErrorEstimate estimate = estimateSamplingError(film);
+    double sum = 0;
+    for (const Vec3f& p : squared.pixels) sum += double(p.x) + p.y + p.z;
+    EXPECT_NEAR(sum / double(estimate.error.values), estimate.error.mse, 1e-6 * estimate.error.mse);
+    EXPECT_NEAR(relativeMeanSquare(squared, film.image()), estimate.error.relmse, 1e-6 * estimate.error.relmse);
+    // Relative to a brighter image, the same squared errors weigh less: 1 / (4 + eps) against 1 / (1 + eps).
+    Image brighter = film.image();
+    for (Vec3f& p : brighter.pixels) p = Vec3f(2.f);
+    Image unit = film.image();
+    for (Vec3f& p : unit.pixels) p = Vec3f(1.f);
+    EXPECT_NEAR(relativeMeanSquare(squared, brighter) / relativeMeanSquare(squared, unit),
+                (1 + kRelMseEpsilon) / (4 + kRelMseEpsilon), 1e-6);
+  }
+  EXPECT_THROW(relativeMeanSquare(Image(4, 4), Image(4, 5)), Error);
+}
+
 // The estimator against the closed form, for equal and unequal halves. Over K = 128 * 128 * 3
 // values, the mean of k (A - B)^2 (k times a chi-square of one degree of freedom) has a relative
 // standard deviation of sqrt(2 / K) = 0.64%: mse within 3% is over 4 of them. k = 1/4 for

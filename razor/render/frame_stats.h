@@ -29,8 +29,9 @@ struct FrameStats {
   int threads = 1;
   int samplesPerPixel = 0;  // what the frame took (a progressive render chooses it)
   // The image's sampling error estimated from its two halves (render/error_estimate.h), and
-  // whether the halves were whole stratified sets (an estimate without bias) or a checkerboard
-  // of one set's strata (an estimate that errs high).
+  // whether the halves were independent sample sets of one distribution (a progressive
+  // render's: each half its own shifted (0,2)-sequence of positions; an estimate without bias)
+  // or a checkerboard of one stratified set's strata (an estimate that errs high).
   SamplingErrorEstimate samplingError;
   bool halvesWholeSets = false;
   // A progressive render (RenderOptions::targetError > 0): its target, whether the estimate

@@ -11,11 +11,16 @@ namespace {
 // The pass size aims this far below the target, so that a pass landing just above it (the
 // estimate is itself noisy) does not cost one more.
 constexpr double kAim = 0.95;
-// A pass adds at most this many times the samples so far.
-constexpr double kMaxGrowth = 3;
-// The camera term's least share of the smallest measured per-sample variance: a fit that puts
-// every bit of the noise in the rays (or below zero, from noise) would ask for unbounded counts.
+// A pass adds at most this many times the samples so far (progressive_plan.h: the film at most
+// doubles, so that a prediction that errs is corrected before the target is passed by much).
+constexpr double kMaxGrowth = 1;
+// The camera terms' least share of the film's per-sample variance and of the mean seconds per
+// sample: a fit that puts all of the noise or time in the rays (or the camera's
+// below zero, from noise) would ask for unbounded counts.
 constexpr double kCameraFloor = 0.05;
+// A ray's marginal seconds, at least this share of its mean seconds (a fit from noisy timings
+// could call rays free).
+constexpr double kMarginalFloor = 0.1;
 
 // a x = b for a small dense system, by Gaussian elimination with partial pivoting; false when
 // it is singular (the passes give no lever on some term).
@@ -46,59 +51,106 @@ bool solve(std::vector<std::vector<double>> a, std::vector<double> b, std::vecto
   return std::all_of(x->begin(), x->end(), [](double v) { return std::isfinite(v); });
 }
 
-bool varies(const std::vector<PassMeasure>& passes, int RayCounts::*knob) {
-  return std::any_of(passes.begin(), passes.end(), [&](const PassMeasure& p) { return p.rays.*knob != passes[0].rays.*knob; });
+bool varies(const std::vector<PassMeasure>& passes, size_t first, int RayCounts::*knob) {
+  for (size_t i = first; i < passes.size(); ++i)
+    if (passes[i].rays.*knob != passes[first].rays.*knob) return true;
+  return false;
 }
 
-// The variance terms by least squares, each pass weighted by its samples: columns 1, 1/s, 1/a
-// (the last two only for knobs the passes varied).
-void fitVariance(const std::vector<PassMeasure>& passes, SampleModel* model) {
-  const bool shadow = varies(passes, &RayCounts::shadow), ao = varies(passes, &RayCounts::ao);
-  const auto row = [&](const PassMeasure& p) {
-    std::vector<double> r{1.0};
+// Weighted least squares, by the normal equations (a handful of unknowns); false when the rows
+// give no lever on some coefficient.
+bool leastSquares(const std::vector<std::vector<double>>& rows, const std::vector<double>& values,
+                  const std::vector<double>& weights, std::vector<double>* coefficients) {
+  const size_t n = rows.empty() ? 0 : rows[0].size();
+  std::vector<std::vector<double>> normal(n, std::vector<double>(n, 0));
+  std::vector<double> rhs(n, 0);
+  for (size_t r = 0; r < rows.size(); ++r)
+    for (size_t i = 0; i < n; ++i) {
+      for (size_t j = 0; j < n; ++j) normal[i][j] += weights[r] * rows[r][i] * rows[r][j];
+      rhs[i] += weights[r] * rows[r][i] * values[r];
+    }
+  return n > 0 && solve(normal, rhs, coefficients);
+}
+
+// The variance terms. The rays' by least squares over the passes, each weighted by its
+// samples, with one camera term per pass size (how finely a pass's samples cover the pixel
+// changes the camera's noise, not the rays' at a hit): so the rays' terms come from passes of
+// one size that differ in their counts (the probes). The camera's from the film: a pass alone
+// does not see what its samples gain from the others' (each half's positions are one
+// stratified sequence across the passes), the film's estimate does; its per-sample variance,
+// n E, less the rays' share of its samples, is the camera's.
+void fitVariance(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse, SampleModel* model) {
+  const bool shadow = varies(passes, 0, &RayCounts::shadow), ao = varies(passes, 0, &RayCounts::ao);
+  std::vector<int> sizes;
+  for (const PassMeasure& p : passes)
+    if (std::find(sizes.begin(), sizes.end(), p.samples) == sizes.end()) sizes.push_back(p.samples);
+  std::vector<std::vector<double>> rows;
+  std::vector<double> values, weights, x;
+  for (const PassMeasure& p : passes) {
+    std::vector<double> r(sizes.size(), 0.0);
+    r[size_t(std::find(sizes.begin(), sizes.end(), p.samples) - sizes.begin())] = 1;
     if (shadow) r.push_back(1.0 / p.rays.shadow);
     if (ao) r.push_back(1.0 / p.rays.ao);
-    return r;
-  };
-  const size_t n = 1 + size_t(shadow) + size_t(ao);
-  std::vector<std::vector<double>> normal(n, std::vector<double>(n, 0));
-  std::vector<double> rhs(n, 0), x;
-  double smallest = std::numeric_limits<double>::infinity(), mean = 0, weights = 0;
-  for (const PassMeasure& p : passes) {
-    const std::vector<double> r = row(p);
-    const double w = p.samples, v = p.variancePerSample();
-    for (size_t i = 0; i < n; ++i) {
-      for (size_t j = 0; j < n; ++j) normal[i][j] += w * r[i] * r[j];
-      rhs[i] += w * r[i] * v;
-    }
-    smallest = std::min(smallest, v);
-    mean += w * v;
-    weights += w;
+    rows.push_back(r);
+    values.push_back(p.variancePerSample());
+    weights.push_back(p.samples);
   }
-  if (!solve(normal, rhs, &x)) x.assign(n, 0), x[0] = mean / weights;  // no lever: the mean, all camera
-  size_t k = 1;
-  model->camera = std::max(x[0], kCameraFloor * std::max(0.0, smallest));
-  model->shadow = shadow ? std::max(0.0, x[k++]) : 0;
-  model->ao = ao ? std::max(0.0, x[k]) : 0;
+  if (leastSquares(rows, values, weights, &x)) {
+    size_t k = sizes.size();
+    model->shadow = shadow ? std::max(0.0, x[k++]) : 0;
+    model->ao = ao ? std::max(0.0, x[k]) : 0;
+  }  // else no lever on the rays: all of the noise is the camera's
+  const double filmVariance = filmSamples * std::max(0.0, filmRelMse);
+  double rays = 0;
+  for (const PassMeasure& p : passes)
+    rays += p.samples * (model->variance(p.rays) - model->camera);  // the camera term is still 0 here
+  model->camera = std::max(filmVariance - rays / std::max(1, filmSamples), kCameraFloor * filmVariance);
 }
 
-// Seconds per sample and per ray, the passes' means weighted by their samples; the first pass
-// is left out once there are others (a lazy engine builds most of what the frame needs in it).
-void fitSeconds(const std::vector<PassMeasure>& passes, SampleModel* model) {
-  const size_t first = passes.size() > 1 ? 1 : 0;
-  double camera = 0, shadow = 0, ao = 0, weights = 0;
+// One effect's seconds per sample against its count, alpha + beta count, over the passes after
+// the first (a lazy engine builds most of what the frame needs in the first): beta is the
+// marginal cost of a ray, alpha what a sample pays for the effect at any count (a light's
+// batch, the packets' setup: more rays per point trace more coherently). A count no two of
+// those passes differ in gives beta the mean cost per ray.
+void fitEffect(const std::vector<PassMeasure>& passes, size_t first, int RayCounts::*knob,
+               double PassMeasure::*share, double* alpha, double* beta) {
+  std::vector<std::vector<double>> rows;
+  std::vector<double> values, weights, x;
+  double perRay = 0, weightSum = 0;
   for (size_t i = first; i < passes.size(); ++i) {
     const PassMeasure& p = passes[i];
-    const double perSample = p.secondsPerSample(), w = p.samples;
-    camera += w * perSample * std::max(0.0, 1 - p.shadowShare - p.aoShare);
-    if (p.rays.shadow > 0) shadow += w * perSample * p.shadowShare / p.rays.shadow;
-    if (p.rays.ao > 0) ao += w * perSample * p.aoShare / p.rays.ao;
-    weights += w;
+    const double seconds = p.secondsPerSample() * (p.*share);
+    rows.push_back({1.0, double(p.rays.*knob)});
+    values.push_back(seconds);
+    weights.push_back(p.samples);
+    if (p.rays.*knob > 0) perRay += p.samples * seconds / (p.rays.*knob), weightSum += p.samples;
+  }
+  perRay = weightSum > 0 ? perRay / weightSum : 0;
+  if (varies(passes, first, knob) && leastSquares(rows, values, weights, &x)) {
+    *beta = std::max(x[1], kMarginalFloor * perRay);
+    *alpha = x[0];
+  } else {
+    *beta = perRay;
+    *alpha = 0;
+  }
+}
+
+// The camera's seconds (all but the two effects, plus their alphas) and each ray's marginal
+// seconds.
+void fitSeconds(const std::vector<PassMeasure>& passes, SampleModel* model) {
+  const size_t first = passes.size() > 1 ? 1 : 0;
+  double rest = 0, total = 0, weights = 0;
+  for (size_t i = first; i < passes.size(); ++i) {
+    const PassMeasure& p = passes[i];
+    rest += p.samples * p.secondsPerSample() * std::max(0.0, 1 - p.shadowShare - p.aoShare);
+    total += p.samples * p.secondsPerSample();
+    weights += p.samples;
   }
   if (weights <= 0) return;
-  model->cameraSeconds = camera / weights;
-  model->shadowSeconds = shadow / weights;
-  model->aoSeconds = ao / weights;
+  double shadowAlpha, aoAlpha;
+  fitEffect(passes, first, &RayCounts::shadow, &PassMeasure::shadowShare, &shadowAlpha, &model->shadowSeconds);
+  fitEffect(passes, first, &RayCounts::ao, &PassMeasure::aoShare, &aoAlpha, &model->aoSeconds);
+  model->cameraSeconds = std::max(rest / weights + shadowAlpha + aoAlpha, kCameraFloor * total / weights);
 }
 
 }  // namespace
@@ -109,10 +161,10 @@ double SampleModel::variance(RayCounts r) const {
 
 double SampleModel::seconds(RayCounts r) const { return cameraSeconds + r.shadow * shadowSeconds + r.ao * aoSeconds; }
 
-SampleModel fitSampleModel(const std::vector<PassMeasure>& passes) {
+SampleModel fitSampleModel(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse) {
   SampleModel model;
   if (passes.empty()) return model;
-  fitVariance(passes, &model);
+  fitVariance(passes, filmSamples, filmRelMse, &model);
   fitSeconds(passes, &model);
   return model;
 }
@@ -121,10 +173,15 @@ ProgressivePlan::ProgressivePlan(RayCounts start, bool shadowFree, bool aoFree, 
     : start_(start), shadowFree_(shadowFree && start.shadow > 0), aoFree_(aoFree && start.ao > 0), target_(targetRelMse) {}
 
 bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, RayCounts* probe) const {
-  // A quarter of the count: the lever of a fit in 1/s is the spread of 1/s, widest toward 1.
-  const auto other = [](int count) { return count > 1 ? std::max(1, count / 4) : 4; };
+  // Four times the count (a quarter where that passes the limit): a probe's samples stay in
+  // the image with the weight of any other, so a probe with fewer rays, whose samples can be
+  // many times noisier (a penumbra from one shadow ray), would cost the image more than it
+  // tells; more rays cost time only. Toward more rays the 1/s law also holds better: a
+  // sample's shadow rays are stratified on the light, which makes the noise of a few fall
+  // faster than 1/s, so a probe at 1 would overstate what each added ray gains.
+  const auto other = [](int count) { return count * 4 <= kMaxRays ? count * 4 : std::max(1, count / 4); };
   for (auto [free, knob] : {std::pair{shadowFree_, &RayCounts::shadow}, std::pair{aoFree_, &RayCounts::ao}}) {
-    if (!free || varies(passes, knob)) continue;
+    if (!free || varies(passes, 0, knob)) continue;
     *probe = start_;
     probe->*knob = other(start_.*knob);
     return true;
@@ -158,14 +215,29 @@ RayCounts ProgressivePlan::bestCounts(const SampleModel& model, const std::vecto
   return best;
 }
 
-int ProgressivePlan::samplesToAim(double variance, int filmSamples, double filmRelMse) const {
-  // x = n + m samples in all: aim x^2 - v x + (v n - S) >= 0 with S = n^2 E, past its larger
-  // root (none: any pass reaches the aim).
-  const double aim = kAim * target_, n = filmSamples, S = n * n * filmRelMse, v = std::max(0.0, variance);
-  const double discriminant = v * v - 4 * aim * (v * n - S);
-  const double total = discriminant > 0 ? (v + std::sqrt(discriminant)) / (2 * aim) : n;
-  const double wanted = std::clamp(total - n, 2.0, std::max(2.0, kMaxGrowth * n));
-  return 2 * int(std::ceil(wanted / 2));
+double ProgressivePlan::convergenceExcess(const std::vector<PassMeasure>& passes) {
+  if (passes.size() < 2) return 0;
+  const PassMeasure& last = passes.back();
+  const double before = passes[passes.size() - 2].filmRelMse;
+  double n = 0;
+  for (size_t i = 0; i + 1 < passes.size(); ++i) n += passes[i].samples;
+  const double m = last.samples;
+  const double independent = (n * n * before + m * last.variancePerSample()) / ((n + m) * (n + m));
+  if (!(independent > 0) || !(last.filmRelMse > 0)) return 0;
+  return std::clamp(std::log(independent / last.filmRelMse) / std::log((n + m) / n), 0.0, 1.0);
+}
+
+double ProgressivePlan::predictedRelMse(double variance, int filmSamples, double filmRelMse, int samples,
+                                        double excess) {
+  const double n = filmSamples, m = samples, total = n + m;
+  return (n * n * filmRelMse + m * std::max(0.0, variance)) / (total * total) * std::pow(n / total, excess);
+}
+
+int ProgressivePlan::samplesToAim(double variance, int filmSamples, double filmRelMse, double excess) const {
+  const int most = 2 * int(std::ceil(std::max(2.0, kMaxGrowth * filmSamples) / 2));
+  for (int m = 2; m < most; m += 2)
+    if (predictedRelMse(variance, filmSamples, filmRelMse, m, excess) <= kAim * target_) return m;
+  return most;
 }
 
 ProgressivePlan::Step ProgressivePlan::next(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse,
@@ -174,9 +246,9 @@ ProgressivePlan::Step ProgressivePlan::next(const std::vector<PassMeasure>& pass
   if (passes.empty()) return {start_, std::min(kFirstPassSamples, limit)};
   RayCounts probe;
   if (nextProbe(passes, &probe)) return {probe, std::min(kFirstPassSamples, limit)};
-  const SampleModel model = fitSampleModel(passes);
+  const SampleModel model = fitSampleModel(passes, filmSamples, filmRelMse);
   const RayCounts rays = bestCounts(model, passes);
-  return {rays, std::min(samplesToAim(model.variance(rays), filmSamples, filmRelMse), limit)};
+  return {rays, std::min(samplesToAim(model.variance(rays), filmSamples, filmRelMse, convergenceExcess(passes)), limit)};
 }
 
 }  // namespace razor

@@ -8,26 +8,34 @@
 // the pixel, the lens, the texture and geometry it lands on), the shadow rays' (per area light,
 // a mean over s of them) and the AO rays' (a mean over a of them):
 //   variance(s, a) = camera + shadow / s + ao / a
-// and its cost, in seconds, is that of the camera ray and its shading plus each ray's:
+// and its cost, in seconds, is what the camera ray, its shading and the effects' fixed parts
+// cost, plus each ray's marginal cost:
 //   seconds(s, a)  = cameraSeconds + s shadowSeconds + a aoSeconds.
-// A render of n samples has relmse variance(s, a) / n in time n seconds(s, a): the counts that
-// reach a target soonest minimise variance x seconds (the efficiency of splitting: Veach's
-// thesis, 10.4.1; the optimum is s* = sqrt(shadow cameraSeconds / (camera shadowSeconds)), a*
-// alike). The variance terms come from the passes' own estimates (each pass has two halves of
-// its own, so it estimates its per-sample variance alone) fitted by least squares on the ray
-// counts the passes had; the seconds from each pass's time split by the cycles its threads
-// spent in soft shadows and AO (ThreadCounters::effectCycles).
+// n samples reach relmse variance(s, a) / n in time n seconds(s, a): the counts that reach a
+// target soonest minimise variance x seconds (the efficiency of splitting: Veach's thesis,
+// 10.4.1; the optimum is s* = sqrt(shadow cameraSeconds / (camera shadowSeconds)), a* alike).
+//   Ray terms: each pass renders into a film of its own, whose halves estimate its samples'
+//     variance alone; a least-squares fit over the passes in 1/s and 1/a, with a camera term
+//     per pass size (how finely a pass covers the pixel changes the camera's noise only).
+//   Camera term: the frame's film's per-sample variance, n E, less the rays' share; the film
+//     sees what a pass alone does not, the stratification of each half's positions across the
+//     passes (one (0,2)-sequence per half, core/sobol02.h).
+//   Seconds: each pass's time split by its threads' cycles in soft shadows and in AO
+//     (ThreadCounters::effectCycles); per effect a line alpha + beta count over the passes
+//     after the first (whose time holds a lazy engine's builds), beta the marginal cost.
 //
-// The passes. The first at the frame's counts, then one probe per free knob at a quarter of
-// its count (four times it when the count is 1), so that the fit has a lever on each term; then
-// every pass at the counts the model finds best, refitted after each, among powers of two
-// within a factor 4 of the counts tried (the model extrapolates no further than that per pass).
-// A pass's samples are what the target needs by the model (the film's error so far and the
-// chosen counts' variance), aimed a little below it, at most three times the samples so far
-// (passes grow geometrically, so their fixed cost is spread) and at least 2 (two stratified
-// sets, one per half). Mixing passes of different counts keeps the image unbiased (each
-// sample's expectation is the pixel's, whatever its counts) and the error estimate too: every
-// pass puts half its samples in each half, so both halves have the same mix.
+// The passes. The first at the frame's counts; then one probe per free knob at four times its
+// count, so that the fit has a lever on each term; then every pass at the counts the model
+// finds best, refitted after each, among powers of two within a factor 4 of the counts tried
+// (no further extrapolation per pass) and up to kMaxRays. A pass's samples are the fewest the
+// model predicts reach 0.95 of the target: the film's error so far, the chosen counts'
+// variance, and how much faster than 1/n the film's error fell over the last pass (its
+// stratification across passes); at least 2 (one per half), at most the samples so far (the
+// film at most doubles per pass, so that a prediction that errs is corrected before the
+// target is passed by much; passes still grow geometrically, which spreads their fixed cost).
+// Mixing passes of different counts keeps the image unbiased (each sample's expectation is the
+// pixel's, whatever its counts) and the error estimate too: every pass puts half its samples
+// in each half, so both halves have the same mix.
 #pragma once
 
 #include <vector>
@@ -45,6 +53,7 @@ struct PassMeasure {
   int samples = 0;      // per pixel, in this pass
   double relmse = 0;    // this pass's samples alone, relative to the frame's image so far
   double seconds = 0;   // its tiles' wall time
+  double filmRelMse = 0;  // the frame's film's estimate after this pass
   double shadowShare = 0, aoShare = 0;  // of its threads' busy cycles, in soft shadows and in AO
   double variancePerSample() const { return relmse * samples; }
   double secondsPerSample() const { return samples > 0 ? seconds / samples : 0; }
@@ -58,9 +67,10 @@ struct SampleModel {
   double seconds(RayCounts r) const;
 };
 
-// The model fitted on the passes so far (at least one). A knob whose count no two passes differ
-// in has its variance term folded into the camera's.
-SampleModel fitSampleModel(const std::vector<PassMeasure>& passes);
+// The model fitted on the passes so far (at least one), whose film holds `filmSamples` per pixel
+// at estimated relmse `filmRelMse`. A knob whose count no two passes differ in has its variance
+// term folded into the camera's.
+SampleModel fitSampleModel(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse);
 
 class ProgressivePlan {
  public:
@@ -80,9 +90,17 @@ class ProgressivePlan {
 
   // The counts among the candidates that minimise the model's variance x seconds.
   RayCounts bestCounts(const SampleModel& model, const std::vector<PassMeasure>& passes) const;
-  // Samples per pixel of counts of per-sample variance `variance` that bring a film of
-  // `filmSamples` at `filmRelMse` to the aim (equal weights: (n^2 E + m v) / (n + m)^2).
-  int samplesToAim(double variance, int filmSamples, double filmRelMse) const;
+  // The film's relmse after `samples` more of per-sample variance `variance`, when it holds
+  // `filmSamples` at `filmRelMse`: (n^2 E + m v) / (n + m)^2 for independent samples of equal
+  // weight, times (n / (n + m))^excess for what stratification across the passes adds (each
+  // half's positions one sequence: the film's error falls as n^-(1 + excess)).
+  static double predictedRelMse(double variance, int filmSamples, double filmRelMse, int samples, double excess);
+  // How much faster than 1/n the film's error fell over the last pass (excess: 0..1): the
+  // exponent by which its estimate came out below the independent samples' prediction.
+  static double convergenceExcess(const std::vector<PassMeasure>& passes);
+  // The fewest even samples (2 at least, the film's at most) whose predicted relmse is at the
+  // aim, 0.95 of the target.
+  int samplesToAim(double variance, int filmSamples, double filmRelMse, double excess) const;
 
  private:
   // The probe that the passes still lack, if any.

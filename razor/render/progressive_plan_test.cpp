@@ -25,6 +25,19 @@ PassMeasure measured(RayCounts rays, int samples, double extraSeconds = 0) {
   return p;
 }
 
+// The film of these passes, were their samples independent: n samples at relmse sum n_p v_p / n^2.
+std::pair<int, double> filmOf(const std::vector<PassMeasure>& passes) {
+  int n = 0;
+  double sum = 0;
+  for (const PassMeasure& p : passes) n += p.samples, sum += p.samples * p.variancePerSample();
+  return {n, sum / (double(n) * n)};
+}
+
+SampleModel fit(const std::vector<PassMeasure>& passes) {
+  const auto [n, relmse] = filmOf(passes);
+  return fitSampleModel(passes, n, relmse);
+}
+
 double continuousOptimum(double variance, double seconds) {
   return std::sqrt(variance * kFrame.cameraSeconds / (kFrame.camera * seconds));
 }
@@ -36,7 +49,7 @@ double continuousOptimum(double variance, double seconds) {
 TEST(ProgressivePlan, FitRecoversTheModelsTerms) {
   const std::vector<PassMeasure> passes = {measured({4, 4}, 2, 5.0), measured({1, 4}, 2), measured({4, 1}, 2),
                                            measured({8, 2}, 6)};
-  const SampleModel m = fitSampleModel(passes);
+  const SampleModel m = fit(passes);
   EXPECT_NEAR(m.camera, kFrame.camera, 1e-9);
   EXPECT_NEAR(m.shadow, kFrame.shadow, 1e-9);
   EXPECT_NEAR(m.ao, kFrame.ao, 1e-9);
@@ -45,16 +58,51 @@ TEST(ProgressivePlan, FitRecoversTheModelsTerms) {
   EXPECT_NEAR(m.aoSeconds, kFrame.aoSeconds, 1e-12);
 }
 
+// A pass's camera term depends on its size (how finely its samples cover the pixel), its rays'
+// terms do not; an effect's seconds per sample are a fixed part (its batches' setup) plus a
+// marginal cost per ray. The fit gives the rays' terms and marginal costs, the camera's from
+// the film (its per-sample variance less the rays' share), with the effects' fixed parts in
+// the camera's seconds.
+TEST(ProgressivePlan, FitTakesTheCameraTermOfTheLastPassSizeAndTheRaysMarginalCosts) {
+  constexpr double kShadowSetup = 3e-4, kAoSetup = 5e-4;
+  const auto pass = [&](RayCounts rays, int samples, double camera) {
+    PassMeasure p = measured(rays, samples);
+    p.relmse += (camera - kFrame.camera) / samples;
+    const double shadow = p.shadowShare * p.seconds + samples * kShadowSetup;
+    const double ao = p.aoShare * p.seconds + samples * kAoSetup;
+    p.seconds += samples * (kShadowSetup + kAoSetup);
+    p.shadowShare = shadow / p.seconds;
+    p.aoShare = ao / p.seconds;
+    return p;
+  };
+  const std::vector<PassMeasure> passes = {pass({4, 4}, 2, 0.5), pass({1, 4}, 2, 0.5), pass({4, 1}, 2, 0.5),
+                                           pass({2, 2}, 18, 0.1), pass({2, 8}, 60, 0.03)};
+  const auto [n, relmse] = filmOf(passes);
+  const SampleModel m = fitSampleModel(passes, n, relmse);
+  double camera = 0;
+  for (const PassMeasure& p : passes) camera += p.samples * (p.variancePerSample() - kFrame.variance(p.rays) + kFrame.camera);
+  EXPECT_NEAR(m.camera, camera / n, 1e-9);
+  // A film whose samples stratify each other is below its passes' mean: the camera's term is
+  // what is left of it after the rays' share.
+  const double rays = n * relmse - camera / n;
+  EXPECT_NEAR(fitSampleModel(passes, n, relmse / 2).camera, std::max(n * relmse / 2 - rays, 0.05 * n * relmse / 2), 1e-9);
+  EXPECT_NEAR(m.shadow, kFrame.shadow, 1e-9);
+  EXPECT_NEAR(m.ao, kFrame.ao, 1e-9);
+  EXPECT_NEAR(m.shadowSeconds, kFrame.shadowSeconds, 1e-12);
+  EXPECT_NEAR(m.aoSeconds, kFrame.aoSeconds, 1e-12);
+  EXPECT_NEAR(m.cameraSeconds, kFrame.cameraSeconds + kShadowSetup + kAoSetup, 1e-12);
+}
+
 // A knob no pass varied has no lever: its noise is the camera term's.
 TEST(ProgressivePlan, AKnobThePassesDidNotVaryFoldsIntoTheCameraTerm) {
   const std::vector<PassMeasure> passes = {measured({4, 4}, 2), measured({4, 4}, 4)};
-  const SampleModel m = fitSampleModel(passes);
+  const SampleModel m = fit(passes);
   EXPECT_NEAR(m.camera, kFrame.variance({4, 4}), 1e-9);
   EXPECT_EQ(m.shadow, 0);
   EXPECT_EQ(m.ao, 0);
 }
 
-// The first pass at the frame's counts, one probe per free knob at a quarter of its count, then
+// The first pass at the frame's counts, one probe per free knob at four times its count, then
 // the counts the fitted model finds cheapest: the best power of two, next to the continuous
 // optimum (s* = sqrt(shadow cameraSeconds / (camera shadowSeconds)) = 4.5, a* = 4.5).
 TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
@@ -65,19 +113,19 @@ TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
   EXPECT_EQ(step.samples, ProgressivePlan::kFirstPassSamples);
   passes.push_back(measured(step.rays, step.samples));
   step = plan.next(passes, 2, 0.5, 65534);
-  EXPECT_EQ(step.rays, (RayCounts{1, 4}));
+  EXPECT_EQ(step.rays, (RayCounts{16, 4}));
   passes.push_back(measured(step.rays, step.samples));
   step = plan.next(passes, 4, 0.3, 65532);
-  EXPECT_EQ(step.rays, (RayCounts{4, 1}));
+  EXPECT_EQ(step.rays, (RayCounts{4, 16}));
   passes.push_back(measured(step.rays, step.samples));
-  step = plan.next(passes, 6, 0.2, 65530);
-  const SampleModel fitted = fitSampleModel(passes);
-  EXPECT_EQ(step.rays, plan.bestCounts(fitted, passes));
-  // Brute force over every allowed pair of powers of two (1..16: a factor 4 past the counts tried).
+  const auto [n, relmse] = filmOf(passes);
+  step = plan.next(passes, n, relmse, 65530);
+  EXPECT_EQ(step.rays, plan.bestCounts(fitSampleModel(passes, n, relmse), passes));
+  // Brute force over every allowed pair of powers of two (1..64: a factor 4 past the counts tried).
   double best = INFINITY;
   RayCounts expected;
-  for (int s = 1; s <= 16; s *= 2)
-    for (int a = 1; a <= 16; a *= 2) {
+  for (int s = 1; s <= 64; s *= 2)
+    for (int a = 1; a <= 64; a *= 2) {
       const double cost = kFrame.variance({s, a}) * kFrame.seconds({s, a});
       if (cost < best) best = cost, expected = {s, a};
     }
@@ -100,25 +148,55 @@ TEST(ProgressivePlan, AFixedKnobStaysAsGiven) {
 }
 
 // Samples to the aim, 0.95 of the target, with equal weights: (n^2 E + m v) / (n + m)^2. The
-// fewest even count that gets there, within [2, 3 n].
+// fewest even count that gets there, within [2, n] (a pass at most doubles the film).
 TEST(ProgressivePlan, SamplesToAimAreTheFewestThatReachIt) {
   const double target = 1e-3, aim = 0.95 * target;
   const ProgressivePlan plan({1, 1}, false, false, target);
   const auto predicted = [](int n, double filmRelMse, int m, double v) {
     return (double(n) * n * filmRelMse + m * v) / ((n + m) * double(n + m));
   };
-  for (auto [n, filmRelMse, v] : {std::tuple{8, 2e-3, 0.016}, std::tuple{8, 2e-3, 0.004}, std::tuple{16, 1.2e-3, 0.05}}) {
+  for (auto [n, filmRelMse, v] : {std::tuple{8, 1.5e-3, 0.012}, std::tuple{8, 2e-3, 0.004}, std::tuple{16, 1.2e-3, 0.01}}) {
     SCOPED_TRACE(testing::Message() << n << " samples at " << filmRelMse << ", variance " << v);
-    const int m = plan.samplesToAim(v, n, filmRelMse);
+    const int m = plan.samplesToAim(v, n, filmRelMse, 0);
     EXPECT_EQ(m % 2, 0);
+    EXPECT_LT(m, n);
     EXPECT_LE(predicted(n, filmRelMse, m, v), aim * (1 + 1e-12));
-    if (m > 2) EXPECT_GT(predicted(n, filmRelMse, m - 2, v), aim);
+    if (m > 2) {
+      EXPECT_GT(predicted(n, filmRelMse, m - 2, v), aim);
+    }
   }
-  // The 1/n law when the new samples are like the film's: 8 at 2e-3 need 8 (2e-3 / aim - 1) = 8.8 more.
-  EXPECT_EQ(plan.samplesToAim(8 * 2e-3, 8, 2e-3), 10);
-  // Far from the target: at most three times the samples so far; at it: the least pass.
-  EXPECT_EQ(plan.samplesToAim(8 * 1e-1, 8, 1e-1), 24);
-  EXPECT_EQ(plan.samplesToAim(8 * 1e-4, 8, 1e-4), 2);
+  // The 1/n law when the new samples are like the film's: 8 at 1.2e-3 need 8 (1.2e-3 / aim - 1) = 2.1 more.
+  EXPECT_EQ(plan.samplesToAim(8 * 1.2e-3, 8, 1.2e-3, 0), 4);
+  // Far from the target: at most the samples so far; at it: the least pass.
+  EXPECT_EQ(plan.samplesToAim(8 * 1e-1, 8, 1e-1, 0), 8);
+  EXPECT_EQ(plan.samplesToAim(8 * 1e-4, 8, 1e-4, 0), 2);
+}
+
+// A film that fell below what independent samples predict (its halves' sequences stratify
+// across the passes) by 2^0.5 over a pass that doubled its samples shows an excess of 0.5, and
+// the pass that follows is sized for it: fewer samples than the 1/n law asks, and the
+// predicted error at the aim.
+TEST(ProgressivePlan, TheFilmsFasterConvergenceIsMeasuredAndSizesTheNextPass) {
+  constexpr double kPerSample = 0.02;  // what each pass alone shows
+  std::vector<PassMeasure> passes;
+  for (int samples : {2, 2, 4, 8}) {
+    PassMeasure p = measured({1, 1}, samples);
+    p.relmse = kPerSample / samples;
+    passes.push_back(p);
+  }
+  passes[2].filmRelMse = kPerSample / 8;  // 8 samples so far, as independent ones
+  const double independent = (64 * kPerSample / 8 + 8 * kPerSample) / 256;
+  passes[3].filmRelMse = independent / std::sqrt(2.0);
+  EXPECT_NEAR(ProgressivePlan::convergenceExcess(passes), 0.5, 1e-9);
+  const ProgressivePlan plan({1, 1}, false, false, 5e-4);
+  const double film = passes[3].filmRelMse;
+  const int faster = plan.samplesToAim(kPerSample, 16, film, 0.5), plain = plan.samplesToAim(kPerSample, 16, film, 0);
+  EXPECT_LT(faster, plain);
+  EXPECT_LE(ProgressivePlan::predictedRelMse(kPerSample, 16, film, faster, 0.5), 0.95 * 5e-4);
+  EXPECT_GT(ProgressivePlan::predictedRelMse(kPerSample, 16, film, faster - 2, 0.5), 0.95 * 5e-4);
+  // A pass that fell no faster than independent samples: no excess (nor below 0 from noise).
+  passes[3].filmRelMse = 2 * independent;
+  EXPECT_EQ(ProgressivePlan::convergenceExcess(passes), 0.0);
 }
 
 }  // namespace razor

@@ -20,6 +20,7 @@
 #include "razor/accel/engine_factory.h"
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
+#include "razor/core/sobol02.h"
 #include "razor/render/camera.h"
 #include "razor/render/geometric_error.h"
 #include "razor/render/progressive_plan.h"
@@ -84,6 +85,12 @@ struct PixelSampler {
   int strataX, strataY;
   bool depthOfField;     // a lens sample per (pixel, sample)
   uint64_t frameSeed;
+  // > 0: a progressive render's pass (Renderer::renderToTarget), which gives each half this many
+  // samples, its first perHalf to half 0, and whose pixel positions continue each half's own
+  // shifted (0,2)-sequence (core/sobol02.h) from halfStart, the samples each half had before;
+  // the strata above are then not used. So the samples so far stay stratified however the
+  // passes split them, and the halves, two sequences with independent shifts, stay independent.
+  int perHalf = 0, halfStart = 0;
 
   int stratum(int s) const { return (s - firstSample) % (strataX * strataY); }
   // The half sample s belongs to (render/error_estimate.h): a checkerboard over the strata of
@@ -92,6 +99,7 @@ struct PixelSampler {
   // the first and second half of the strata, so that within one set both halves still cover
   // the whole pixel.
   int half(int s) const {
+    if (perHalf > 0) return (s - firstSample) / perHalf;
     const int k = stratum(s), set = (s - firstSample) / (strataX * strataY);
     return (k % strataX + k / strataX + set) & 1;
   }
@@ -99,11 +107,19 @@ struct PixelSampler {
   SampleStream stream(int x, int y, int s) const {
     return SampleStream(uint32_t(y) * uint32_t(frameWidth) + uint32_t(x), uint32_t(s), frameSeed);
   }
-  // Pixel (x, y)'s camera ray of sample s: its position in the sample's stratum, then the lens.
+  // Pixel (x, y)'s camera ray of sample s: its position in the sample's stratum (or its half's
+  // sequence), then the lens. The stream's two jitter draws are taken either way, so that the
+  // lens and shading draw the same dimensions in both.
   void cameraRay(int x, int y, int s, SampleStream& stream, Ray* ray, RayDifferential* diff) const {
     const float jx = stream.next(), jy = stream.next();
     float fx, fy;
-    Stratified2D::sample(uint32_t(stratum(s)), strataX, strataY, jx, jy, &fx, &fy);
+    if (perHalf > 0) {
+      const int h = half(s);
+      const uint64_t shift = mix64(frameSeed ^ mix64((uint64_t(y) * uint64_t(frameWidth) + uint64_t(x)) * 2 + uint64_t(h)));
+      Sobol02::sample(uint32_t(halfStart + (s - firstSample) % perHalf), uint32_t(shift), uint32_t(shift >> 32), &fx, &fy);
+    } else {
+      Stratified2D::sample(uint32_t(stratum(s)), strataX, strataY, jx, jy, &fx, &fy);
+    }
     if (depthOfField) {
       const float lu = stream.next(), lv = stream.next();
       camera.generate(x + fx, y + fy, lu, lv, ray, diff);
@@ -193,14 +209,12 @@ struct WindowRenderer {
   }
 };
 
-// What a progressive render's pass measured: its samples' own estimated relmse (relative to the
-// frame's image so far) and its time, split by its threads' cycles in soft shadows and AO.
-PassMeasure measurePass(const ProgressivePlan::Step& step, const SampleFilm& pass, const Image& frameImage,
-                        double seconds, const ThreadCounters& counters) {
+// What a progressive render's pass measured besides its error: its time, split by its threads'
+// cycles in soft shadows and AO.
+PassMeasure measurePass(const ProgressivePlan::Step& step, double seconds, const ThreadCounters& counters) {
   PassMeasure m;
   m.rays = step.rays;
   m.samples = step.samples;
-  m.relmse = estimateSamplingError(pass, frameImage).error.relmse;
   m.seconds = seconds;
   const double busy = double(counters.busyCycles);
   if (busy > 0) {
@@ -249,8 +263,9 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   const std::string filmSource = options.width > 0 || options.height > 0 ? std::string("--width/--height")
                                  : scene.sourcePath.empty()             ? std::string("the scene's film")
                                                                         : "film of " + scene.sourcePath;
-  // A progressive render's pass has its own film (3) and the frame's image so far (1).
-  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.targetError > 0 ? 4 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
+  // A progressive render's pass has its own film (3), the frame's image so far (1), and each
+  // pass keeps its squared errors (1 a pass: room for 16, passes grow 4x from 2 samples).
+  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.targetError > 0 ? 20 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
   checkFilmSize(settings_.cropWidth, settings_.cropHeight, images, filmSource, availableMemoryBytes());
   settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
                               : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
@@ -322,7 +337,7 @@ FrameResult Renderer::render(int frame) {
   SampleFilm film(settings_.cropWidth, settings_.cropHeight);
   const auto renderPass = [&](int begin, int samples, RayCounts rays, SampleFilm* passFilm, ThreadCounters* counters) {
     integrator.setRayCounts(rays.shadow, rays.ao);
-    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, begin + samples, samples / 2}, passFilm, counters); });
+    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, begin + samples, samples / 2, true}, passFilm, counters); });
   };
   Stopwatch renderClock;
   const int spp = settings_.samplesPerPixel;
@@ -332,7 +347,7 @@ FrameResult Renderer::render(int frame) {
   result.image = film.image();
   stats.samplesPerPixel = film.samples;
   stats.samplingError = estimateSamplingError(film, options_.keepErrorImage ? &result.errorImage : nullptr);
-  stats.halvesWholeSets = options_.targetError > 0;  // renderToTarget's passes are pairs of sets
+  stats.halvesWholeSets = options_.targetError > 0;  // renderToTarget's halves: two independent sequences
   if (options_.keepHalves) result.halves = {film.halfImage(0), film.halfImage(1)};
 
   // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
@@ -379,10 +394,12 @@ FrameResult Renderer::render(int frame) {
 
 void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, FrameStats* stats) const {
   // Each pass renders into a film of its own, so that its halves estimate its own samples'
-  // variance (what the plan fits on), then joins the frame's film; every pass is two stratified
-  // sets, one per half (PixelSampler::half), so both halves of the frame's film hold the same
-  // mix of passes and ray counts, and the estimate stays without bias. A knob is free unless its
-  // effect is off or the user gave its count.
+  // variance (what the plan fits on), then joins the frame's film. Every pass gives each half
+  // the same number of samples, which continue that half's own (0,2)-sequence of pixel
+  // positions (PixelSampler::perHalf): the halves stay independent and alike, both hold the
+  // same mix of passes and ray counts, so the estimate stays without bias, and the samples so
+  // far stay stratified however the passes split them. A knob is free unless its effect is off
+  // or the user gave its count.
   stats->targetRelMse = options_.targetError;
   const RayCounts start{settings_.effects.softShadows ? settings_.shadowRays : 0,
                         settings_.effects.ambientOcclusion ? settings_.aoRays : 0};  // 0: that effect is off
@@ -390,6 +407,10 @@ void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, Fr
                              settings_.effects.softShadows && !options_.shadowRays,
                              settings_.effects.ambientOcclusion && !options_.aoRays, options_.targetError);
   std::vector<PassMeasure> measures;
+  // Each pass's k (A - B)^2, judged anew against the frame's image after every pass: one image
+  // in every pass's denominator, the steadiest there is, so that the passes' estimates differ by
+  // their samples' noise alone.
+  std::vector<Image> passErrors;
   double relmse = 0;
   while (kMaxSamplesPerPixel - film->samples >= 2) {  // else at the limit, short of the target
     const ProgressivePlan::Step step = plan.next(measures, film->samples, relmse, kMaxSamplesPerPixel - film->samples);
@@ -401,7 +422,11 @@ void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, Fr
     film->merge(pass);
     stats->counters.add(counters);
     relmse = estimateSamplingError(*film).error.relmse;
-    measures.push_back(measurePass(step, pass, film->image(), tileSeconds, counters));
+    measures.push_back(measurePass(step, tileSeconds, counters));
+    measures.back().filmRelMse = relmse;
+    passErrors.push_back(samplingSquaredError(pass));
+    const Image image = film->image();
+    for (size_t i = 0; i < measures.size(); ++i) measures[i].relmse = relativeMeanSquare(passErrors[i], image);
     stats->passes.push_back({film->samples, passClock.seconds(), relmse, step.samples, step.rays, measures.back().relmse});
     if (options_.onPass) options_.onPass(*stats);
     if (relmse <= options_.targetError) {
@@ -423,9 +448,13 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
   // Stratify each set of samples on the squarest grid its size allows.
   int strataX = int(std::sqrt(float(spp)));
   while (spp % strataX) --strataX;
-  const PixelSampler sampler{camera, settings_.width, range.begin, strataX, spp / strataX,
-                             settings_.effects.depthOfField && camera.aperture() > 0,
-                             mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
+  PixelSampler sampler{camera, settings_.width, range.begin, strataX, spp / strataX,
+                       settings_.effects.depthOfField && camera.aperture() > 0,
+                       mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
+  if (range.sequence) {
+    sampler.perHalf = (range.end - range.begin) / 2;
+    sampler.halfStart = range.begin / 2;
+  }
   const WindowRenderer window{integrator, sampler, range.begin, range.end, film, left, top};
   const bool cameraPackets = settings_.cameraPackets;
   tbb::enumerable_thread_specific<ThreadCounters> perThread;

@@ -97,9 +97,11 @@ class Renderer {
 
  private:
   // The samples [begin, end) of every pixel, in stratified sets of setSize samples (end - begin
-  // a multiple of it).
+  // a multiple of it); or, `sequence`, a progressive render's pass: half the samples to each
+  // half, whose pixel positions continue that half's (0,2)-sequence (PixelSampler::perHalf).
   struct SampleRange {
     int begin, end, setSize;
+    bool sequence = false;
   };
   // Adds the range's samples of every pixel of the crop window to `film`.
   void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera, int frame, SampleRange range,

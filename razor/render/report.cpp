@@ -42,7 +42,7 @@ nlohmann::json samplingErrorJson(const FrameStats& s) {
   const SamplingErrorEstimate& e = s.samplingError;
   nlohmann::json j = {{"available", e.available()},
                       {"estimator", "half_buffers"},
-                      {"halves", s.halvesWholeSets ? "whole_stratified_sets" : "strata_checkerboard"},
+                      {"halves", s.halvesWholeSets ? "independent_sequences" : "strata_checkerboard"},
                       {"samples_a", e.samples[0]},
                       {"samples_b", e.samples[1]}};
   if (!e.available()) return j;
