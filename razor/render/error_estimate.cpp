@@ -40,7 +40,9 @@ SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPi
   out.samples[1] = film.halfSamples[1];
   if (perPixel) *perPixel = Image(film.width(), film.height());
   if (!out.available()) return out;
-  const double nA = film.halfSamples[0], nB = film.halfSamples[1], n = nA + nB;
+  // Weighted halves: the weight sums stand for the counts (each half's weighted mean is its sum
+  // over them; a progressive render's halves are weighted alike, so k stays 1/4).
+  const double nA = film.halfWeights[0], nB = film.halfWeights[1], n = nA + nB;
   const double k = nA * nB / (n * n);
   ErrorSums sums;
   for (size_t i = 0; i < film.sum.pixels.size(); ++i) {
@@ -63,7 +65,7 @@ SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPi
 Image samplingSquaredError(const SampleFilm& film) {
   Image out(film.width(), film.height());
   if (film.halfSamples[0] <= 0 || film.halfSamples[1] <= 0) return out;
-  const double nA = film.halfSamples[0], nB = film.halfSamples[1], n = nA + nB;
+  const double nA = film.halfWeights[0], nB = film.halfWeights[1], n = nA + nB;
   const double k = nA * nB / (n * n);
   for (size_t i = 0; i < out.pixels.size(); ++i)
     for (int c = 0; c < 3; ++c) {

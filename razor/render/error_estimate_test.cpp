@@ -27,6 +27,7 @@ SampleFilm gaussianFilm(int width, int height, float mean, float sigma, int samp
     }
   film.samples = samplesA + samplesB;
   film.halfSamples = {samplesA, samplesB};
+  film.halfWeights = {double(samplesA), double(samplesB)};
   return film;
 }
 
@@ -101,6 +102,7 @@ TEST(SamplingError, NoiseFreePixelsHaveNoErrorAndNonFinitePixelsAreLeftOut) {
   film.add(1, 0, Vec3f(NAN), Vec3f(NAN), Vec3f(2.f));
   film.samples = 4;
   film.halfSamples = {2, 2};
+  film.halfWeights = {2, 2};
   const SamplingErrorEstimate estimate = estimateSamplingError(film);
   EXPECT_EQ(estimate.error.values, 3u);
   EXPECT_EQ(estimate.error.mse, 0.0);

@@ -14,8 +14,8 @@ constexpr double kAim = 0.95;
 // A pass adds at most this many times the samples so far (progressive_plan.h: the film at most
 // doubles, so that a prediction that errs is corrected before the target is passed by much).
 constexpr double kMaxGrowth = 1;
-// The camera terms' least share of the film's per-sample variance and of the mean seconds per
-// sample: a fit that puts all of the noise or time in the rays (or the camera's
+// The camera terms' least share of the last pass's per-sample variance and of the mean seconds
+// per sample: a fit that puts all of the noise or time in the rays (or the camera's
 // below zero, from noise) would ask for unbounded counts.
 constexpr double kCameraFloor = 0.05;
 // A ray's marginal seconds, at least this share of its mean seconds (a fit from noisy timings
@@ -72,13 +72,25 @@ bool leastSquares(const std::vector<std::vector<double>>& rows, const std::vecto
   return n > 0 && solve(normal, rhs, coefficients);
 }
 
-// The variance terms. The rays' by least squares over the passes, each weighted by its
-// samples, with one camera term per pass size (how finely a pass's samples cover the pixel
-// changes the camera's noise, not the rays' at a hit): so the rays' terms come from passes of
-// one size that differ in their counts (the probes). The camera's from the film: a pass alone
-// does not see what its samples gain from the others' (each half's positions are one
-// stratified sequence across the passes), the film's estimate does; its per-sample variance,
-// n E, less the rays' share of its samples, is the camera's.
+// The film's relmse were its samples independent: the passes' per-sample variances combined
+// with their weights, sum w^2 n v / (sum w n)^2.
+double independentRelMse(const std::vector<PassMeasure>& passes) {
+  double weighted = 0, squares = 0;
+  for (const PassMeasure& p : passes) {
+    weighted += p.weight * p.samples;
+    squares += p.weight * p.weight * p.samples * p.variancePerSample();
+  }
+  return weighted > 0 ? squares / (weighted * weighted) : 0;
+}
+
+// The variance terms, by least squares over the passes, each weighted by its samples: the
+// rays' in 1/s and 1/a, common to every pass, and a camera term per pass size (how finely a
+// pass's samples cover the pixel changes the camera's noise, not the rays' at a hit), so the
+// rays' terms come from passes of one size that differ in their counts (the probes). The
+// model's camera term is the last pass's size's, less what the film gains over independent
+// samples per sample (each half's positions are one stratified sequence across the passes,
+// which a pass alone does not see and the film's estimate does): the camera's gain, since the
+// rays' noise at a hit does not depend on where in the pixel the hit is.
 void fitVariance(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse, SampleModel* model) {
   const bool shadow = varies(passes, 0, &RayCounts::shadow), ao = varies(passes, 0, &RayCounts::ao);
   std::vector<int> sizes;
@@ -95,16 +107,16 @@ void fitVariance(const std::vector<PassMeasure>& passes, int filmSamples, double
     values.push_back(p.variancePerSample());
     weights.push_back(p.samples);
   }
+  const PassMeasure& last = passes.back();
+  double camera = last.variancePerSample();  // no lever on the rays: all of the noise is the camera's
   if (leastSquares(rows, values, weights, &x)) {
     size_t k = sizes.size();
     model->shadow = shadow ? std::max(0.0, x[k++]) : 0;
     model->ao = ao ? std::max(0.0, x[k]) : 0;
-  }  // else no lever on the rays: all of the noise is the camera's
-  const double filmVariance = filmSamples * std::max(0.0, filmRelMse);
-  double rays = 0;
-  for (const PassMeasure& p : passes)
-    rays += p.samples * (model->variance(p.rays) - model->camera);  // the camera term is still 0 here
-  model->camera = std::max(filmVariance - rays / std::max(1, filmSamples), kCameraFloor * filmVariance);
+    camera = x[size_t(std::find(sizes.begin(), sizes.end(), last.samples) - sizes.begin())];
+  }
+  const double gain = std::max(0.0, filmSamples * (independentRelMse(passes) - filmRelMse));
+  model->camera = std::max(camera - gain, kCameraFloor * last.variancePerSample());
 }
 
 // One effect's seconds per sample against its count, alpha + beta count, over the passes after
@@ -173,13 +185,14 @@ ProgressivePlan::ProgressivePlan(RayCounts start, bool shadowFree, bool aoFree, 
     : start_(start), shadowFree_(shadowFree && start.shadow > 0), aoFree_(aoFree && start.ao > 0), target_(targetRelMse) {}
 
 bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, RayCounts* probe) const {
-  // Four times the count (a quarter where that passes the limit): a probe's samples stay in
-  // the image with the weight of any other, so a probe with fewer rays, whose samples can be
-  // many times noisier (a penumbra from one shadow ray), would cost the image more than it
-  // tells; more rays cost time only. Toward more rays the 1/s law also holds better: a
-  // sample's shadow rays are stratified on the light, which makes the noise of a few fall
+  // Twice the count (half where that passes the limit). A probe's samples stay in the image
+  // with the weight of any other, so a probe with fewer rays, whose samples can be many times
+  // noisier (a penumbra from one shadow ray), would cost the image more than it tells; more
+  // rays cost time only, and twice, not four times, keeps that small (the probes are a large
+  // share of a render that needs few samples). Toward more rays the 1/s law also holds better:
+  // a sample's shadow rays are stratified on the light, which makes the noise of a few fall
   // faster than 1/s, so a probe at 1 would overstate what each added ray gains.
-  const auto other = [](int count) { return count * 4 <= kMaxRays ? count * 4 : std::max(1, count / 4); };
+  const auto other = [](int count) { return count * 2 <= kMaxRays ? count * 2 : std::max(1, count / 2); };
   for (auto [free, knob] : {std::pair{shadowFree_, &RayCounts::shadow}, std::pair{aoFree_, &RayCounts::ao}}) {
     if (!free || varies(passes, 0, knob)) continue;
     *probe = start_;
@@ -215,28 +228,39 @@ RayCounts ProgressivePlan::bestCounts(const SampleModel& model, const std::vecto
   return best;
 }
 
+double ProgressivePlan::combinedRelMse(double filmWeight, double filmRelMse, double variance, int samples) {
+  const double v = std::max(variance, 1e-300), added = samples / v;  // samples of weight 1 / v
+  return (filmWeight * filmWeight * filmRelMse + added) / ((filmWeight + added) * (filmWeight + added));
+}
+
 double ProgressivePlan::convergenceExcess(const std::vector<PassMeasure>& passes) {
   if (passes.size() < 2) return 0;
   const PassMeasure& last = passes.back();
-  const double before = passes[passes.size() - 2].filmRelMse;
-  double n = 0;
-  for (size_t i = 0; i + 1 < passes.size(); ++i) n += passes[i].samples;
-  const double m = last.samples;
-  const double independent = (n * n * before + m * last.variancePerSample()) / ((n + m) * (n + m));
+  double n = 0, weight = 0;
+  for (size_t i = 0; i + 1 < passes.size(); ++i) n += passes[i].samples, weight += passes[i].weight * passes[i].samples;
+  const double m = last.samples, before = passes[passes.size() - 2].filmRelMse;
+  // The last pass as merged, with its own weight: (W^2 E + w^2 m v) / (W + w m)^2.
+  const double w = last.weight, added = w * m;
+  const double independent = (weight * weight * before + w * added * last.variancePerSample()) /
+                             ((weight + added) * (weight + added));
   if (!(independent > 0) || !(last.filmRelMse > 0)) return 0;
   return std::clamp(std::log(independent / last.filmRelMse) / std::log((n + m) / n), 0.0, 1.0);
 }
 
-double ProgressivePlan::predictedRelMse(double variance, int filmSamples, double filmRelMse, int samples,
-                                        double excess) {
-  const double n = filmSamples, m = samples, total = n + m;
-  return (n * n * filmRelMse + m * std::max(0.0, variance)) / (total * total) * std::pow(n / total, excess);
+double ProgressivePlan::predictedRelMse(const std::vector<PassMeasure>& passes, double filmRelMse, double variance,
+                                        int samples, double excess) {
+  double n = 0, weight = 0;
+  for (const PassMeasure& p : passes) n += p.samples, weight += p.weight * p.samples;
+  return combinedRelMse(weight, filmRelMse, variance, samples) * std::pow(n / (n + samples), excess);
 }
 
-int ProgressivePlan::samplesToAim(double variance, int filmSamples, double filmRelMse, double excess) const {
-  const int most = 2 * int(std::ceil(std::max(2.0, kMaxGrowth * filmSamples) / 2));
+int ProgressivePlan::samplesToAim(const std::vector<PassMeasure>& passes, double filmRelMse, double variance,
+                                  double excess) const {
+  int n = 0;
+  for (const PassMeasure& p : passes) n += p.samples;
+  const int most = 2 * int(std::ceil(std::max(2.0, kMaxGrowth * n) / 2));
   for (int m = 2; m < most; m += 2)
-    if (predictedRelMse(variance, filmSamples, filmRelMse, m, excess) <= kAim * target_) return m;
+    if (predictedRelMse(passes, filmRelMse, variance, m, excess) <= kAim * target_) return m;
   return most;
 }
 
@@ -248,7 +272,14 @@ ProgressivePlan::Step ProgressivePlan::next(const std::vector<PassMeasure>& pass
   if (nextProbe(passes, &probe)) return {probe, std::min(kFirstPassSamples, limit)};
   const SampleModel model = fitSampleModel(passes, filmSamples, filmRelMse);
   const RayCounts rays = bestCounts(model, passes);
-  return {rays, std::min(samplesToAim(model.variance(rays), filmSamples, filmRelMse, convergenceExcess(passes)), limit)};
+  // Counts a pass has had: that pass's measured variance. Counts none has had: the model's, for
+  // half the samples it asks (the 1/s law extrapolates a sample's rays conservatively, since
+  // stratified rays gain faster, so a whole pass could pass the target by far), then measured.
+  const auto same = std::find_if(passes.rbegin(), passes.rend(), [&](const PassMeasure& p) { return p.rays == rays; });
+  const double variance = same != passes.rend() ? same->variancePerSample() : model.variance(rays);
+  int samples = samplesToAim(passes, filmRelMse, variance, convergenceExcess(passes));
+  if (same == passes.rend()) samples = 2 * std::max(1, samples / 4);
+  return {rays, std::min(samples, limit)};
 }
 
 }  // namespace razor

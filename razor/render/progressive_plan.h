@@ -24,8 +24,9 @@
 //     (ThreadCounters::effectCycles); per effect a line alpha + beta count over the passes
 //     after the first (whose time holds a lazy engine's builds), beta the marginal cost.
 //
-// The passes. The first at the frame's counts; then one probe per free knob at four times its
-// count, so that the fit has a lever on each term; then every pass at the counts the model
+// The passes. The first at the frame's counts; then one probe per free knob at twice its count
+// (more rays cost time only, fewer could add much noise to the image), so that the fit has a
+// lever on each term; then every pass at the counts the model
 // finds best, refitted after each, among powers of two within a factor 4 of the counts tried
 // (no further extrapolation per pass) and up to kMaxRays. A pass's samples are the fewest the
 // model predicts reach 0.95 of the target: the film's error so far, the chosen counts'
@@ -54,6 +55,9 @@ struct PassMeasure {
   double relmse = 0;    // this pass's samples alone, relative to the frame's image so far
   double seconds = 0;   // its tiles' wall time
   double filmRelMse = 0;  // the frame's film's estimate after this pass
+  // Its samples' weight in the film: 1 / their per-sample variance (inverse-variance weights,
+  // so that a noisy pass, a probe's or the first, does not hold the image back).
+  double weight = 1;
   double shadowShare = 0, aoShare = 0;  // of its threads' busy cycles, in soft shadows and in AO
   double variancePerSample() const { return relmse * samples; }
   double secondsPerSample() const { return samples > 0 ? seconds / samples : 0; }
@@ -90,17 +94,21 @@ class ProgressivePlan {
 
   // The counts among the candidates that minimise the model's variance x seconds.
   RayCounts bestCounts(const SampleModel& model, const std::vector<PassMeasure>& passes) const;
-  // The film's relmse after `samples` more of per-sample variance `variance`, when it holds
-  // `filmSamples` at `filmRelMse`: (n^2 E + m v) / (n + m)^2 for independent samples of equal
-  // weight, times (n / (n + m))^excess for what stratification across the passes adds (each
-  // half's positions one sequence: the film's error falls as n^-(1 + excess)).
-  static double predictedRelMse(double variance, int filmSamples, double filmRelMse, int samples, double excess);
-  // How much faster than 1/n the film's error fell over the last pass (excess: 0..1): the
-  // exponent by which its estimate came out below the independent samples' prediction.
+  // The relmse of a film of weight `filmWeight` (sum of w n) at `filmRelMse` and `samples` more
+  // of per-sample variance `variance` with weight 1 / variance: (W^2 E + m / v) / (W + m / v)^2.
+  static double combinedRelMse(double filmWeight, double filmRelMse, double variance, int samples);
+  // The film's relmse after `samples` more of per-sample variance `variance`, when the film of
+  // `passes` is at `filmRelMse`: combinedRelMse for independent samples, times (n / (n + m))^excess
+  // for what stratification across the passes adds (each half's positions one sequence: the
+  // film's error falls as n^-(1 + excess)).
+  static double predictedRelMse(const std::vector<PassMeasure>& passes, double filmRelMse, double variance,
+                                int samples, double excess);
+  // How much faster than independent samples the film's error fell over the last pass (excess:
+  // 0..1): the exponent by which its estimate came out below their prediction.
   static double convergenceExcess(const std::vector<PassMeasure>& passes);
   // The fewest even samples (2 at least, the film's at most) whose predicted relmse is at the
   // aim, 0.95 of the target.
-  int samplesToAim(double variance, int filmSamples, double filmRelMse, double excess) const;
+  int samplesToAim(const std::vector<PassMeasure>& passes, double filmRelMse, double variance, double excess) const;
 
  private:
   // The probe that the passes still lack, if any.

@@ -60,9 +60,9 @@ TEST(ProgressivePlan, FitRecoversTheModelsTerms) {
 
 // A pass's camera term depends on its size (how finely its samples cover the pixel), its rays'
 // terms do not; an effect's seconds per sample are a fixed part (its batches' setup) plus a
-// marginal cost per ray. The fit gives the rays' terms and marginal costs, the camera's from
-// the film (its per-sample variance less the rays' share), with the effects' fixed parts in
-// the camera's seconds.
+// marginal cost per ray. The fit gives the rays' terms and marginal costs, the camera's of the
+// last pass's size (less what the film gains over independent samples), with the effects'
+// fixed parts in the camera's seconds.
 TEST(ProgressivePlan, FitTakesTheCameraTermOfTheLastPassSizeAndTheRaysMarginalCosts) {
   constexpr double kShadowSetup = 3e-4, kAoSetup = 5e-4;
   const auto pass = [&](RayCounts rays, int samples, double camera) {
@@ -79,13 +79,10 @@ TEST(ProgressivePlan, FitTakesTheCameraTermOfTheLastPassSizeAndTheRaysMarginalCo
                                            pass({2, 2}, 18, 0.1), pass({2, 8}, 60, 0.03)};
   const auto [n, relmse] = filmOf(passes);
   const SampleModel m = fitSampleModel(passes, n, relmse);
-  double camera = 0;
-  for (const PassMeasure& p : passes) camera += p.samples * (p.variancePerSample() - kFrame.variance(p.rays) + kFrame.camera);
-  EXPECT_NEAR(m.camera, camera / n, 1e-9);
-  // A film whose samples stratify each other is below its passes' mean: the camera's term is
-  // what is left of it after the rays' share.
-  const double rays = n * relmse - camera / n;
-  EXPECT_NEAR(fitSampleModel(passes, n, relmse / 2).camera, std::max(n * relmse / 2 - rays, 0.05 * n * relmse / 2), 1e-9);
+  EXPECT_NEAR(m.camera, 0.03, 1e-9);
+  // A film whose samples stratify each other is below what independent samples give: the
+  // camera's term loses that gain per sample, n (E_independent - E).
+  EXPECT_NEAR(fitSampleModel(passes, n, relmse * 0.9).camera, std::max(0.03 - n * relmse * 0.1, 0.05 * 60 * passes.back().relmse), 1e-9);
   EXPECT_NEAR(m.shadow, kFrame.shadow, 1e-9);
   EXPECT_NEAR(m.ao, kFrame.ao, 1e-9);
   EXPECT_NEAR(m.shadowSeconds, kFrame.shadowSeconds, 1e-12);
@@ -102,7 +99,7 @@ TEST(ProgressivePlan, AKnobThePassesDidNotVaryFoldsIntoTheCameraTerm) {
   EXPECT_EQ(m.ao, 0);
 }
 
-// The first pass at the frame's counts, one probe per free knob at four times its count, then
+// The first pass at the frame's counts, one probe per free knob at twice its count, then
 // the counts the fitted model finds cheapest: the best power of two, next to the continuous
 // optimum (s* = sqrt(shadow cameraSeconds / (camera shadowSeconds)) = 4.5, a* = 4.5).
 TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
@@ -113,19 +110,19 @@ TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
   EXPECT_EQ(step.samples, ProgressivePlan::kFirstPassSamples);
   passes.push_back(measured(step.rays, step.samples));
   step = plan.next(passes, 2, 0.5, 65534);
-  EXPECT_EQ(step.rays, (RayCounts{16, 4}));
+  EXPECT_EQ(step.rays, (RayCounts{8, 4}));
   passes.push_back(measured(step.rays, step.samples));
   step = plan.next(passes, 4, 0.3, 65532);
-  EXPECT_EQ(step.rays, (RayCounts{4, 16}));
+  EXPECT_EQ(step.rays, (RayCounts{4, 8}));
   passes.push_back(measured(step.rays, step.samples));
   const auto [n, relmse] = filmOf(passes);
   step = plan.next(passes, n, relmse, 65530);
   EXPECT_EQ(step.rays, plan.bestCounts(fitSampleModel(passes, n, relmse), passes));
-  // Brute force over every allowed pair of powers of two (1..64: a factor 4 past the counts tried).
+  // Brute force over every allowed pair of powers of two (1..32: a factor 4 past the counts tried).
   double best = INFINITY;
   RayCounts expected;
-  for (int s = 1; s <= 64; s *= 2)
-    for (int a = 1; a <= 64; a *= 2) {
+  for (int s = 1; s <= 32; s *= 2)
+    for (int a = 1; a <= 32; a *= 2) {
       const double cost = kFrame.variance({s, a}) * kFrame.seconds({s, a});
       if (cost < best) best = cost, expected = {s, a};
     }
@@ -147,29 +144,37 @@ TEST(ProgressivePlan, AFixedKnobStaysAsGiven) {
   }
 }
 
-// Samples to the aim, 0.95 of the target, with equal weights: (n^2 E + m v) / (n + m)^2. The
-// fewest even count that gets there, within [2, n] (a pass at most doubles the film).
+// Samples to the aim, 0.95 of the target: the fewest even count (within [2, n]: a pass at most
+// doubles the film) whose combination with the film, weights 1 / variance, reaches it.
 TEST(ProgressivePlan, SamplesToAimAreTheFewestThatReachIt) {
   const double target = 1e-3, aim = 0.95 * target;
   const ProgressivePlan plan({1, 1}, false, false, target);
-  const auto predicted = [](int n, double filmRelMse, int m, double v) {
-    return (double(n) * n * filmRelMse + m * v) / ((n + m) * double(n + m));
+  // A film of one pass of n samples of per-sample variance nE, weighted 1 / (nE).
+  const auto film = [](int n, double relmse) {
+    PassMeasure p = measured({1, 1}, n);
+    p.relmse = relmse;
+    p.weight = 1 / (n * relmse);
+    return std::vector<PassMeasure>{p};
+  };
+  const auto predicted = [](int n, double filmRelMse, int m, double v) {  // inverse-variance weights
+    return 1 / (n / (n * filmRelMse) + m / v) * 1.0;
   };
   for (auto [n, filmRelMse, v] : {std::tuple{8, 1.5e-3, 0.012}, std::tuple{8, 2e-3, 0.004}, std::tuple{16, 1.2e-3, 0.01}}) {
     SCOPED_TRACE(testing::Message() << n << " samples at " << filmRelMse << ", variance " << v);
-    const int m = plan.samplesToAim(v, n, filmRelMse, 0);
+    const int m = plan.samplesToAim(film(n, filmRelMse), filmRelMse, v, 0);
     EXPECT_EQ(m % 2, 0);
     EXPECT_LT(m, n);
+    EXPECT_NEAR(ProgressivePlan::predictedRelMse(film(n, filmRelMse), filmRelMse, v, m, 0), predicted(n, filmRelMse, m, v), 1e-12);
     EXPECT_LE(predicted(n, filmRelMse, m, v), aim * (1 + 1e-12));
     if (m > 2) {
       EXPECT_GT(predicted(n, filmRelMse, m - 2, v), aim);
     }
   }
   // The 1/n law when the new samples are like the film's: 8 at 1.2e-3 need 8 (1.2e-3 / aim - 1) = 2.1 more.
-  EXPECT_EQ(plan.samplesToAim(8 * 1.2e-3, 8, 1.2e-3, 0), 4);
+  EXPECT_EQ(plan.samplesToAim(film(8, 1.2e-3), 1.2e-3, 8 * 1.2e-3, 0), 4);
   // Far from the target: at most the samples so far; at it: the least pass.
-  EXPECT_EQ(plan.samplesToAim(8 * 1e-1, 8, 1e-1, 0), 8);
-  EXPECT_EQ(plan.samplesToAim(8 * 1e-4, 8, 1e-4, 0), 2);
+  EXPECT_EQ(plan.samplesToAim(film(8, 1e-1), 1e-1, 8 * 1e-1, 0), 8);
+  EXPECT_EQ(plan.samplesToAim(film(8, 1e-4), 1e-4, 8 * 1e-4, 0), 2);
 }
 
 // A film that fell below what independent samples predict (its halves' sequences stratify
@@ -182,6 +187,7 @@ TEST(ProgressivePlan, TheFilmsFasterConvergenceIsMeasuredAndSizesTheNextPass) {
   for (int samples : {2, 2, 4, 8}) {
     PassMeasure p = measured({1, 1}, samples);
     p.relmse = kPerSample / samples;
+    p.weight = 1 / kPerSample;
     passes.push_back(p);
   }
   passes[2].filmRelMse = kPerSample / 8;  // 8 samples so far, as independent ones
@@ -190,10 +196,10 @@ TEST(ProgressivePlan, TheFilmsFasterConvergenceIsMeasuredAndSizesTheNextPass) {
   EXPECT_NEAR(ProgressivePlan::convergenceExcess(passes), 0.5, 1e-9);
   const ProgressivePlan plan({1, 1}, false, false, 5e-4);
   const double film = passes[3].filmRelMse;
-  const int faster = plan.samplesToAim(kPerSample, 16, film, 0.5), plain = plan.samplesToAim(kPerSample, 16, film, 0);
+  const int faster = plan.samplesToAim(passes, film, kPerSample, 0.5), plain = plan.samplesToAim(passes, film, kPerSample, 0);
   EXPECT_LT(faster, plain);
-  EXPECT_LE(ProgressivePlan::predictedRelMse(kPerSample, 16, film, faster, 0.5), 0.95 * 5e-4);
-  EXPECT_GT(ProgressivePlan::predictedRelMse(kPerSample, 16, film, faster - 2, 0.5), 0.95 * 5e-4);
+  EXPECT_LE(ProgressivePlan::predictedRelMse(passes, film, kPerSample, faster, 0.5), 0.95 * 5e-4);
+  EXPECT_GT(ProgressivePlan::predictedRelMse(passes, film, kPerSample, faster - 2, 0.5), 0.95 * 5e-4);
   // A pass that fell no faster than independent samples: no excess (nor below 0 from noise).
   passes[3].filmRelMse = 2 * independent;
   EXPECT_EQ(ProgressivePlan::convergenceExcess(passes), 0.0);

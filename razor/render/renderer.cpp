@@ -419,12 +419,20 @@ void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, Fr
     ThreadCounters counters;
     renderPass(film->samples, step.samples, step.rays, &pass, &counters);
     const double tileSeconds = passClock.seconds();
-    film->merge(pass);
+    // Inverse-variance weights: the pass's samples count by 1 / their per-sample variance (its
+    // own estimate, against the film's image so far), the same in both halves. A weight is one
+    // number for the whole image, so its dependence on any one pixel's samples, the only way it
+    // could bias that pixel, is of the order of 1 / pixels.
+    passErrors.push_back(samplingSquaredError(pass));
+    const double variance =
+        relativeMeanSquare(passErrors.back(), film->samples > 0 ? film->image() : pass.image()) * step.samples;
+    const double weight = variance > 0 ? 1 / variance : 1;
+    film->merge(pass, weight);
     stats->counters.add(counters);
     relmse = estimateSamplingError(*film).error.relmse;
     measures.push_back(measurePass(step, tileSeconds, counters));
     measures.back().filmRelMse = relmse;
-    passErrors.push_back(samplingSquaredError(pass));
+    measures.back().weight = weight;
     const Image image = film->image();
     for (size_t i = 0; i < measures.size(); ++i) measures[i].relmse = relativeMeanSquare(passErrors[i], image);
     stats->passes.push_back({film->samples, passClock.seconds(), relmse, step.samples, step.rays, measures.back().relmse});
@@ -475,7 +483,10 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
   }, tbb::simple_partitioner());
   for (const ThreadCounters& c : perThread) counters->add(c);
   film->samples += range.end - range.begin;
-  for (int s = range.begin; s < range.end; ++s) ++film->halfSamples[size_t(sampler.half(s))];
+  for (int s = range.begin; s < range.end; ++s) {
+    ++film->halfSamples[size_t(sampler.half(s))];
+    film->halfWeights[size_t(sampler.half(s))] += 1;  // unit weights; a progressive pass's come at its merge
+  }
 }
 
 }  // namespace razor

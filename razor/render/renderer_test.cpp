@@ -579,15 +579,16 @@ TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorI
   }
 }
 
-// With the shadow rays free the plan starts at the scene's count, probes four times it, then
+// With the shadow rays free the plan starts at the scene's count, probes twice it, then
 // chooses from its model. Every pass records the counts it rendered (the shadow rays counted are
-// theirs, sample for sample), both halves hold the same mix of passes, and the mixed image still
-// meets the closed form within the factor 1.5 (every count's expectation is the same).
+// theirs, sample for sample), both halves hold the same mix of passes, and the error of the
+// weighted mix against the closed form is what its halves estimate, within the factor
+// 1.5 (every count's expectation is the same).
 TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased) {
   Scene scene = planeUnderLight(0.5f, 10, 1, 1);
   scene.settings.shadowRays = 4;
   const float expected = float(0.5 / kPi * rectangleIrradiance(10, 1, 1, 1));
-  constexpr double kTarget = 3e-4;
+  constexpr double kTarget = 1e-4;
   RenderOptions options;
   options.width = options.height = 32;
   options.targetError = kTarget;
@@ -596,7 +597,7 @@ TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased
   EXPECT_TRUE(stats.targetReached);
   ASSERT_GE(stats.passes.size(), 3u);
   EXPECT_EQ(stats.passes[0].rays, (RayCounts{4, 0}));  // the scene's count; AO off (no sky)
-  EXPECT_EQ(stats.passes[1].rays, (RayCounts{16, 0}));  // the probe
+  EXPECT_EQ(stats.passes[1].rays, (RayCounts{8, 0}));  // the probe
   // The noise is all the shadow rays' (the irradiance varies by under 1% over the image), so
   // the model keeps more rays than the scene's: a camera sample would have to cost under a
   // tenth of a shadow ray for fewer to be cheaper.
@@ -615,8 +616,12 @@ TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased
   EXPECT_EQ(stats.samplingError.samples[0], stats.samplingError.samples[1]);
   EXPECT_LE(stats.samplingError.error.relmse, kTarget);
   const double measured = measureImageError(result.image, constantImage(32, 32, expected)).relmse;
+  // The estimate of the weighted mix is the image's error (a pass's last samples may take it
+  // well below the target: more rays on a light without occluders gain faster than 1/s).
+  const double estimated = stats.samplingError.error.relmse;
+  EXPECT_LT(measured, 1.5 * estimated);
+  EXPECT_GT(measured, estimated / 1.5);
   EXPECT_LT(measured, 1.5 * kTarget);
-  EXPECT_GT(measured, kTarget / 1.5);
 }
 
 TEST(ProgressiveRender, BadTargetsAreRefusedNamingTheOption) {
