@@ -222,6 +222,10 @@ int main(int argc, char** argv) {
   render->add_option("--geometric-error-probes", options.geometricErrorProbes,
                      "measure geometric error against a finer tessellation with N x N probe rays (stats JSON)")
       ->check(CLI::Range(1, 4096));
+  render->add_option("--geometric-error-samples", options.geometricErrorSamples,
+                     "with --geometric-error-probes: jittered samples per probe shaded on the frame's and the reference "
+                     "surface, for the geometric error as relmse (default 8)")
+      ->check(CLI::Range(2, 4096));
   std::vector<int> crop;
   render->add_option("--crop", crop, "render only the window X,Y,W,H of the frame (pixels; same camera and level of detail)")
       ->delimiter(',');

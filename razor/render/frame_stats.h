@@ -26,6 +26,11 @@ struct FrameStats {
   uint64_t geometricErrorProbes = 0, geometricErrorSilhouettes = 0;
   double geometricErrorMeanPixels = 0, geometricErrorP99Pixels = 0, geometricErrorMaxPixels = 0;
   int geometricErrorReferenceLevel = -1;
+  // The same in the image's terms (render/geometric_error.h): the expected image's squared
+  // difference from the reference surface's, over the probes' pixels.
+  uint64_t geometricErrorRadianceProbes = 0;
+  int geometricErrorRadianceSamples = 0;
+  double geometricErrorMse = 0, geometricErrorRelMse = 0;
   int threads = 1;
   int samplesPerPixel = 0;  // what the frame took (a progressive render chooses it)
   // The image's sampling error estimated from its two halves (render/error_estimate.h), and

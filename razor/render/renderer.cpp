@@ -293,6 +293,8 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
     throw Error("micropolygon size {} pixels is out of range (0.01..10000)", settings_.micropolygonPixels);
   if (options.geometricErrorProbes < 0 || options.geometricErrorProbes > 4096)
     throw Error("--geometric-error-probes {} is out of range (0..4096)", options.geometricErrorProbes);
+  if (options.geometricErrorSamples < 2 || options.geometricErrorSamples > 4096)
+    throw Error("--geometric-error-samples {} is out of range (2..4096: a variance needs two)", options.geometricErrorSamples);
   if (options.packetWidth != 0 && options.packetWidth != 1 && options.packetWidth != 4 && options.packetWidth != 8 &&
       options.packetWidth != 16)
     throw Error("packet width {} is not 1, 4, 8 or 16", options.packetWidth);
@@ -368,16 +370,26 @@ FrameResult Renderer::render(int frame) {
   double measureSeconds = 0;  // a measurement, not part of the frame's time
   if (options_.geometricErrorProbes > 0) {
     Stopwatch measureClock;
+    // The image-terms part shades as the frame's last pass did (a progressive render's counts).
+    RadianceProbes radiance{&integrator, settings_.effects, shading, options_.geometricErrorSamples, options_.seed};
+    if (!stats.passes.empty()) {
+      radiance.shading.shadowRaysPerLight = stats.passes.back().rays.shadow;
+      radiance.shading.aoRays = stats.passes.back().rays.ao;
+    }
     arena.execute([&] {
       const GeometricError e = measureGeometricError(scene_, *engine_, settings_.width, settings_.height, settings_.micropolygonPixels,
                                                      context.cameraRay, options_.geometricErrorProbes,
-                                                     settings_.effects.displacement);
+                                                     settings_.effects.displacement, &radiance);
       stats.geometricErrorProbes = e.probes;
       stats.geometricErrorSilhouettes = e.silhouetteMisses;
       stats.geometricErrorMeanPixels = e.meanPixels;
       stats.geometricErrorP99Pixels = e.p99Pixels;
       stats.geometricErrorMaxPixels = e.maxPixels;
       stats.geometricErrorReferenceLevel = e.referenceLevel;
+      stats.geometricErrorRadianceProbes = e.radianceProbes;
+      stats.geometricErrorRadianceSamples = e.radianceSamples;
+      stats.geometricErrorMse = e.mse;
+      stats.geometricErrorRelMse = e.relmse;
     });
     measureSeconds = measureClock.seconds();
   }

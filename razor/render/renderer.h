@@ -36,6 +36,9 @@ struct RenderOptions {
   // soft shadows (area lights) or ambient occlusion off.
   std::optional<int> shadowRays, aoRays;
   int geometricErrorProbes = 0;  // > 0: measure geometric error with N x N probes (lod_accuracy)
+  // With geometricErrorProbes: jittered samples per probe shaded on the frame's engine and on
+  // the reference, for the geometric error in the image's terms (render/geometric_error.h).
+  int geometricErrorSamples = 8;
   // Render each frame's pixels a second time before its engine discards what the first pass
   // built; the second pass's time is FrameStats::timeRetrace (build ablation, paper 5.3).
   bool repeatTrace = false;

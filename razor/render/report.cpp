@@ -96,8 +96,19 @@ nlohmann::json frameJson(const FrameStats& s) {
                             {"mean_pixels", s.geometricErrorMeanPixels},
                             {"p99_pixels", s.geometricErrorP99Pixels},
                             {"max_pixels", s.geometricErrorMaxPixels},
-                            {"reference_level", s.geometricErrorReferenceLevel}};
+                            {"reference_level", s.geometricErrorReferenceLevel},
+                            {"radiance_probes", s.geometricErrorRadianceProbes},
+                            {"samples_per_probe", s.geometricErrorRadianceSamples},
+                            {"mse", s.geometricErrorMse},
+                            {"relmse", s.geometricErrorRelMse},
+                            {"relmse_epsilon", kRelMseEpsilon}};
   j["sampling_error"] = samplingErrorJson(s);
+  // The two estimates side by side, and their sum: an image's expected squared error is its
+  // variance plus its squared bias, the level of detail's (both relmse against the same reference).
+  if (s.geometricErrorRadianceProbes > 0 && s.samplingError.available())
+    j["estimated_error"] = {{"sampling_relmse", s.samplingError.error.relmse},
+                            {"geometric_relmse", s.geometricErrorRelMse},
+                            {"total_relmse", s.samplingError.error.relmse + std::max(0.0, s.geometricErrorRelMse)}};
   if (s.targetRelMse > 0) {
     nlohmann::json passes = nlohmann::json::array();
     for (const FrameStats::Pass& p : s.passes)
