@@ -3,9 +3,10 @@ Razor against the Embree tracer, and the calibration of the error the renderer e
 
 For each scene and renderer (`full`: Razor; `embree`: the Embree tracer on Razor's shading and
 sampler):
-  target<E>  `--target-error E --metric relmse`: the renderer chooses the samples per pixel, in
-             passes, until its own estimate of the relative MSE (from the two half-sample films,
-             razor/render/error_estimate.h) is at most E
+  target<E>  `--target-error E --metric relmse`: the renderer chooses the samples per pixel and
+             the shadow and AO rays per sample, in passes, until its own estimate of the
+             relative MSE (from the two half-sample films, razor/render/error_estimate.h) is at
+             most E (razor/render/progressive_plan.h)
   spp<N>     N samples per pixel, fixed (the sweep the target runs are set beside)
   reference  the same renderer, geometry and quality settings at many samples per pixel and
              another sample seed (7 against 1), so that its noise is independent of the images
@@ -17,7 +18,8 @@ own noise adds to what is measured (the two are independent): the plots module t
 reference's estimated relmse (its stats' sampling_error) off the measured value and keeps both
 (razorlab/plots/time_to_error.py). The quick preset's second scene file is not a generated
 scene (scenes/textured: textures, bump maps, Catmull-Clark), which the controller was never
-tuned on. Shadow, AO rays and micropolygons stay at the balanced preset (4, 4, 4 px).
+tuned on. The fixed sweep keeps the balanced preset's shadow and AO rays (4, 4); the target runs
+start there and choose their own; micropolygons stay at the preset's 4 px in both.
 
 Time is the frame's time_total_s (build + every pass; for the Embree tracer its tessellation
 and BVH build), one repetition in quick. The report scores two targets of the issue: the share

@@ -21,6 +21,9 @@ constexpr double kCameraFloor = 0.05;
 // A ray's marginal seconds, at least this share of its mean seconds (a fit from noisy timings
 // could call rays free).
 constexpr double kMarginalFloor = 0.1;
+// Probes are worth their time when the rest of the render is at least this many times their
+// samples.
+constexpr double kProbeWorth = 4;
 
 // a x = b for a small dense system, by Gaussian elimination with partial pivoting; false when
 // it is singular (the passes give no lever on some term).
@@ -184,7 +187,16 @@ SampleModel fitSampleModel(const std::vector<PassMeasure>& passes, int filmSampl
 ProgressivePlan::ProgressivePlan(RayCounts start, bool shadowFree, bool aoFree, double targetRelMse)
     : start_(start), shadowFree_(shadowFree && start.shadow > 0), aoFree_(aoFree && start.ao > 0), target_(targetRelMse) {}
 
-bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, RayCounts* probe) const {
+bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse,
+                                RayCounts* probe) const {
+  // Worth probing only when the rest of the render, by the 1/n law at the counts so far, is
+  // several times the probes' samples: a render that is nearly there gains less from better
+  // counts than the probes cost.
+  int missing = 0;
+  for (auto [free, knob] : {std::pair{shadowFree_, &RayCounts::shadow}, std::pair{aoFree_, &RayCounts::ao}})
+    missing += free && !varies(passes, 0, knob);
+  const double rest = filmSamples * (filmRelMse / target_ - 1);
+  if (missing == 0 || rest <= kProbeWorth * missing * kFirstPassSamples) return false;
   // Twice the count (half where that passes the limit). A probe's samples stay in the image
   // with the weight of any other, so a probe with fewer rays, whose samples can be many times
   // noisier (a penumbra from one shadow ray), would cost the image more than it tells; more
@@ -204,7 +216,7 @@ bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, RayCount
 
 std::vector<int> ProgressivePlan::candidates(bool free, int start, const std::vector<PassMeasure>& passes,
                                              int RayCounts::*knob) const {
-  if (!free) return {start};
+  if (!free || !varies(passes, 0, knob)) return {start};  // not probed: no lever to move it by
   int lo = start, hi = start;
   for (const PassMeasure& p : passes) lo = std::min(lo, p.rays.*knob), hi = std::max(hi, p.rays.*knob);
   lo = std::max(1, lo / 4), hi = std::min(kMaxRays, hi * 4);
@@ -269,7 +281,7 @@ ProgressivePlan::Step ProgressivePlan::next(const std::vector<PassMeasure>& pass
   const int limit = room / 2 * 2;
   if (passes.empty()) return {start_, std::min(kFirstPassSamples, limit)};
   RayCounts probe;
-  if (nextProbe(passes, &probe)) return {probe, std::min(kFirstPassSamples, limit)};
+  if (nextProbe(passes, filmSamples, filmRelMse, &probe)) return {probe, std::min(kFirstPassSamples, limit)};
   const SampleModel model = fitSampleModel(passes, filmSamples, filmRelMse);
   const RayCounts rays = bestCounts(model, passes);
   // Counts a pass has had: that pass's measured variance. Counts none has had: the model's, for

@@ -24,9 +24,10 @@
 //     (ThreadCounters::effectCycles); per effect a line alpha + beta count over the passes
 //     after the first (whose time holds a lazy engine's builds), beta the marginal cost.
 //
-// The passes. The first at the frame's counts; then one probe per free knob at twice its count
-// (more rays cost time only, fewer could add much noise to the image), so that the fit has a
-// lever on each term; then every pass at the counts the model
+// The passes. The first at the frame's counts; then, where the rest of the render (by the 1/n
+// law) is several times their samples, one probe per free knob at twice its count (more rays
+// cost time only, fewer could add much noise to the image), so that the fit has a lever on
+// each term (a knob not probed keeps its count); then every pass at the counts the model
 // finds best, refitted after each, among powers of two within a factor 4 of the counts tried
 // (no further extrapolation per pass) and up to kMaxRays. A pass's samples are the fewest the
 // model predicts reach 0.95 of the target: the film's error so far, the chosen counts'
@@ -112,7 +113,7 @@ class ProgressivePlan {
 
  private:
   // The probe that the passes still lack, if any.
-  bool nextProbe(const std::vector<PassMeasure>& passes, RayCounts* probe) const;
+  bool nextProbe(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse, RayCounts* probe) const;
   std::vector<int> candidates(bool free, int start, const std::vector<PassMeasure>& passes, int RayCounts::*knob) const;
 
   RayCounts start_;

@@ -131,6 +131,17 @@ TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
   EXPECT_NEAR(std::log2(step.rays.ao), std::log2(continuousOptimum(kFrame.ao, kFrame.aoSeconds)), 1.0);
 }
 
+// A render nearly at its target does not probe: the 1/n law asks 2 (2.5e-3 / 1e-3 - 1) = 3 more
+// samples, less than four times the probes' 2 each. The counts stay the frame's, with no lever
+// to move them by.
+TEST(ProgressivePlan, ARenderNearItsTargetDoesNotProbe) {
+  const ProgressivePlan plan({4, 4}, true, true, 1e-3);
+  const std::vector<PassMeasure> passes = {measured({4, 4}, 2)};
+  const ProgressivePlan::Step step = plan.next(passes, 2, 2.5e-3, 65534);
+  EXPECT_EQ(step.rays, (RayCounts{4, 4}));
+  EXPECT_EQ(plan.next(passes, 2, 0.5, 65534).rays, (RayCounts{8, 4}));  // far from it: the shadow probe
+}
+
 // A knob that is not free (given by the user, or its effect off) never changes and is not probed.
 TEST(ProgressivePlan, AFixedKnobStaysAsGiven) {
   for (RayCounts start : {RayCounts{4, 0}, RayCounts{0, 0}}) {

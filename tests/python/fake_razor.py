@@ -194,9 +194,12 @@ def render(args: argparse.Namespace) -> int:
         record["sampling_error"] = {"available": True, "relmse": relmse, "samples_a": spp // 2,
                                     "samples_b": spp - spp // 2}
         if args.target_error is not None:
+            _, shadow, ao, _ = knobs(args)
             record["target_error"] = {"metric": "relmse", "target": args.target_error, "reached": True, "spp": spp,
-                                      "passes": [{"spp": spp, "seconds": record["time_total_s"],
-                                                  "estimated_relmse": relmse}]}
+                                      "shadow_rays": shadow, "ao_rays": ao,
+                                      "passes": [{"spp": spp, "pass_spp": spp, "shadow_rays": shadow, "ao_rays": ao,
+                                                  "seconds": record["time_total_s"], "estimated_relmse": relmse,
+                                                  "pass_relmse": relmse}]}
     stats = {
         "razor_version": VERSION, "variant": variant(), "switches": switches(),
         "scene": args.scene, "scene_size": size, "seed": args.seed or 1, "threads": args.threads,

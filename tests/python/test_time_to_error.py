@@ -156,6 +156,10 @@ def test_the_harness_rows_carry_what_the_analysis_reads(run):
     # The fake's noise is what it estimates: measured within 1.5x of estimated on every run.
     assert ((calib["measured"] / calib["estimated"]).between(1 / 1.5, 1.5)).all(), calib
     assert (calib["estimated"] <= calib["requested"]).all()
+    # The counts each target run settled on, as its stats say (the fake keeps the preset's 4 and 4).
+    assert (targets["target_error_shadow_rays"] == 4).all() and (targets["target_error_ao_rays"] == 4).all()
+    assert (calib["shadow_rays"] == 4).all() and (calib["ao_rays"] == 4).all()
+    assert runs[runs["kind"] == "fixed"]["shadow_rays"].isna().all()  # the sweep chooses nothing
 
 
 def test_figure_and_report(run, tmp_path):
@@ -165,4 +169,5 @@ def test_figure_and_report(run, tmp_path):
     text = report.write_report(results, tmp_path, ["time_to_error"]).read_text()
     assert "Share of --target-error runs with measured relmse within 1.5x" in text
     assert "courtyard size 2, Razor, requested -> 0.03: estimated" in text
+    assert " spp at 4 shadow, 4 AO rays, " in text  # the counts a target run chose
     assert "Razor's time over the Embree tracer's at equal measured relmse" in text

@@ -1,5 +1,7 @@
 """Time to error (issue 18, item 3): calibration of `--target-error`, its time against fixed
 samples per pixel at equal error, and Razor's time against the Embree tracer's at equal error.
+A target run chooses its samples per pixel and its shadow and AO rays per sample (the table
+keeps the counts of its last pass); the fixed sweep keeps the balanced preset's 4 and 4.
 
 Every error here is the relative MSE (the renderer's `relmse`, mean of err^2 / (ref^2 + 0.01)):
   requested   the target a `target<E>` run was given
@@ -38,8 +40,11 @@ RAZOR = "full"
 RENDERER_NAMES = {"full": "Razor", "embree": "Embree tracer"}
 _TARGET = re.compile(r"^target([0-9.e+-]+)$")
 _FIXED = re.compile(r"^spp([0-9]+)$")
+# target_error_shadow_rays / _ao_rays: the counts a target run settled on (its last pass's; the
+# renderer chooses them with the samples, razor/render/progressive_plan.h).
 METRICS = [TIME, "wall_s", "image_relative_mse", "image_mean_flip", "sampling_error_relmse",
-           "target_error_spp", "target_error_reached", "reported_spp"]
+           "target_error_spp", "target_error_reached", "target_error_shadow_rays", "target_error_ao_rays",
+           "reported_spp"]
 
 
 def renderer(variant: str) -> str:
@@ -88,6 +93,8 @@ def runs(df: pd.DataFrame) -> pd.DataFrame:
                            np.where(med["setting"] == REFERENCE, REFERENCE, "fixed"))
     chosen = med["target_error_spp"] if "target_error_spp" in med else pd.Series(math.nan, index=med.index)
     med["spp_rendered"] = chosen.fillna(med["spp"])
+    for knob in ("shadow_rays", "ao_rays"):  # what a target run chose; blank for the fixed sweep
+        med[knob] = med[f"target_error_{knob}"] if f"target_error_{knob}" in med else math.nan
     med["estimated"] = med.get("sampling_error_relmse", math.nan)
     refs = med[med["kind"] == REFERENCE].set_index(["scene_label", "variant"])["estimated"]
     med["reference_estimated"] = [refs.get((s, v), math.nan) for s, v in zip(med["scene_label"], med["variant"])]
@@ -98,7 +105,7 @@ def runs(df: pd.DataFrame) -> pd.DataFrame:
     ratio = med["measured_over_requested"]
     med["within_band"] = np.where(med["kind"] == "target", (ratio <= BAND) & (ratio >= 1 / BAND), np.nan)
     keep = ["scene_label", "scene", "scene_size", "width", "height", "variant", "setting", "kind", "requested",
-            "spp_rendered", "estimated", "measured", "measured_raw", "reference_estimated",
+            "spp_rendered", "shadow_rays", "ao_rays", "estimated", "measured", "measured_raw", "reference_estimated",
             "measured_over_requested", "within_band", "first_pass_only", TIME, "n"]
     med = med[[c for c in keep if c in med.columns]]
     order = {"target": 0, "fixed": 1, REFERENCE: 2}
@@ -117,7 +124,7 @@ def table(df: pd.DataFrame) -> pd.DataFrame:
 def calibration(tab: pd.DataFrame) -> pd.DataFrame:
     """The target runs: requested, estimated, measured, spp, time per scene and renderer."""
     cols = ["scene_label", "variant", "requested", "estimated", "measured", "measured_raw",
-            "measured_over_requested", "within_band", "first_pass_only", "spp_rendered", TIME]
+            "measured_over_requested", "within_band", "first_pass_only", "spp_rendered", "shadow_rays", "ao_rays", TIME]
     return tab[tab["kind"] == "target"][[c for c in cols if c in tab]].reset_index(drop=True)
 
 
@@ -321,6 +328,12 @@ def compare(df: pd.DataFrame) -> list[paper.Comparison]:
     return out
 
 
+def _rays(row: pd.Series) -> str:
+    """' at S shadow, A AO rays' where the run chose them (its last pass's counts)."""
+    shadow, ao = row.get("shadow_rays", math.nan), row.get("ao_rays", math.nan)
+    return f" at {shadow:g} shadow, {ao:g} AO rays" if pd.notna(shadow) and pd.notna(ao) else ""
+
+
 def _ratio(value: float) -> str:
     return f"{value:.2f}x" if np.isfinite(value) else "outside the sweep"
 
@@ -334,7 +347,7 @@ def notes(df: pd.DataFrame) -> list[str]:
     for (scene, variant), part in calibration(tab).groupby(["scene_label", "variant"], sort=False):
         text = "; ".join(f"{r['requested']:g}: estimated {r['estimated']:.3g}, measured {r['measured']:.3g} "
                          f"({r['measured_over_requested']:.2f}x{', first pass' if r['first_pass_only'] else ''}), "
-                         f"{r['spp_rendered']:g} spp, {r[TIME]:.3g} s" for _, r in part.iterrows())
+                         f"{r['spp_rendered']:g} spp{_rays(r)}, {r[TIME]:.3g} s" for _, r in part.iterrows())
         lines.append(f"{scene}, {renderer(variant)}, requested -> {text}.")
     versus = target_against_fixed(tab)
     if len(versus):
