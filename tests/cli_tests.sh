@@ -93,7 +93,7 @@ for frame in json.load(open(sys.argv[1]))["frames"]:
     assert e["halves"] == "strata_checkerboard" and "target_error" not in frame and frame["spp"] == 4, frame
 PY
 out=$("$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --target-error 0.01 --stats "$tmp/t.json" 2>&1)
-grep -q "frame 0 pass 1: 2 spp, estimated relmse" <<<"$out" || { echo "FAIL: no progress line: $out"; failures=$((failures + 1)); }
+grep -qE "frame 0 pass 1: \+2 spp at [0-9]+ shadow, [0-9]+ AO rays \(2 spp in all\), estimated relmse" <<<"$out" || { echo "FAIL: no progress line: $out"; failures=$((failures + 1)); }
 python3 - "$tmp/t.json" <<'PY' || { echo "FAIL: target_error in the stats"; failures=$((failures + 1)); }
 import json, sys
 run = json.load(open(sys.argv[1]))
@@ -101,8 +101,29 @@ frame = run["frames"][0]
 t, e = frame["target_error"], frame["sampling_error"]
 assert run["spp"] is None and frame["spp"] == t["spp"], (run["spp"], frame["spp"])  # chosen per frame
 assert t["reached"] and t["metric"] == "relmse" and t["target"] == 0.01 and t["spp"] == t["passes"][-1]["spp"], t
-assert e["halves"] == "whole_stratified_sets" and e["relmse"] <= 0.01 and e["samples_a"] + e["samples_b"] == t["spp"], e
+assert e["halves"] == "independent_sequences" and e["relmse"] <= 0.01 and e["samples_a"] + e["samples_b"] == t["spp"], e
+# Every pass's counts, and the counts it settled on: the last pass's.
+assert sum(p["pass_spp"] for p in t["passes"]) == t["spp"], t
+assert all(p["shadow_rays"] >= 1 and p["ao_rays"] >= 1 for p in t["passes"]), t
+assert (t["shadow_rays"], t["ao_rays"]) == (t["passes"][-1]["shadow_rays"], t["passes"][-1]["ao_rays"]), t
 PY
+# A count given stays as given; the other is the plan's to choose.
+"$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --target-error 0.003 --shadow-rays 3 --quiet --stats "$tmp/g.json"
+python3 - "$tmp/g.json" <<'PY' || { echo "FAIL: --shadow-rays under --target-error"; failures=$((failures + 1)); }
+import json, sys
+t = json.load(open(sys.argv[1]))["frames"][0]["target_error"]
+assert all(p["shadow_rays"] == 3 for p in t["passes"]), t
+PY
+# The level of detail's error in the image's terms beside the sampling error.
+"$razor" render courtyard --size 1 --width 16 --height 16 --quality fast --spp 2 --geometric-error-probes 4 --quiet --stats "$tmp/geo.json"
+python3 - "$tmp/geo.json" <<'PY' || { echo "FAIL: geometric error in the image's terms"; failures=$((failures + 1)); }
+import json, sys
+f = json.load(open(sys.argv[1]))["frames"][0]
+g, e = f["geometric_error"], f["estimated_error"]
+assert g["radiance_probes"] == 16 and g["samples_per_probe"] == 8 and abs(g["relmse"]) < 1e-6, g  # flat boxes
+assert e["sampling_relmse"] == f["sampling_error"]["relmse"] and e["geometric_relmse"] == g["relmse"], e
+PY
+expect 105 "--geometric-error-samples" "$razor" render courtyard --geometric-error-probes 4 --geometric-error-samples 1 --out "$tmp/x.exr"
 expect 1 "--target-error 0: expected a relative MSE above 0" "$razor" render courtyard --target-error 0 --out "$tmp/x.exr"
 expect 1 "--target-error -1: expected a relative MSE above 0" "$razor" render courtyard --target-error -1 --out "$tmp/x.exr"
 expect 1 "--metric flip: the renderer estimates relmse only" "$razor" render courtyard --target-error 0.01 --metric flip --out "$tmp/x.exr"
