@@ -24,6 +24,8 @@ constexpr double kMarginalFloor = 0.1;
 // Probes are worth their time when the rest of the render is at least this many times their
 // samples.
 constexpr double kProbeWorth = 4;
+// Other counts replace the last pass's only when the model predicts them this much cheaper.
+constexpr double kSwitchMargin = 0.15;
 
 // a x = b for a small dense system, by Gaussian elimination with partial pivoting; false when
 // it is singular (the passes give no lever on some term).
@@ -229,13 +231,17 @@ std::vector<int> ProgressivePlan::candidates(bool free, int start, const std::ve
 }
 
 RayCounts ProgressivePlan::bestCounts(const SampleModel& model, const std::vector<PassMeasure>& passes) const {
-  RayCounts best = start_;
-  double bestCost = std::numeric_limits<double>::infinity();
+  // The last pass's counts stay unless others are predicted clearly cheaper: the model is
+  // refitted from noisy timings after every pass, and counts not rendered yet get a smaller
+  // pass (next()), so flipping between near-equal counts would cost more than it gains.
+  const RayCounts incumbent = passes.empty() ? start_ : passes.back().rays;
+  const auto cost = [&](RayCounts r) { return model.variance(r) * model.seconds(r); };
+  RayCounts best = incumbent;
+  double bestCost = cost(incumbent) * (1 - kSwitchMargin);
   for (int s : candidates(shadowFree_, start_.shadow, passes, &RayCounts::shadow))
     for (int a : candidates(aoFree_, start_.ao, passes, &RayCounts::ao)) {
       const RayCounts r{s, a};
-      const double cost = model.variance(r) * model.seconds(r);
-      if (cost < bestCost) bestCost = cost, best = r;
+      if (cost(r) < bestCost) bestCost = cost(r), best = r;
     }
   return best;
 }

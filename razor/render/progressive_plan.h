@@ -28,7 +28,8 @@
 // law) is several times their samples, one probe per free knob at twice its count (more rays
 // cost time only, fewer could add much noise to the image), so that the fit has a lever on
 // each term (a knob not probed keeps its count); then every pass at the counts the model
-// finds best, refitted after each, among powers of two within a factor 4 of the counts tried
+// finds best (the last pass's unless others are 15% cheaper: the fit is noisy), refitted after
+// each, among powers of two within a factor 4 of the counts tried
 // (no further extrapolation per pass) and up to kMaxRays. A pass's samples are the fewest the
 // model predicts reach 0.95 of the target: the film's error so far, the chosen counts'
 // variance, and how much faster than 1/n the film's error fell over the last pass (its
@@ -93,7 +94,8 @@ class ProgressivePlan {
   // with estimated relmse `filmRelMse`, with room for `room` more samples per pixel (>= 2).
   Step next(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse, int room) const;
 
-  // The counts among the candidates that minimise the model's variance x seconds.
+  // The counts among the candidates that minimise the model's variance x seconds; the last
+  // pass's unless others are predicted at least 15% cheaper.
   RayCounts bestCounts(const SampleModel& model, const std::vector<PassMeasure>& passes) const;
   // The relmse of a film of weight `filmWeight` (sum of w n) at `filmRelMse` and `samples` more
   // of per-sample variance `variance` with weight 1 / variance: (W^2 E + m / v) / (W + m / v)^2.

@@ -126,9 +126,27 @@ TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
       const double cost = kFrame.variance({s, a}) * kFrame.seconds({s, a});
       if (cost < best) best = cost, expected = {s, a};
     }
-  EXPECT_EQ(step.rays, expected);
+  // The last pass's counts (the AO probe's, 4 and 8) stay unless the best is 15% cheaper.
+  const double incumbent = kFrame.variance({4, 8}) * kFrame.seconds({4, 8});
+  EXPECT_EQ(step.rays, (best < 0.85 * incumbent ? expected : RayCounts{4, 8}));
   EXPECT_NEAR(std::log2(step.rays.shadow), std::log2(continuousOptimum(kFrame.shadow, kFrame.shadowSeconds)), 1.0);
   EXPECT_NEAR(std::log2(step.rays.ao), std::log2(continuousOptimum(kFrame.ao, kFrame.aoSeconds)), 1.0);
+}
+
+// The model's best replaces the last pass's counts only by a margin: a fit from noisy timings
+// would otherwise flip between near-equal counts, each new one costing a smaller pass.
+TEST(ProgressivePlan, TheLastPassesCountsStayUnlessOthersAreClearlyCheaper) {
+  const ProgressivePlan plan({4, 4}, true, true, 1e-3);
+  std::vector<PassMeasure> passes = {measured({4, 4}, 2), measured({8, 4}, 2), measured({4, 8}, 2)};
+  SampleModel model = kFrame;
+  const double at = model.variance({4, 8}) * model.seconds({4, 8});
+  // A frame whose best counts are far cheaper than the last pass's: they win.
+  model.camera = 0.01;
+  EXPECT_LT(model.variance(plan.bestCounts(model, passes)) * model.seconds(plan.bestCounts(model, passes)),
+            0.85 * model.variance({4, 8}) * model.seconds({4, 8}));
+  // kFrame itself: (4, 4) is 6% cheaper than (4, 8), not enough.
+  EXPECT_GT(kFrame.variance({4, 4}) * kFrame.seconds({4, 4}), 0.85 * at);
+  EXPECT_EQ(plan.bestCounts(kFrame, passes), (RayCounts{4, 8}));
 }
 
 // A render nearly at its target does not probe: the 1/n law asks 2 (2.5e-3 / 1e-3 - 1) = 3 more
