@@ -209,6 +209,16 @@ struct WindowRenderer {
   }
 };
 
+// A progressive render's pass's weight in the frame's film: 1 / its samples' per-sample variance
+// (inverse-variance weights, so that a noisy pass, the first or a probe, does not hold the image
+// back), from its own estimate `passError` against the film's image so far; both halves take
+// it. A weight is one number for the whole image, so its dependence on any one pixel's samples,
+// the only way it could bias that pixel, is of the order of 1 / pixels.
+double passWeight(const Image& passError, const SampleFilm& pass, const SampleFilm& film) {
+  const double variance = relativeMeanSquare(passError, film.samples > 0 ? film.image() : pass.image()) * pass.samples;
+  return variance > 0 ? 1 / variance : 1;
+}
+
 // What a progressive render's pass measured besides its error: its time, split by its threads'
 // cycles in soft shadows and AO.
 PassMeasure measurePass(const ProgressivePlan::Step& step, double seconds, const ThreadCounters& counters) {
@@ -431,14 +441,8 @@ void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, Fr
     ThreadCounters counters;
     renderPass(film->samples, step.samples, step.rays, &pass, &counters);
     const double tileSeconds = passClock.seconds();
-    // Inverse-variance weights: the pass's samples count by 1 / their per-sample variance (its
-    // own estimate, against the film's image so far), the same in both halves. A weight is one
-    // number for the whole image, so its dependence on any one pixel's samples, the only way it
-    // could bias that pixel, is of the order of 1 / pixels.
     passErrors.push_back(samplingSquaredError(pass));
-    const double variance =
-        relativeMeanSquare(passErrors.back(), film->samples > 0 ? film->image() : pass.image()) * step.samples;
-    const double weight = variance > 0 ? 1 / variance : 1;
+    const double weight = passWeight(passErrors.back(), pass, *film);
     film->merge(pass, weight);
     stats->counters.add(counters);
     relmse = estimateSamplingError(*film).error.relmse;

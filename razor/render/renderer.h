@@ -54,7 +54,7 @@ struct RenderOptions {
   int packetWidth = 0;
   // > 0: render each frame progressively until its estimated sampling error, relmse
   // (render/error_estimate.h), is at most this (render --target-error): passes add samples per
-  // pixel, two stratified sets at a time (Renderer::renderToTarget), and choose how many and at
+  // pixel, half to each half (Renderer::renderToTarget), and choose how many and at
   // which shadow and AO ray counts (render/progressive_plan.h); samplesPerPixel and the scene's
   // and preset's samples are not used, their ray counts are where the choice starts. A count
   // given here (shadowRays, aoRays) stays as given; the micropolygon size stays as set.
@@ -109,10 +109,10 @@ class Renderer {
   // Adds the range's samples of every pixel of the crop window to `film`.
   void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera, int frame, SampleRange range,
                    SampleFilm* film, ThreadCounters* counters);
-  // Passes of two stratified sets each into `film` (`renderPass(begin, samples, rays, passFilm,
-  // counters)` renders one: the samples [begin, begin + samples) at those ray counts into a film
-  // of the pass's own) until its estimated relmse reaches the target or the samples per pixel
-  // their limit; ProgressivePlan chooses each pass.
+  // Passes into `film` (`renderPass(begin, samples, rays, passFilm, counters)` renders one: the
+  // samples [begin, begin + samples), half to each half, at those ray counts into a film of the
+  // pass's own, merged with its weight) until its estimated relmse reaches the target or the
+  // samples per pixel their limit; ProgressivePlan chooses each pass.
   using RenderPass = std::function<void(int, int, RayCounts, SampleFilm*, ThreadCounters*)>;
   void renderToTarget(const RenderPass& renderPass, SampleFilm* film, FrameStats* stats) const;
 

@@ -547,7 +547,7 @@ TEST(SamplingError, TheHalvesTogetherAreTheImage) {
   EXPECT_THROW(Renderer(scene, options), Error);
 }
 
-// render --target-error: passes of two stratified sets each until the estimate is at the target,
+// render --target-error: passes, half of each to each half, until the estimate is at the target,
 // which the error against the closed form then meets within the factor 1.5.
 TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorIsThere) {
   Scene scene = planeUnderLight(0.5f, 10, 1, 1);
@@ -566,7 +566,7 @@ TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorI
     ASSERT_FALSE(stats.passes.empty());
     EXPECT_EQ(calls, int(stats.passes.size()));
     EXPECT_EQ(stats.passes.back().samplesPerPixel, stats.samplesPerPixel);
-    EXPECT_EQ(stats.samplesPerPixel % 2, 0);  // passes of two whole sets
+    EXPECT_EQ(stats.samplesPerPixel % 2, 0);  // passes of as many samples in each half
     EXPECT_TRUE(stats.halvesWholeSets);
     EXPECT_EQ(stats.samplingError.samples[0], stats.samplingError.samples[1]);
     EXPECT_LE(stats.samplingError.error.relmse, target);
