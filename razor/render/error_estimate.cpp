@@ -40,7 +40,9 @@ SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPi
   out.samples[1] = film.halfSamples[1];
   if (perPixel) *perPixel = Image(film.width(), film.height());
   if (!out.available()) return out;
-  const double nA = film.halfSamples[0], nB = film.halfSamples[1], n = nA + nB;
+  // Weighted halves: the weight sums stand for the counts (each half's weighted mean is its sum
+  // over them; a progressive render's halves are weighted alike, so k stays 1/4).
+  const double nA = film.halfWeights[0], nB = film.halfWeights[1], n = nA + nB;
   const double k = nA * nB / (n * n);
   ErrorSums sums;
   for (size_t i = 0; i < film.sum.pixels.size(); ++i) {
@@ -58,6 +60,31 @@ SamplingErrorEstimate estimateSamplingError(const SampleFilm& film, Image* perPi
   const double values = double(std::max<uint64_t>(1, sums.values));
   out.error = sums.finish(std::max(0.0, sums.reference / values - sums.squared / values));
   return out;
+}
+
+Image samplingSquaredError(const SampleFilm& film) {
+  Image out(film.width(), film.height());
+  if (film.halfSamples[0] <= 0 || film.halfSamples[1] <= 0) return out;
+  const double nA = film.halfWeights[0], nB = film.halfWeights[1], n = nA + nB;
+  const double k = nA * nB / (n * n);
+  for (size_t i = 0; i < out.pixels.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double d = double(film.halfSum[0].pixels[i][c]) / nA - double(film.halfSum[1].pixels[i][c]) / nB;
+      out.pixels[i][c] = float(k * d * d);
+    }
+  return out;
+}
+
+double relativeMeanSquare(const Image& squared, const Image& scale) {
+  if (squared.width != scale.width || squared.height != scale.height)
+    throw Error("squared errors {}x{} and scale image {}x{} differ in size", squared.width, squared.height, scale.width,
+                scale.height);
+  ErrorSums sums;
+  for (size_t i = 0; i < squared.pixels.size(); ++i) {
+    if (!isFinite(squared.pixels[i]) || !isFinite(scale.pixels[i])) continue;
+    for (int c = 0; c < 3; ++c) sums.add(squared.pixels[i][c], scale.pixels[i][c]);
+  }
+  return sums.finish(0).relmse;
 }
 
 ImageError measureImageError(const Image& image, const Image& reference) {

@@ -8,6 +8,7 @@
 #include "razor/accel/engine_stats.h"
 #include "razor/core/stats.h"
 #include "razor/render/error_estimate.h"
+#include "razor/render/progressive_plan.h"
 
 namespace razor {
 
@@ -29,11 +30,17 @@ struct FrameStats {
   uint64_t geometricErrorProbes = 0, geometricErrorSilhouettes = 0;
   double geometricErrorMeanPixels = 0, geometricErrorP99Pixels = 0, geometricErrorMaxPixels = 0;
   int geometricErrorReferenceLevel = -1;
+  // The same in the image's terms (render/geometric_error.h): the expected image's squared
+  // difference from the reference surface's, over the probes' pixels.
+  uint64_t geometricErrorRadianceProbes = 0;
+  int geometricErrorRadianceSamples = 0;
+  double geometricErrorMse = 0, geometricErrorRelMse = 0;
   int threads = 1;
   int samplesPerPixel = 0;  // what the frame took (a progressive render chooses it)
   // The image's sampling error estimated from its two halves (render/error_estimate.h), and
-  // whether the halves were whole stratified sets (an estimate without bias) or a checkerboard
-  // of one set's strata (an estimate that errs high).
+  // whether the halves were independent sample sets of one distribution (a progressive
+  // render's: each half its own shifted (0,2)-sequence of positions; an estimate without bias)
+  // or a checkerboard of one stratified set's strata (an estimate that errs high).
   SamplingErrorEstimate samplingError;
   bool halvesWholeSets = false;
   // A progressive render (RenderOptions::targetError > 0): its target, whether the estimate
@@ -42,7 +49,10 @@ struct FrameStats {
   bool targetReached = false;
   struct Pass {
     int samplesPerPixel = 0;  // so far, this pass included
-    double seconds = 0, estimatedRelMse = 0;
+    double seconds = 0, estimatedRelMse = 0;  // estimatedRelMse: the frame's image so far
+    int samples = 0;          // this pass's own, per pixel
+    RayCounts rays;           // this pass's shadow rays (per area light) and AO rays per sample
+    double passRelMse = 0;    // this pass's samples alone (render/progressive_plan.h)
   };
   std::vector<Pass> passes;
 };

@@ -20,8 +20,10 @@
 #include "razor/accel/engine_factory.h"
 #include "razor/core/error.h"
 #include "razor/core/rng.h"
+#include "razor/core/sobol02.h"
 #include "razor/render/camera.h"
 #include "razor/render/geometric_error.h"
+#include "razor/render/progressive_plan.h"
 #include "razor/shade/integrator.h"
 
 namespace razor {
@@ -83,6 +85,12 @@ struct PixelSampler {
   int strataX, strataY;
   bool depthOfField;     // a lens sample per (pixel, sample)
   uint64_t frameSeed;
+  // > 0: a progressive render's pass (Renderer::renderToTarget), which gives each half this many
+  // samples, its first perHalf to half 0, and whose pixel positions continue each half's own
+  // shifted (0,2)-sequence (core/sobol02.h) from halfStart, the samples each half had before;
+  // the strata above are then not used. So the samples so far stay stratified however the
+  // passes split them, and the halves, two sequences with independent shifts, stay independent.
+  int perHalf = 0, halfStart = 0;
 
   int stratum(int s) const { return (s - firstSample) % (strataX * strataY); }
   // The half sample s belongs to (render/error_estimate.h): a checkerboard over the strata of
@@ -91,6 +99,7 @@ struct PixelSampler {
   // the first and second half of the strata, so that within one set both halves still cover
   // the whole pixel.
   int half(int s) const {
+    if (perHalf > 0) return (s - firstSample) / perHalf;
     const int k = stratum(s), set = (s - firstSample) / (strataX * strataY);
     return (k % strataX + k / strataX + set) & 1;
   }
@@ -98,11 +107,19 @@ struct PixelSampler {
   SampleStream stream(int x, int y, int s) const {
     return SampleStream(uint32_t(y) * uint32_t(frameWidth) + uint32_t(x), uint32_t(s), frameSeed);
   }
-  // Pixel (x, y)'s camera ray of sample s: its position in the sample's stratum, then the lens.
+  // Pixel (x, y)'s camera ray of sample s: its position in the sample's stratum (or its half's
+  // sequence), then the lens. The stream's two jitter draws are taken either way, so that the
+  // lens and shading draw the same dimensions in both.
   void cameraRay(int x, int y, int s, SampleStream& stream, Ray* ray, RayDifferential* diff) const {
     const float jx = stream.next(), jy = stream.next();
     float fx, fy;
-    Stratified2D::sample(uint32_t(stratum(s)), strataX, strataY, jx, jy, &fx, &fy);
+    if (perHalf > 0) {
+      const int h = half(s);
+      const uint64_t shift = mix64(frameSeed ^ mix64((uint64_t(y) * uint64_t(frameWidth) + uint64_t(x)) * 2 + uint64_t(h)));
+      Sobol02::sample(uint32_t(halfStart + (s - firstSample) % perHalf), uint32_t(shift), uint32_t(shift >> 32), &fx, &fy);
+    } else {
+      Stratified2D::sample(uint32_t(stratum(s)), strataX, strataY, jx, jy, &fx, &fy);
+    }
     if (depthOfField) {
       const float lu = stream.next(), lv = stream.next();
       camera.generate(x + fx, y + fy, lu, lv, ray, diff);
@@ -197,6 +214,31 @@ struct WindowRenderer {
   }
 };
 
+// A progressive render's pass's weight in the frame's film: 1 / its samples' per-sample variance
+// (inverse-variance weights, so that a noisy pass, the first or a probe, does not hold the image
+// back), from its own estimate `passError` against the film's image so far; both halves take
+// it. A weight is one number for the whole image, so its dependence on any one pixel's samples,
+// the only way it could bias that pixel, is of the order of 1 / pixels.
+double passWeight(const Image& passError, const SampleFilm& pass, const SampleFilm& film) {
+  const double variance = relativeMeanSquare(passError, film.samples > 0 ? film.image() : pass.image()) * pass.samples;
+  return variance > 0 ? 1 / variance : 1;
+}
+
+// What a progressive render's pass measured besides its error: its time, split by its threads'
+// cycles in soft shadows and AO.
+PassMeasure measurePass(const ProgressivePlan::Step& step, double seconds, const ThreadCounters& counters) {
+  PassMeasure m;
+  m.rays = step.rays;
+  m.samples = step.samples;
+  m.seconds = seconds;
+  const double busy = double(counters.busyCycles);
+  if (busy > 0) {
+    m.shadowShare = double(counters.effectCycles[size_t(EffectTimer::SoftShadows)]) / busy;
+    m.aoShare = double(counters.effectCycles[size_t(EffectTimer::AmbientOcclusion)]) / busy;
+  }
+  return m;
+}
+
 }  // namespace
 
 FrameContext cameraFrameContext(const PinholeCamera& camera, const ResolvedSettings& settings, int packetWidth) {
@@ -236,7 +278,9 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
   const std::string filmSource = options.width > 0 || options.height > 0 ? std::string("--width/--height")
                                  : scene.sourcePath.empty()             ? std::string("the scene's film")
                                                                         : "film of " + scene.sourcePath;
-  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
+  // A progressive render's pass has its own film (3), the frame's image so far (1), and each
+  // pass keeps its squared errors (1 a pass: room for 16, passes grow 4x from 2 samples).
+  const int images = 6 + (options.repeatTrace ? 3 : 0) + (options.targetError > 0 ? 20 : 0) + (options.keepHalves ? 2 : 0) + (options.keepErrorImage ? 1 : 0);
   checkFilmSize(settings_.cropWidth, settings_.cropHeight, images, filmSource, availableMemoryBytes());
   settings_.samplesPerPixel = options.samplesPerPixel > 0 ? options.samplesPerPixel
                               : scene.film.samplesPerPixel > 0 ? scene.film.samplesPerPixel
@@ -264,6 +308,8 @@ Renderer::Renderer(Scene& scene, const RenderOptions& options) : scene_(scene), 
     throw Error("micropolygon size {} pixels is out of range (0.01..10000)", settings_.micropolygonPixels);
   if (options.geometricErrorProbes < 0 || options.geometricErrorProbes > 4096)
     throw Error("--geometric-error-probes {} is out of range (0..4096)", options.geometricErrorProbes);
+  if (options.geometricErrorSamples < 2 || options.geometricErrorSamples > 4096)
+    throw Error("--geometric-error-samples {} is out of range (2..4096: a variance needs two)", options.geometricErrorSamples);
   if (options.packetWidth != 0 && options.packetWidth != 1 && options.packetWidth != 4 && options.packetWidth != 8 &&
       options.packetWidth != 16)
     throw Error("packet width {} is not 1, 4, 8 or 16", options.packetWidth);
@@ -304,19 +350,21 @@ FrameResult Renderer::render(int frame) {
   shading.aoRays = settings_.aoRays;
   shading.maxDepth = scene_.settings.maxDepth;
   shading.mode = variantShadingMode();
-  const Integrator integrator(scene_, *engine_, settings_.effects, shading);
+  Integrator integrator(scene_, *engine_, settings_.effects, shading);
   SampleFilm film(settings_.cropWidth, settings_.cropHeight);
-  const auto renderSamples = [&](int begin, int end, int setSize) {
-    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, end, setSize}, &film, &stats.counters); });
+  const auto renderPass = [&](int begin, int samples, RayCounts rays, SampleFilm* passFilm, ThreadCounters* counters) {
+    integrator.setRayCounts(rays.shadow, rays.ao);
+    arena.execute([&] { renderTiles(integrator, camera, frame, {begin, begin + samples, samples / 2, true}, passFilm, counters); });
   };
   Stopwatch renderClock;
-  if (options_.targetError > 0) renderToTarget(renderSamples, &film, &stats);
-  else renderSamples(0, settings_.samplesPerPixel, settings_.samplesPerPixel);
+  const int spp = settings_.samplesPerPixel;
+  if (options_.targetError > 0) renderToTarget(renderPass, &film, &stats);
+  else arena.execute([&] { renderTiles(integrator, camera, frame, {0, spp, spp}, &film, &stats.counters); });
   const double renderSeconds = renderClock.seconds();
   result.image = film.image();
   stats.samplesPerPixel = film.samples;
   stats.samplingError = estimateSamplingError(film, options_.keepErrorImage ? &result.errorImage : nullptr);
-  stats.halvesWholeSets = options_.targetError > 0;  // renderToTarget's passes are pairs of sets
+  stats.halvesWholeSets = options_.targetError > 0;  // renderToTarget's halves: two independent sequences
   if (options_.keepHalves) result.halves = {film.halfImage(0), film.halfImage(1)};
 
   // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
@@ -334,23 +382,32 @@ FrameResult Renderer::render(int frame) {
     SampleFilm again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
     ThreadCounters counters;
     Stopwatch retraceClock;
-    const int spp = settings_.samplesPerPixel;
     arena.execute([&] { renderTiles(integrator, camera, frame, {0, spp, spp}, &again, &counters); });
     stats.timeRetrace = retraceClock.seconds();
   }
   double measureSeconds = 0;  // a measurement, not part of the frame's time
   if (options_.geometricErrorProbes > 0) {
     Stopwatch measureClock;
+    // The image-terms part shades as the frame's last pass did (a progressive render's counts).
+    RadianceProbes radiance{&integrator, settings_.effects, shading, options_.geometricErrorSamples, options_.seed};
+    if (!stats.passes.empty()) {
+      radiance.shading.shadowRaysPerLight = stats.passes.back().rays.shadow;
+      radiance.shading.aoRays = stats.passes.back().rays.ao;
+    }
     arena.execute([&] {
       const GeometricError e = measureGeometricError(scene_, *engine_, settings_.width, settings_.height, settings_.micropolygonPixels,
                                                      context.cameraRay, options_.geometricErrorProbes,
-                                                     settings_.effects.displacement);
+                                                     settings_.effects.displacement, &radiance);
       stats.geometricErrorProbes = e.probes;
       stats.geometricErrorSilhouettes = e.silhouetteMisses;
       stats.geometricErrorMeanPixels = e.meanPixels;
       stats.geometricErrorP99Pixels = e.p99Pixels;
       stats.geometricErrorMaxPixels = e.maxPixels;
       stats.geometricErrorReferenceLevel = e.referenceLevel;
+      stats.geometricErrorRadianceProbes = e.radianceProbes;
+      stats.geometricErrorRadianceSamples = e.radianceSamples;
+      stats.geometricErrorMse = e.mse;
+      stats.geometricErrorRelMse = e.relmse;
     });
     measureSeconds = measureClock.seconds();
   }
@@ -365,32 +422,49 @@ FrameResult Renderer::render(int frame) {
   return result;
 }
 
-void Renderer::renderToTarget(const RenderSamples& renderSamples, SampleFilm* film, FrameStats* stats) const {
-  // Every pass is two stratified sets of its samples, so that after each one both halves are
-  // whole sets (PixelSampler::half) and the estimate is without bias. The first pass takes 2
-  // samples (two sets of 1). The sampling error's relmse falls as 1 / samples: each next pass
-  // adds what that law says the target needs, aimed a little below it (so that a pass landing
-  // just above it does not cost one more), at most three times the samples so far (the
-  // estimate's own error shrinks with the samples: at few of them relmse errs high,
-  // error_estimate.h) and within the limit.
-  constexpr double kAim = 0.95;
+void Renderer::renderToTarget(const RenderPass& renderPass, SampleFilm* film, FrameStats* stats) const {
+  // Each pass renders into a film of its own, so that its halves estimate its own samples'
+  // variance (what the plan fits on), then joins the frame's film. Every pass gives each half
+  // the same number of samples, which continue that half's own (0,2)-sequence of pixel
+  // positions (PixelSampler::perHalf): the halves stay independent and alike, both hold the
+  // same mix of passes and ray counts, so the estimate stays without bias, and the samples so
+  // far stay stratified however the passes split them. A knob is free unless its effect is off
+  // or the user gave its count.
   stats->targetRelMse = options_.targetError;
-  for (int next = 2;;) {
+  const RayCounts start{settings_.effects.softShadows ? settings_.shadowRays : 0,
+                        settings_.effects.ambientOcclusion ? settings_.aoRays : 0};  // 0: that effect is off
+  const ProgressivePlan plan(start,
+                             settings_.effects.softShadows && !options_.shadowRays,
+                             settings_.effects.ambientOcclusion && !options_.aoRays, options_.targetError);
+  std::vector<PassMeasure> measures;
+  // Each pass's k (A - B)^2, judged anew against the frame's image after every pass: one image
+  // in every pass's denominator, the steadiest there is, so that the passes' estimates differ by
+  // their samples' noise alone.
+  std::vector<Image> passErrors;
+  double relmse = 0;
+  while (kMaxSamplesPerPixel - film->samples >= 2) {  // else at the limit, short of the target
+    const ProgressivePlan::Step step = plan.next(measures, film->samples, relmse, kMaxSamplesPerPixel - film->samples);
     Stopwatch passClock;
-    renderSamples(film->samples, film->samples + next, next / 2);
-    const double relmse = estimateSamplingError(*film).error.relmse;
-    stats->passes.push_back({film->samples, passClock.seconds(), relmse});
+    SampleFilm pass(film->width(), film->height());
+    ThreadCounters counters;
+    renderPass(film->samples, step.samples, step.rays, &pass, &counters);
+    const double tileSeconds = passClock.seconds();
+    passErrors.push_back(samplingSquaredError(pass));
+    const double weight = passWeight(passErrors.back(), pass, *film);
+    film->merge(pass, weight);
+    stats->counters.add(counters);
+    relmse = estimateSamplingError(*film).error.relmse;
+    measures.push_back(measurePass(step, tileSeconds, counters));
+    measures.back().filmRelMse = relmse;
+    measures.back().weight = weight;
+    const Image image = film->image();
+    for (size_t i = 0; i < measures.size(); ++i) measures[i].relmse = relativeMeanSquare(passErrors[i], image);
+    stats->passes.push_back({film->samples, passClock.seconds(), relmse, step.samples, step.rays, measures.back().relmse});
     if (options_.onPass) options_.onPass(*stats);
     if (relmse <= options_.targetError) {
       stats->targetReached = true;
       return;
     }
-    const int room = kMaxSamplesPerPixel - film->samples;
-    if (room < 2) return;  // at the limit, short of the target
-    const double samples = film->samples;
-    const double needed = samples * relmse / (kAim * options_.targetError) - samples;
-    const double wanted = std::clamp(needed, 2.0, 3 * samples);
-    next = std::min(2 * int(std::ceil(wanted / 2)), room / 2 * 2);
   }
 }
 
@@ -406,9 +480,13 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
   // Stratify each set of samples on the squarest grid its size allows.
   int strataX = int(std::sqrt(float(spp)));
   while (spp % strataX) --strataX;
-  const PixelSampler sampler{camera, settings_.width, range.begin, strataX, spp / strataX,
-                             settings_.effects.depthOfField && camera.aperture() > 0,
-                             mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
+  PixelSampler sampler{camera, settings_.width, range.begin, strataX, spp / strataX,
+                       settings_.effects.depthOfField && camera.aperture() > 0,
+                       mix64(options_.seed * 0x9e3779b97f4a7c15ULL + uint64_t(frame))};
+  if (range.sequence) {
+    sampler.perHalf = (range.end - range.begin) / 2;
+    sampler.halfStart = range.begin / 2;
+  }
   const WindowRenderer window{integrator, sampler, range.begin, range.end, film, left, top};
   const bool cameraPackets = settings_.cameraPackets;
   tbb::enumerable_thread_specific<ThreadCounters> perThread;
@@ -429,7 +507,10 @@ void Renderer::renderTiles(const Integrator& integrator, const PinholeCamera& ca
   }, tbb::simple_partitioner());
   for (const ThreadCounters& c : perThread) counters->add(c);
   film->samples += range.end - range.begin;
-  for (int s = range.begin; s < range.end; ++s) ++film->halfSamples[size_t(sampler.half(s))];
+  for (int s = range.begin; s < range.end; ++s) {
+    ++film->halfSamples[size_t(sampler.half(s))];
+    film->halfWeights[size_t(sampler.half(s))] += 1;  // unit weights; a progressive pass's come at its merge
+  }
 }
 
 }  // namespace razor

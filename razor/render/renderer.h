@@ -36,6 +36,9 @@ struct RenderOptions {
   // soft shadows (area lights) or ambient occlusion off.
   std::optional<int> shadowRays, aoRays;
   int geometricErrorProbes = 0;  // > 0: measure geometric error with N x N probes (lod_accuracy)
+  // With geometricErrorProbes: jittered samples per probe shaded on the frame's engine and on
+  // the reference, for the geometric error in the image's terms (render/geometric_error.h).
+  int geometricErrorSamples = 8;
   // Render each frame's pixels a second time before its engine discards what the first pass
   // built; the second pass's time is FrameStats::timeRetrace (build ablation, paper 5.3).
   bool repeatTrace = false;
@@ -51,8 +54,10 @@ struct RenderOptions {
   int packetWidth = 0;
   // > 0: render each frame progressively until its estimated sampling error, relmse
   // (render/error_estimate.h), is at most this (render --target-error): passes add samples per
-  // pixel, two stratified sets at a time (Renderer::renderToTarget), and choose how many;
-  // samplesPerPixel and the scene's and preset's counts are not used. The other knobs stay as set.
+  // pixel, half to each half (Renderer::renderToTarget), and choose how many and at
+  // which shadow and AO ray counts (render/progressive_plan.h); samplesPerPixel and the scene's
+  // and preset's samples are not used, their ray counts are where the choice starts. A count
+  // given here (shadowRays, aoRays) stays as given; the micropolygon size stays as set.
   double targetError = 0;
   // Progressive renders: called after every pass with the frame's record so far (its last
   // entry of passes is that pass; the progress line of render --target-error).
@@ -95,17 +100,21 @@ class Renderer {
 
  private:
   // The samples [begin, end) of every pixel, in stratified sets of setSize samples (end - begin
-  // a multiple of it).
+  // a multiple of it); or, `sequence`, a progressive render's pass: half the samples to each
+  // half, whose pixel positions continue that half's (0,2)-sequence (PixelSampler::perHalf).
   struct SampleRange {
     int begin, end, setSize;
+    bool sequence = false;
   };
   // Adds the range's samples of every pixel of the crop window to `film`.
   void renderTiles(const class Integrator& integrator, const class PinholeCamera& camera, int frame, SampleRange range,
                    SampleFilm* film, ThreadCounters* counters);
-  // Passes of two stratified sets each into `film` (`renderSamples(begin, end, setSize)` renders
-  // one) until its estimated relmse reaches the target or the samples per pixel their limit.
-  using RenderSamples = std::function<void(int, int, int)>;
-  void renderToTarget(const RenderSamples& renderSamples, SampleFilm* film, FrameStats* stats) const;
+  // Passes into `film` (`renderPass(begin, samples, rays, passFilm, counters)` renders one: the
+  // samples [begin, begin + samples), half to each half, at those ray counts into a film of the
+  // pass's own, merged with its weight) until its estimated relmse reaches the target or the
+  // samples per pixel their limit; ProgressivePlan chooses each pass.
+  using RenderPass = std::function<void(int, int, RayCounts, SampleFilm*, ThreadCounters*)>;
+  void renderToTarget(const RenderPass& renderPass, SampleFilm* film, FrameStats* stats) const;
 
   Scene& scene_;
   RenderOptions options_;

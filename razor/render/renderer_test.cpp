@@ -547,7 +547,7 @@ TEST(SamplingError, TheHalvesTogetherAreTheImage) {
   EXPECT_THROW(Renderer(scene, options), Error);
 }
 
-// render --target-error: passes of two stratified sets each until the estimate is at the target,
+// render --target-error: passes, half of each to each half, until the estimate is at the target,
 // which the error against the closed form then meets within the factor 1.5.
 TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorIsThere) {
   Scene scene = planeUnderLight(0.5f, 10, 1, 1);
@@ -566,16 +566,62 @@ TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorI
     ASSERT_FALSE(stats.passes.empty());
     EXPECT_EQ(calls, int(stats.passes.size()));
     EXPECT_EQ(stats.passes.back().samplesPerPixel, stats.samplesPerPixel);
-    EXPECT_EQ(stats.samplesPerPixel % 2, 0);  // passes of two whole sets
+    EXPECT_EQ(stats.samplesPerPixel % 2, 0);  // passes of as many samples in each half
     EXPECT_TRUE(stats.halvesWholeSets);
     EXPECT_EQ(stats.samplingError.samples[0], stats.samplingError.samples[1]);
     EXPECT_LE(stats.samplingError.error.relmse, target);
     for (size_t p = 1; p < stats.passes.size(); ++p)
       EXPECT_GT(stats.passes[p].samplesPerPixel, stats.passes[p - 1].samplesPerPixel);
+    for (const FrameStats::Pass& p : stats.passes) EXPECT_EQ(p.rays.shadow, 1);  // given: not the plan's to change
     const double measured = measureImageError(result.image, constantImage(32, 32, expected)).relmse;
     EXPECT_LT(measured, 1.5 * target);
     EXPECT_GT(measured, target / 1.5);
   }
+}
+
+// With the shadow rays free the plan starts at the scene's count, probes twice it, then
+// chooses from its model. Every pass records the counts it rendered (the shadow rays counted are
+// theirs, sample for sample), both halves hold the same mix of passes, and the error of the
+// weighted mix against the closed form is what its halves estimate, within the factor
+// 1.5 (every count's expectation is the same).
+TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased) {
+  Scene scene = planeUnderLight(0.5f, 10, 1, 1);
+  scene.settings.shadowRays = 4;
+  const float expected = float(0.5 / kPi * rectangleIrradiance(10, 1, 1, 1));
+  constexpr double kTarget = 1e-4;
+  RenderOptions options;
+  options.width = options.height = 32;
+  options.targetError = kTarget;
+  const FrameResult result = renderWith(scene, 2, 11, options);
+  const FrameStats& stats = result.stats;
+  EXPECT_TRUE(stats.targetReached);
+  ASSERT_GE(stats.passes.size(), 3u);
+  EXPECT_EQ(stats.passes[0].rays, (RayCounts{4, 0}));  // the scene's count; AO off (no sky)
+  EXPECT_EQ(stats.passes[1].rays, (RayCounts{8, 0}));  // the probe
+  // The noise is all the shadow rays' (the irradiance varies by under 1% over the image), so
+  // the model keeps more rays than the scene's: a camera sample would have to cost under a
+  // tenth of a shadow ray for fewer to be cheaper.
+  EXPECT_GE(stats.passes[2].rays.shadow, 8);
+  uint64_t shadowRays = 0;
+  int samples = 0;
+  for (const FrameStats::Pass& p : stats.passes) {
+    samples += p.samples;
+    EXPECT_EQ(p.samplesPerPixel, samples);
+    EXPECT_EQ(p.samples % 2, 0);
+    EXPECT_EQ(p.rays.ao, 0);
+    EXPECT_LE(p.rays.shadow, ProgressivePlan::kMaxRays);
+    shadowRays += uint64_t(p.samples) * uint64_t(p.rays.shadow) * 32 * 32;
+  }
+  EXPECT_EQ(stats.counters.rays[size_t(RayType::AreaShadow)], shadowRays);
+  EXPECT_EQ(stats.samplingError.samples[0], stats.samplingError.samples[1]);
+  EXPECT_LE(stats.samplingError.error.relmse, kTarget);
+  const double measured = measureImageError(result.image, constantImage(32, 32, expected)).relmse;
+  // The estimate of the weighted mix is the image's error (a pass's last samples may take it
+  // well below the target: more rays on a light without occluders gain faster than 1/s).
+  const double estimated = stats.samplingError.error.relmse;
+  EXPECT_LT(measured, 1.5 * estimated);
+  EXPECT_GT(measured, estimated / 1.5);
+  EXPECT_LT(measured, 1.5 * kTarget);
 }
 
 TEST(ProgressiveRender, BadTargetsAreRefusedNamingTheOption) {

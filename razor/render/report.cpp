@@ -42,7 +42,7 @@ nlohmann::json samplingErrorJson(const FrameStats& s) {
   const SamplingErrorEstimate& e = s.samplingError;
   nlohmann::json j = {{"available", e.available()},
                       {"estimator", "half_buffers"},
-                      {"halves", s.halvesWholeSets ? "whole_stratified_sets" : "strata_checkerboard"},
+                      {"halves", s.halvesWholeSets ? "independent_sequences" : "strata_checkerboard"},
                       {"samples_a", e.samples[0]},
                       {"samples_b", e.samples[1]}};
   if (!e.available()) return j;
@@ -97,14 +97,30 @@ nlohmann::json frameJson(const FrameStats& s) {
                             {"mean_pixels", s.geometricErrorMeanPixels},
                             {"p99_pixels", s.geometricErrorP99Pixels},
                             {"max_pixels", s.geometricErrorMaxPixels},
-                            {"reference_level", s.geometricErrorReferenceLevel}};
+                            {"reference_level", s.geometricErrorReferenceLevel},
+                            {"radiance_probes", s.geometricErrorRadianceProbes},
+                            {"samples_per_probe", s.geometricErrorRadianceSamples},
+                            {"mse", s.geometricErrorMse},
+                            {"relmse", s.geometricErrorRelMse},
+                            {"relmse_epsilon", kRelMseEpsilon}};
   j["sampling_error"] = samplingErrorJson(s);
+  // The two estimates side by side, and their sum: an image's expected squared error is its
+  // variance plus its squared bias, the level of detail's (both relmse against the same reference).
+  if (s.geometricErrorRadianceProbes > 0 && s.samplingError.available())
+    j["estimated_error"] = {{"sampling_relmse", s.samplingError.error.relmse},
+                            {"geometric_relmse", s.geometricErrorRelMse},
+                            {"total_relmse", s.samplingError.error.relmse + std::max(0.0, s.geometricErrorRelMse)}};
   if (s.targetRelMse > 0) {
     nlohmann::json passes = nlohmann::json::array();
     for (const FrameStats::Pass& p : s.passes)
-      passes.push_back({{"spp", p.samplesPerPixel}, {"seconds", p.seconds}, {"estimated_relmse", p.estimatedRelMse}});
+      passes.push_back({{"spp", p.samplesPerPixel}, {"pass_spp", p.samples}, {"shadow_rays", p.rays.shadow},
+                        {"ao_rays", p.rays.ao}, {"seconds", p.seconds}, {"estimated_relmse", p.estimatedRelMse},
+                        {"pass_relmse", p.passRelMse}});
+    // The counts it settled on: the last pass's (each pass's are in passes).
+    const RayCounts last = s.passes.empty() ? RayCounts{} : s.passes.back().rays;
     j["target_error"] = {{"metric", "relmse"}, {"target", s.targetRelMse}, {"reached", s.targetReached},
-                         {"spp", s.samplesPerPixel}, {"passes", passes}};
+                         {"spp", s.samplesPerPixel}, {"shadow_rays", last.shadow}, {"ao_rays", last.ao},
+                         {"passes", passes}};
   }
   return j;
 }

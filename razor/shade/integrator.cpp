@@ -51,6 +51,10 @@ Integrator::Integrator(const Scene& scene, const Accelerator& accel, const Effec
     : scene_(scene), accel_(accel), effects_(effects), settings_(settings), maps_(scene, effects), phaseOne_(maps_) {
   shaded_.resize(scene.materials.size());
   for (size_t m = 0; m < shaded_.size(); ++m) shaded_[m] = maps_.hasAlbedo(int(m)) || maps_.hasBump(int(m));
+  countsChanged();
+}
+
+void Integrator::countsChanged() {
   // Strata as square as the count allows: n = x * y with x the largest divisor <= sqrt(n)
   // (0 rays: no strata; direct() then casts none).
   const int n = std::max(1, settings_.shadowRaysPerLight);
@@ -58,10 +62,16 @@ Integrator::Integrator(const Scene& scene, const Accelerator& accel, const Effec
   while (n % shadowGridX_) --shadowGridX_;
   shadowGridY_ = n / shadowGridX_;
   // The most shadow and AO rays a hit makes (batches reserve room for them).
-  const size_t emitting = size_t(std::count_if(scene.quadLights.begin(), scene.quadLights.end(),
+  const size_t emitting = size_t(std::count_if(scene_.quadLights.begin(), scene_.quadLights.end(),
                                                [](const QuadLight& l) { return lightEmits(l); }));
-  raysPerHit_ = emitting * size_t(std::max(0, settings_.shadowRaysPerLight)) + scene.pointLights.size() +
+  raysPerHit_ = emitting * size_t(std::max(0, settings_.shadowRaysPerLight)) + scene_.pointLights.size() +
                 size_t(std::max(0, settings_.aoRays));
+}
+
+void Integrator::setRayCounts(int shadowRaysPerLight, int aoRays) {
+  settings_.shadowRaysPerLight = shadowRaysPerLight;
+  settings_.aoRays = aoRays;
+  countsChanged();
 }
 
 namespace {

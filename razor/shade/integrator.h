@@ -59,6 +59,10 @@ class Integrator {
   // counted and timed as camera rays; shade() each afterwards.
   void traceCameraRays(const Ray* rays, const RayDifferential* diffs, int count, SurfaceHit* hits, bool* found,
                        ThreadCounters& counters) const;
+  // The rays per sample of soft shadows (per area light) and AO (0: none) for the passes that
+  // follow: a progressive render chooses them between passes (render/progressive_plan.h),
+  // keeping the frame's phase-one cache and texture maps. Never while a pass renders.
+  void setRayCounts(int shadowRaysPerLight, int aoRays);
   // The frame's phase-one results so far (split-phase shading); the cache dies with the
   // Integrator, which the renderer makes per frame.
   const PhaseOneCache& phaseOne() const { return phaseOne_; }
@@ -66,6 +70,8 @@ class Integrator {
  private:
   bool traceClosest(const Ray& ray, const RayDifferential& diff, RayType type, SurfaceHit* hit,
                     ThreadCounters& counters) const;
+  // What the ray counts decide: the shadow rays' strata and the rays a hit makes at most.
+  void countsChanged();
   struct OcclusionRays;
   struct PendingShade;
   // Hit `owner`'s shading up to its visibility: the surface values, the BRDF's weights, its
