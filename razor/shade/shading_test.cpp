@@ -338,6 +338,15 @@ Scene everyTermScene() {
   return scene;
 }
 
+// A frame of size x size pixels through `camera` (kept by reference), micropolygons a pixel wide.
+FrameContext pinholeContext(const PinholeCamera& camera, int size) {
+  FrameContext context;
+  context.width = context.height = size;
+  context.edgeTarget = [&camera](const Bounds3f& r) { return camera.pixelWidthNear(r); };
+  context.cameraRay = [&camera](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  return context;
+}
+
 }  // namespace
 
 // Integrator::shade of a batch (the renderer's camera packets) traces the hits' shadow and AO
@@ -348,10 +357,7 @@ TEST(Integrator, ABatchOfHitsShadesEachHitAsItAlone) {
   Scene scene = everyTermScene();
   const int size = 24;
   const PinholeCamera camera(scene.camera, size, size);
-  FrameContext context;
-  context.width = context.height = size;
-  context.edgeTarget = [&](const Bounds3f& r) { return camera.pixelWidthNear(r); };
-  context.cameraRay = [&](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  const FrameContext context = pinholeContext(camera, size);
   EmbreeSettings embree;
   embree.packets = EmbreePackets::Hybrid;
   std::unique_ptr<FrameEngine> engines[] = {makeMultiresFrameEngine(true), makeEmbreeFrameEngine(embree)};
@@ -417,10 +423,7 @@ TEST(Integrator, TraceTimeSaysWhatALazyEngineBuiltInsideItsQueries) {
   Scene scene = everyTermScene();
   const int size = 16;
   const PinholeCamera camera(scene.camera, size, size);
-  FrameContext context;
-  context.width = context.height = size;
-  context.edgeTarget = [&](const Bounds3f& r) { return camera.pixelWidthNear(r); };
-  context.cameraRay = [&](float px, float py, Ray* ray, RayDifferential* diff) { camera.generate(px, py, ray, diff); };
+  const FrameContext context = pinholeContext(camera, size);
   std::unique_ptr<FrameEngine> engines[] = {makeMultiresFrameEngine(true), makeEmbreeFrameEngine({})};
   for (auto& engine : engines) {
     SCOPED_TRACE(engine->name());
