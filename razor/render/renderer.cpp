@@ -369,14 +369,13 @@ FrameResult Renderer::render(int frame) {
 
   // Trace and shade are interleaved per ray: split the render time by the cycles spent inside
   // visibility queries (a lazy engine's builds happen inside them and count as trace).
-  const double traceShare = stats.counters.busyCycles > 0
-                                ? double(stats.counters.traceCycles) / double(stats.counters.busyCycles)
-                                : 0;
-  stats.timeTrace = renderSeconds * traceShare;
+  const auto secondsOf = [&](uint64_t cycles) {
+    const uint64_t busy = stats.counters.busyCycles;
+    return busy > 0 ? renderSeconds * double(cycles) / double(busy) : 0.0;
+  };
+  stats.timeTrace = secondsOf(stats.counters.traceCycles);
   stats.timeShade = renderSeconds - stats.timeTrace;
-  stats.timeLazyBuild = stats.counters.busyCycles > 0 ? renderSeconds * double(stats.counters.lazyBuildCycles) /
-                                                            double(stats.counters.busyCycles)
-                                                      : 0;
+  stats.timeLazyBuild = secondsOf(stats.counters.lazyBuildCycles);  // part of timeTrace
   if (options_.repeatTrace) {
     // The same pixels again over what the first pass built (nothing is discarded in between).
     SampleFilm again(settings_.cropWidth, settings_.cropHeight);  // the crop window's pixels, as the first pass
