@@ -11,6 +11,9 @@ render of the reference setting gets its distance from it (how far apart the two
 Repetitions render the same image, so a job's errors come from its first repetition's image and
 are copied to the others. Rows without a reference image get NaN and a reason in
 image_error_note, never a silent gap.
+A resumed run (execute.run_experiment, resume=True) keeps the jobs an earlier run finished,
+whose images may be gone (results/images is not committed): a kept row whose reference job was
+kept too keeps the errors measured then (the same two images); any other row is measured anew.
 """
 
 from __future__ import annotations
@@ -27,10 +30,13 @@ MATCH_KEYS = ["scene", "scene_size", "scene_seed", "frame", "width", "height"]
 ERROR_COLUMNS = ["image_rmse", "image_relative_rmse", "image_relative_mse", "image_mean_flip"]
 
 
-def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, str]) -> pd.DataFrame:
-    """df with the error columns added (a copy)."""
+def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, str],
+                     measured_earlier: frozenset[str] = frozenset()) -> pd.DataFrame:
+    """df with the error columns added (a copy). measured_earlier: the jobs whose rows hold the
+    errors an earlier run measured (a resumed run's kept jobs)."""
     results_dir = Path(results_dir)
     df = df.copy()
+    stored = _stored_errors(df, measured_earlier)
     for col in ERROR_COLUMNS:
         df[col] = math.nan
     df["image_error_note"] = None
@@ -44,9 +50,11 @@ def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, s
     if variant:
         refs = refs[refs["variant"] == variant]
     ref_images: dict[tuple, Path] = {}
+    ref_jobs: dict[tuple, str] = {}
     for _, row in refs.iterrows():
         k = row_key(row, keys) + (() if variant else (row["variant"],))
         ref_images.setdefault(k, results_dir / row["image_exr"])
+        ref_jobs.setdefault(k, row["job_id"])
     cache: dict[Path, object] = {}
 
     def load(path: Path):
@@ -61,6 +69,15 @@ def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, s
         if k not in ref_images:
             per_job[job] = {"image_error_note": f"no reference image (setting {reference['setting']!r}) for this scene"}
             continue
+        if job in stored and ref_jobs[k] in measured_earlier:
+            per_job[job] = stored[job]
+            continue
+        missing = [f"{what} {path}" for what, path in (("reference image", ref_images[k]),
+                                                       ("image", results_dir / row["image_exr"])) if not path.exists()]
+        if missing:
+            per_job[job] = {"image_error_note": f"{' and '.join(missing)} not on disk (an earlier run's, kept by "
+                                                "--resume?): rerun without --resume to measure this job"}
+            continue
         try:
             per_job[job] = {f"image_{name}": value
                             for name, value in image_error.errors(load(ref_images[k]), load(results_dir / row["image_exr"])).items()}
@@ -71,3 +88,13 @@ def add_image_errors(df: pd.DataFrame, results_dir: Path, reference: dict[str, s
         for col, value in values.items():
             df.loc[mask, col] = value
     return df
+
+
+def _stored_errors(df: pd.DataFrame, jobs: frozenset[str]) -> dict[str, dict]:
+    """Per job of `jobs`, the error columns (and note) of its first row that holds them."""
+    columns = [c for c in [*ERROR_COLUMNS, "image_error_note"] if c in df]
+    if not jobs or "image_relative_mse" not in columns:
+        return {}
+    measured = df[df["job_id"].isin(jobs) & df["image_relative_mse"].notna()]
+    first = measured.drop_duplicates("job_id").set_index("job_id")
+    return {job: {c: row[c] for c in columns if pd.notna(row[c])} for job, row in first[columns].iterrows()}

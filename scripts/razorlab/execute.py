@@ -332,7 +332,8 @@ def run_experiment(exp: spec.Experiment, preset: str = "quick", bin_dir: Path = 
         rows = run_local(pending, Path(bin_dir).resolve(), out_dir, parallel, checkpoint, progress)
     df = tidy(kept + [{**r, **facts} for r in rows])
     if exp.reference and not df.empty:
-        df = accuracy.add_image_errors(df, out_dir, exp.reference)
+        measured_earlier = frozenset(str(r["job_id"]) for rows_of_job in finished.values() for r in rows_of_job)
+        df = accuracy.add_image_errors(df, out_dir, exp.reference, measured_earlier)
     if exp.speedup_model and not df.empty:
         df = analysis.add_speedup_model(df)
     write_csv(df, csv)

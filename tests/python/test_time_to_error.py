@@ -6,12 +6,14 @@ against the fake renderer (CSV columns, figure, report)."""
 from __future__ import annotations
 
 import dataclasses
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from razorlab import execute, figures, report, spec
+from razorlab import accuracy, execute, figures, report, spec
 from razorlab.plots import time_to_error as tte
 
 from synthetic import BASE
@@ -129,6 +131,13 @@ def test_setting_labels_parse():
 
 # Through the harness, against the fake renderer -----------------------------------------------
 
+def _courtyard_only() -> spec.Experiment:
+    """The quick preset on its first scene alone."""
+    exp = spec.load("time_to_error")
+    quick = dataclasses.replace(exp.preset("quick"), scenes=(spec.Scene("courtyard", 2),))
+    return dataclasses.replace(exp, presets={"quick": quick})
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     pytest.importorskip("OpenEXR")
@@ -136,11 +145,8 @@ def run(tmp_path_factory):
     from conftest import make_fake_bin
 
     tmp = tmp_path_factory.mktemp("tte")
-    exp = spec.load("time_to_error")
-    quick = dataclasses.replace(exp.preset("quick"), scenes=(spec.Scene("courtyard", 2),))
-    exp = dataclasses.replace(exp, presets={"quick": quick})
-    summary = execute.run_experiment(exp, "quick", make_fake_bin(tmp / "bin", ("full", "embree")), tmp / "results",
-                                     nproc=2, progress=False)
+    summary = execute.run_experiment(_courtyard_only(), "quick", make_fake_bin(tmp / "bin", ("full", "embree")),
+                                     tmp / "results", nproc=2, progress=False)
     assert summary.ok, summary.text()
     return tmp / "results", pd.read_csv(summary.csv)
 
@@ -171,3 +177,47 @@ def test_figure_and_report(run, tmp_path):
     assert "courtyard size 2, Razor, requested -> 0.03: estimated" in text
     assert " spp at 4 shadow, 4 AO rays, " in text  # the counts a target run chose
     assert "Razor's time over the Embree tracer's at equal measured relmse" in text
+
+
+def _resume_without_images(results: Path, copy: Path, rerun: set[str] = frozenset()) -> execute.RunSummary:
+    """A resumed run in a copy of `results` without its images (results/images is not
+    committed: a fresh checkout has the CSV only), the jobs in `rerun` marked unfinished."""
+    shutil.copytree(results, copy, ignore=shutil.ignore_patterns("images"))
+    csv = copy / "time_to_error.csv"
+    df = pd.read_csv(csv)
+    df.loc[df["job_id"].isin(rerun), "status"] = "failed"
+    df.to_csv(csv, index=False)
+    return execute.run_experiment(_courtyard_only(), "quick", results.parent / "bin", copy, nproc=2, progress=False,
+                                  resume=True)
+
+
+def test_a_resumed_run_keeps_the_errors_it_measured_when_the_images_are_gone(run, tmp_path):
+    results, before = run
+    summary = _resume_without_images(results, tmp_path / "results")
+    assert summary.ok and summary.resumed == summary.jobs
+    after = pd.read_csv(summary.csv)
+    columns = ["job_id", *accuracy.ERROR_COLUMNS]
+    pd.testing.assert_frame_equal(after[columns], before[columns])
+    paths = figures.make_figure("time_to_error", tmp_path / "results", tmp_path / "figures")
+    assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_a_rerun_job_whose_reference_image_is_gone_says_so(run, tmp_path):
+    results, before = run
+    rerun = before[before["setting"] == "spp4"]["job_id"].iloc[0]
+    after = pd.read_csv(_resume_without_images(results, tmp_path / "results", {rerun}).csv).set_index("job_id")
+    assert np.isnan(after.loc[rerun, "image_relative_mse"])
+    assert "reference image" in after.loc[rerun, "image_error_note"]
+    assert "--resume" in after.loc[rerun, "image_error_note"]
+    kept = before[before["job_id"] != rerun].set_index("job_id")["image_relative_mse"]
+    pd.testing.assert_series_equal(after.loc[kept.index, "image_relative_mse"], kept)
+
+
+def test_the_figure_without_image_errors_says_so(run, tmp_path):
+    _, df = run
+    copy = tmp_path / "results"
+    copy.mkdir()
+    df.assign(image_relative_mse=np.nan).to_csv(copy / "time_to_error.csv", index=False)
+    paths = figures.make_figure("time_to_error", copy, tmp_path / "figures")
+    assert all(p.stat().st_size > 1000 for p in paths)
+    report.write_report(copy, tmp_path / "figures", ["time_to_error"])

@@ -196,6 +196,11 @@ def razor_over_embree(tab: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def has_errors(tab: pd.DataFrame) -> bool:
+    """Whether any run has a positive measured error (a log axis needs one)."""
+    return "measured" in tab and bool((tab["measured"] > 0).any())
+
+
 def _log_axes(ax) -> None:
     ax.set_xscale("log")
     ax.set_yscale("log")
@@ -242,6 +247,9 @@ def _calibration_panel(ax, tab: pd.DataFrame, colors: dict, markers: dict) -> No
 
 
 def _time_panel(ax, part: pd.DataFrame, scene: str, colors: dict) -> None:
+    if not has_errors(part):
+        ax.text(0.5, 0.5, f"{scene}: no image errors", ha="center", va="center", transform=ax.transAxes)
+        return
     for variant, pts in part[part["kind"] != REFERENCE].groupby("variant", sort=False):
         pts = pts[pts["measured"] > 0]
         fixed, target = pts[pts["kind"] == "fixed"], pts[pts["kind"] == "target"]
@@ -263,16 +271,16 @@ def _time_panel(ax, part: pd.DataFrame, scene: str, colors: dict) -> None:
 
 def plot(df: pd.DataFrame, ctx: FigureContext) -> list[Path]:
     """Calibration (requested against measured, y = x and the 1.5x band), then per scene the
-    time against measured error of each renderer, log-log."""
+    time against measured error of each renderer, log-log; a note where no run has an error."""
     tab = runs(df)
     scenes = list(dict.fromkeys(tab.get("scene_label", [])))
     fig, axes = plt.subplots(1, 1 + len(scenes), figsize=(4.2 * (1 + len(scenes)), 4.0), squeeze=False)
     order = sorted(dict.fromkeys(tab.get("variant", [])), key=lambda v: v != RAZOR)
     colors = {v: f"C{i}" for i, v in enumerate(order)}
     markers = {s: m for s, m in zip(scenes, "osD^vP")}
-    if "measured" not in tab:
-        axes[0][0].text(0.5, 0.5, "no image errors in the CSV", ha="center", va="center",
-                        transform=axes[0][0].transAxes)
+    if not has_errors(tab):
+        for ax in axes[0]:
+            ax.text(0.5, 0.5, "no image errors in the CSV", ha="center", va="center", transform=ax.transAxes)
     else:
         _calibration_panel(axes[0][0], tab, colors, markers)
         for ax, scene in zip(axes[0][1:], scenes):
