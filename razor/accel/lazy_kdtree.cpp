@@ -99,7 +99,6 @@ struct LazyKdTree::Items {
 };
 
 struct LazyKdTree::LazyNode {
-  std::atomic<uint8_t> state{0};  // 0: lazy, 1: being expanded, 2: expanded
   Bounds3f box;
   int depth = 0;
   int depthLimit = 0;  // leaves from this depth on
@@ -318,9 +317,7 @@ struct LazyKdTree::Builder {
     root->candidates = candidates;
     root->candidateCount = count;
     const uint32_t index = tree.nodes_->allocate(2);  // pairs only (see build)
-    const uint32_t record = tree.lazy_->allocate(1);
-    (*tree.lazy_)[record] = root;
-    tree.counters_->records.fetch_add(1, std::memory_order_relaxed);
+    const uint32_t record = tree.newRecord(root);
     tree.counters_->levelRoots.fetch_add(1, std::memory_order_relaxed);
     (*tree.nodes_)[index].store((uint64_t(record) << 32) | 7, std::memory_order_relaxed);
     return index;
@@ -397,20 +394,15 @@ struct LazyKdTree::Builder {
         child->candidates = n->candidates;
         child->candidateCount = n->candidateCount;
         child->items = std::move(*sides[k]);
-        const uint32_t record = tree.lazy_->allocate(1);
-        (*tree.lazy_)[record] = child;
-        c.records.fetch_add(1, std::memory_order_relaxed);
+        const uint32_t record = tree.newRecord(child);
         (*tree.nodes_)[pair + k].store((uint64_t(record) << 32) | 7, std::memory_order_relaxed);
       }
       w = (uint64_t(std::bit_cast<uint32_t>(s.position)) << 32) | (uint64_t(pair) << 2) | uint64_t(s.axis);
       uint32_t depth = c.maxDepth.load(std::memory_order_relaxed);
       while (uint32_t(n->depth + 1) > depth && !c.maxDepth.compare_exchange_weak(depth, uint32_t(n->depth + 1))) {}
     }
-    n->items = Items();  // the children own what they need
     (*tree.nodes_)[index].store(w, std::memory_order_release);
     c.expanded.fetch_add(1, std::memory_order_relaxed);
-    n->state.store(2, std::memory_order_release);
-    n->state.notify_all();
   }
 
   // Eager: expands node `index` and everything below it (built or lazy; no rays meanwhile).
@@ -418,16 +410,13 @@ struct LazyKdTree::Builder {
     const uint64_t w = tree.word(index);
     size_t size = 0;
     if (isLazy(w)) {
-      LazyNode* n = (*tree.lazy_)[payloadOf(w)];
-      if (n->levelRoot) return;  // finer levels: only rays know which they need
+      LazyRecord& record = (*tree.lazy_)[payloadOf(w)];
+      if (record.node->levelRoot) return;  // finer levels: only rays know which they need
       uint8_t state = 0;
-      if (!n->state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) return;
-      size = n->items.items.size();
-      expand(index, n);
-      // No other thread can hold the record of a node expanded here: free it now.
-      (*tree.lazy_)[payloadOf(w)] = nullptr;
-      delete n;
-      tree.counters_->records.fetch_sub(1, std::memory_order_relaxed);
+      if (!record.state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) return;
+      size = record.node->items.items.size();
+      expand(index, record.node);
+      tree.finishRecord(&record);
     }
     const uint64_t e = tree.word(index);
     if (isLeaf(e)) return;
@@ -472,7 +461,7 @@ struct LazyKdTree::Builder {
 
 LazyKdTree::LazyKdTree()
     : nodes_(std::make_unique<Chunked<std::atomic<uint64_t>>>()),
-      lazy_(std::make_unique<Chunked<LazyNode*>>()),
+      lazy_(std::make_unique<Chunked<LazyRecord>>()),
       leaves_(std::make_unique<Chunked<PlainLeaf>>()),
       multiScale_(std::make_unique<Chunked<MultiScaleLeaf>>()),
       builder_(std::make_unique<Builder>(*this)),
@@ -482,8 +471,8 @@ LazyKdTree::~LazyKdTree() { clear(); }
 
 void LazyKdTree::clear() {
   for (uint32_t i = 0; i < lazy_->size(); ++i) {
-    delete (*lazy_)[i];
-    (*lazy_)[i] = nullptr;
+    delete (*lazy_)[i].node;
+    (*lazy_)[i].node = nullptr;
   }
   nodes_->reset();
   lazy_->reset();
@@ -525,9 +514,7 @@ void LazyKdTree::build(const BuildHierarchy& hierarchy, const KdBuildOptions& op
   bounds_ = node->box;
   if (!options.scan) makeEvents(node->items.items, 0, &node->items.events, true);
   root_ = nodes_->allocate(2);  // pairs only, so that pairs never straddle a chunk
-  const uint32_t record = lazy_->allocate(1);
-  (*lazy_)[record] = node;
-  counters_->records.fetch_add(1, std::memory_order_relaxed);
+  const uint32_t record = newRecord(node);
   (*nodes_)[root_].store((uint64_t(record) << 32) | 7, std::memory_order_release);
   if (!options.lazy) builder_->expandAll(root_);
 }
@@ -540,15 +527,34 @@ uint64_t LazyKdTree::expand(uint32_t index) const {
   const uint64_t w = word(index);
   if (!isLazy(w)) return w;
   const LazyBuildClock clock;  // expanding, or waiting for the thread that does
-  LazyNode* n = (*lazy_)[payloadOf(w)];
+  LazyRecord& record = (*lazy_)[payloadOf(w)];
   uint8_t state = 0;
-  if (n->state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) {
-    builder_->expand(index, n);
+  if (record.state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) {
+    builder_->expand(index, record.node);
+    finishRecord(&record);
     return word(index);
   }
   // Another thread is expanding it: wait (an expansion is one split over a short list).
-  while ((state = n->state.load(std::memory_order_acquire)) != 2) n->state.wait(state, std::memory_order_acquire);
+  while ((state = record.state.load(std::memory_order_acquire)) != 2) record.state.wait(state, std::memory_order_acquire);
   return word(index);
+}
+
+uint32_t LazyKdTree::newRecord(LazyNode* node) const {
+  const uint32_t record = lazy_->allocate(1);
+  LazyRecord& r = (*lazy_)[record];  // reused chunks keep the last frame's values
+  r.node = node;
+  r.state.store(0, std::memory_order_relaxed);  // published by the release store of the node's word
+  counters_->records.fetch_add(1, std::memory_order_relaxed);
+  return record;
+}
+
+void LazyKdTree::finishRecord(LazyRecord* record) const {
+  // The node's word is published: only the claiming thread ever read the build record.
+  delete record->node;
+  record->node = nullptr;
+  counters_->records.fetch_sub(1, std::memory_order_relaxed);
+  record->state.store(2, std::memory_order_release);
+  record->state.notify_all();
 }
 
 LazyKdStats LazyKdTree::stats() const {
@@ -582,10 +588,10 @@ double LazyKdTree::sahCost() const {
     const uint64_t w = word(index);
     const double p = box.surfaceArea() / rootArea;
     if (isLazy(w)) {
-      const LazyNode* n = (*lazy_)[payloadOf(w)];
-      if (n->state.load(std::memory_order_acquire) == 0) {
+      const LazyRecord& record = (*lazy_)[payloadOf(w)];
+      if (record.state.load(std::memory_order_acquire) == 0) {
         double prims = 0;
-        for (const BuildItem& it : n->items.items) prims += it.primitives;
+        for (const BuildItem& it : record.node->items.items) prims += it.primitives;
         cost += p * options_.intersectionCost * prims;
       }
       continue;

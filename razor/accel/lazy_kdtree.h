@@ -301,6 +301,14 @@ class LazyKdTree {
   using Chunked = ChunkedArray<T>;
   struct Items;
   struct LazyNode;
+  // A lazy node's persistent part: the claim state (0: lazy, 1: being expanded, 2: expanded)
+  // that waiting threads watch, and the build record, which only the claiming thread reads and
+  // which it frees once the node is published (a frame's expanded nodes keep 16 bytes each,
+  // not their records).
+  struct LazyRecord {
+    std::atomic<uint8_t> state{0};
+    LazyNode* node = nullptr;
+  };
   // A multi-scale leaf: its primitives, final for levels [first, last], and the root of the
   // subtree for level last + 1 (kNone: the finest level, or nothing there at any level).
   struct MultiScaleLeaf {
@@ -321,6 +329,10 @@ class LazyKdTree {
 
   uint64_t word(uint32_t index) const { return (*nodes_)[index].load(std::memory_order_acquire); }
   uint64_t expand(uint32_t index) const;  // returns the node's new word
+  // A lazy record for `node` (owned by the tree from now on), and its end: the record freed,
+  // the node marked expanded and its waiters woken (its word already published).
+  uint32_t newRecord(LazyNode* node) const;
+  void finishRecord(LazyRecord* record) const;
   // The scalar walk of the subtree at `index` over [tMin, tMax], the ray's part inside it (the
   // ray as components, `rayTMin` its own start, against which leaf boxes are tested); returns
   // the nodes it visited (and adds them to `counts`, if given).
@@ -352,7 +364,7 @@ class LazyKdTree {
   uint32_t root_ = kNone;
   int maxDepth_ = 0;
   std::unique_ptr<Chunked<std::atomic<uint64_t>>> nodes_;
-  std::unique_ptr<Chunked<LazyNode*>> lazy_;
+  std::unique_ptr<Chunked<LazyRecord>> lazy_;
   std::unique_ptr<Chunked<PlainLeaf>> leaves_;
   std::unique_ptr<Chunked<MultiScaleLeaf>> multiScale_;
   std::unique_ptr<Builder> builder_;
