@@ -187,7 +187,15 @@ SampleModel fitSampleModel(const std::vector<PassMeasure>& passes, int filmSampl
 }
 
 ProgressivePlan::ProgressivePlan(RayCounts start, bool shadowFree, bool aoFree, double targetRelMse)
-    : start_(start), shadowFree_(shadowFree && start.shadow > 0), aoFree_(aoFree && start.ao > 0), target_(targetRelMse) {}
+    : shadowFree_(shadowFree && start.shadow > 0), aoFree_(aoFree && start.ao > 0), target_(targetRelMse) {
+  // The first pass is the cheapest measurement there is: one ray per free knob. At the frame's
+  // counts, two samples of a render with a loose target could already pass it by far (the
+  // render then costs more and lands further from the target than it needs to); the probes and
+  // the model raise the counts where that pays.
+  start_ = start;
+  if (shadowFree_) start_.shadow = 1;
+  if (aoFree_) start_.ao = 1;
+}
 
 bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse,
                                 RayCounts* probe) const {
@@ -209,8 +217,8 @@ bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, int film
   const auto other = [](int count) { return count * 2 <= kMaxRays ? count * 2 : std::max(1, count / 2); };
   for (auto [free, knob] : {std::pair{shadowFree_, &RayCounts::shadow}, std::pair{aoFree_, &RayCounts::ao}}) {
     if (!free || varies(passes, 0, knob)) continue;
-    *probe = start_;
-    probe->*knob = other(start_.*knob);
+    *probe = passes.front().rays;  // the first pass's counts, the other knob's too
+    probe->*knob = other(passes.front().rays.*knob);
     return true;
   }
   return false;
@@ -218,7 +226,8 @@ bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, int film
 
 std::vector<int> ProgressivePlan::candidates(bool free, int start, const std::vector<PassMeasure>& passes,
                                              int RayCounts::*knob) const {
-  if (!free || !varies(passes, 0, knob)) return {start};  // not probed: no lever to move it by
+  if (!free || !varies(passes, 0, knob))  // not probed: no lever to move it by
+    return {passes.empty() ? start : passes.front().rays.*knob};
   int lo = start, hi = start;
   for (const PassMeasure& p : passes) lo = std::min(lo, p.rays.*knob), hi = std::max(hi, p.rays.*knob);
   lo = std::max(1, lo / 4), hi = std::min(kMaxRays, hi * 4);
@@ -294,10 +303,37 @@ ProgressivePlan::Step ProgressivePlan::next(const std::vector<PassMeasure>& pass
   // half the samples it asks (the 1/s law extrapolates a sample's rays conservatively, since
   // stratified rays gain faster, so a whole pass could pass the target by far), then measured.
   const auto same = std::find_if(passes.rbegin(), passes.rend(), [&](const PassMeasure& p) { return p.rays == rays; });
-  const double variance = same != passes.rend() ? same->variancePerSample() : model.variance(rays);
-  int samples = samplesToAim(passes, filmRelMse, variance, convergenceExcess(passes));
+  const double variance = varianceOf(model, passes, rays);
+  const double excess = convergenceExcess(passes);
+  int samples = samplesToAim(passes, filmRelMse, variance, excess);
   if (same == passes.rend()) samples = 2 * std::max(1, samples / 4);
+  if (samples == kFirstPassSamples)
+    return {lightestLanding(model, passes, filmRelMse, excess, rays, variance), std::min(samples, limit)};
   return {rays, std::min(samples, limit)};
+}
+
+double ProgressivePlan::varianceOf(const SampleModel& model, const std::vector<PassMeasure>& passes, RayCounts rays) {
+  const auto same = std::find_if(passes.rbegin(), passes.rend(), [&](const PassMeasure& p) { return p.rays == rays; });
+  return same != passes.rend() ? same->variancePerSample() : model.variance(rays);
+}
+
+RayCounts ProgressivePlan::lightestLanding(const SampleModel& model, const std::vector<PassMeasure>& passes,
+                                           double filmRelMse, double excess, RayCounts rays, double variance) const {
+  // The last pass: its fewest samples at the best counts reach the aim, perhaps by far (a pass
+  // cannot be smaller than one sample per half). Fewer rays per sample then reach it for less:
+  // the cheapest counts whose two samples are still predicted at the aim (the model's variance
+  // for counts no pass has had; toward fewer rays the 1/s law understates their noise, so such
+  // a pass may fall short and cost one more small pass, never an image further from the target).
+  if (predictedRelMse(passes, filmRelMse, variance, kFirstPassSamples, excess) > kAim * target_) return rays;
+  RayCounts best = rays;
+  for (int s : candidates(shadowFree_, start_.shadow, passes, &RayCounts::shadow))
+    for (int a : candidates(aoFree_, start_.ao, passes, &RayCounts::ao)) {
+      const RayCounts r{s, a};
+      if (model.seconds(r) < model.seconds(best) &&
+          predictedRelMse(passes, filmRelMse, varianceOf(model, passes, r), kFirstPassSamples, excess) <= kAim * target_)
+        best = r;
+    }
+  return best;
 }
 
 }  // namespace razor

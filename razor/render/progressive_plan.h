@@ -24,7 +24,8 @@
 //     (ThreadCounters::effectCycles); per effect a line alpha + beta count over the passes
 //     after the first (whose time holds a lazy engine's builds), beta the marginal cost.
 //
-// The passes. The first at the frame's counts; then, where the rest of the render (by the 1/n
+// The passes. The first at one ray per free knob (the cheapest measurement: at the frame's
+// counts two samples can pass a loose target by far); then, where the rest of the render (by the 1/n
 // law) is several times their samples, one probe per free knob at twice its count (more rays
 // cost time only, fewer could add much noise to the image), so that the fit has a lever on
 // each term (a knob not probed keeps its count); then every pass at the counts the model
@@ -36,6 +37,8 @@
 // stratification across passes); at least 2 (one per half), at most the samples so far (the
 // film at most doubles per pass, so that a prediction that errs is corrected before the
 // target is passed by much; passes still grow geometrically, which spreads their fixed cost).
+// A pass whose fewest samples would pass the aim (the last) takes the cheapest counts whose
+// two samples still reach it, so that a loose target is not passed by far.
 // Mixing passes of different counts keeps the image unbiased (each sample's expectation is the
 // pixel's, whatever its counts) and the error estimate too: every pass puts half its samples
 // in each half, so both halves have the same mix.
@@ -83,7 +86,8 @@ class ProgressivePlan {
   static constexpr int kMaxRays = 64;  // per knob; beyond, a sample's rays outweigh its camera ray
   static constexpr int kFirstPassSamples = 2;
   // `start`: the frame's counts (scene, preset and options); a knob is free when the plan may
-  // change it (its effect is on and the user did not give its count).
+  // change it (its effect is on and the user did not give its count). The first pass has the
+  // fixed knobs' counts and one ray per free knob.
   ProgressivePlan(RayCounts start, bool shadowFree, bool aoFree, double targetRelMse);
 
   struct Step {
@@ -113,12 +117,19 @@ class ProgressivePlan {
   // aim, 0.95 of the target.
   int samplesToAim(const std::vector<PassMeasure>& passes, double filmRelMse, double variance, double excess) const;
 
+  // A pass's per-sample variance at `rays`: the last pass's at those counts, else the model's.
+  static double varianceOf(const SampleModel& model, const std::vector<PassMeasure>& passes, RayCounts rays);
+  // The counts for a pass of the fewest samples: `rays` (per-sample `variance`) unless that
+  // passes the aim, else the cheapest counts the model predicts still reach it.
+  RayCounts lightestLanding(const SampleModel& model, const std::vector<PassMeasure>& passes, double filmRelMse,
+                            double excess, RayCounts rays, double variance) const;
+
  private:
   // The probe that the passes still lack, if any.
   bool nextProbe(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse, RayCounts* probe) const;
   std::vector<int> candidates(bool free, int start, const std::vector<PassMeasure>& passes, int RayCounts::*knob) const;
 
-  RayCounts start_;
+  RayCounts start_;  // the first pass's counts
   bool shadowFree_, aoFree_;
   double target_;
 };

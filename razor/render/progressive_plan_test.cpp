@@ -99,36 +99,36 @@ TEST(ProgressivePlan, AKnobThePassesDidNotVaryFoldsIntoTheCameraTerm) {
   EXPECT_EQ(m.ao, 0);
 }
 
-// The first pass at the frame's counts, one probe per free knob at twice its count, then
+// The first pass at one ray per free knob, one probe per free knob at twice its count, then
 // the counts the fitted model finds cheapest: the best power of two, next to the continuous
 // optimum (s* = sqrt(shadow cameraSeconds / (camera shadowSeconds)) = 4.5, a* = 4.5).
 TEST(ProgressivePlan, ProbesEachFreeKnobThenTakesTheModelsBestCounts) {
   const ProgressivePlan plan({4, 4}, true, true, 1e-3);
   std::vector<PassMeasure> passes;
   ProgressivePlan::Step step = plan.next(passes, 0, 0, 65536);
-  EXPECT_EQ(step.rays, (RayCounts{4, 4}));
+  EXPECT_EQ(step.rays, (RayCounts{1, 1}));
   EXPECT_EQ(step.samples, ProgressivePlan::kFirstPassSamples);
   passes.push_back(measured(step.rays, step.samples));
   step = plan.next(passes, 2, 0.5, 65534);
-  EXPECT_EQ(step.rays, (RayCounts{8, 4}));
+  EXPECT_EQ(step.rays, (RayCounts{2, 1}));
   passes.push_back(measured(step.rays, step.samples));
   step = plan.next(passes, 4, 0.3, 65532);
-  EXPECT_EQ(step.rays, (RayCounts{4, 8}));
+  EXPECT_EQ(step.rays, (RayCounts{1, 2}));
   passes.push_back(measured(step.rays, step.samples));
   const auto [n, relmse] = filmOf(passes);
   step = plan.next(passes, n, relmse, 65530);
   EXPECT_EQ(step.rays, plan.bestCounts(fitSampleModel(passes, n, relmse), passes));
-  // Brute force over every allowed pair of powers of two (1..32: a factor 4 past the counts tried).
+  // Brute force over every allowed pair of powers of two (1..8: a factor 4 past the counts tried).
   double best = INFINITY;
   RayCounts expected;
-  for (int s = 1; s <= 32; s *= 2)
-    for (int a = 1; a <= 32; a *= 2) {
+  for (int s = 1; s <= 8; s *= 2)
+    for (int a = 1; a <= 8; a *= 2) {
       const double cost = kFrame.variance({s, a}) * kFrame.seconds({s, a});
       if (cost < best) best = cost, expected = {s, a};
     }
-  // The last pass's counts (the AO probe's, 4 and 8) stay unless the best is 15% cheaper.
-  const double incumbent = kFrame.variance({4, 8}) * kFrame.seconds({4, 8});
-  EXPECT_EQ(step.rays, (best < 0.85 * incumbent ? expected : RayCounts{4, 8}));
+  // The last pass's counts (the AO probe's, 1 and 2) stay unless the best is 15% cheaper.
+  const double incumbent = kFrame.variance({1, 2}) * kFrame.seconds({1, 2});
+  EXPECT_EQ(step.rays, (best < 0.85 * incumbent ? expected : RayCounts{1, 2}));
   EXPECT_NEAR(std::log2(step.rays.shadow), std::log2(continuousOptimum(kFrame.shadow, kFrame.shadowSeconds)), 1.0);
   EXPECT_NEAR(std::log2(step.rays.ao), std::log2(continuousOptimum(kFrame.ao, kFrame.aoSeconds)), 1.0);
 }
@@ -157,7 +157,7 @@ TEST(ProgressivePlan, ARenderNearItsTargetDoesNotProbe) {
   const std::vector<PassMeasure> passes = {measured({4, 4}, 2)};
   const ProgressivePlan::Step step = plan.next(passes, 2, 2.5e-3, 65534);
   EXPECT_EQ(step.rays, (RayCounts{4, 4}));
-  EXPECT_EQ(plan.next(passes, 2, 0.5, 65534).rays, (RayCounts{8, 4}));  // far from it: the shadow probe
+  EXPECT_EQ(plan.next(passes, 2, 0.5, 65534).rays, (RayCounts{8, 4}));  // far from it: the shadow probe, from the first pass's counts
 }
 
 // A knob that is not free (given by the user, or its effect off) never changes and is not probed.
@@ -232,6 +232,41 @@ TEST(ProgressivePlan, TheFilmsFasterConvergenceIsMeasuredAndSizesTheNextPass) {
   // A pass that fell no faster than independent samples: no excess (nor below 0 from noise).
   passes[3].filmRelMse = 2 * independent;
   EXPECT_EQ(ProgressivePlan::convergenceExcess(passes), 0.0);
+}
+
+// The last pass, whose fewest samples at the best counts would pass the aim: the cheapest counts
+// whose two samples the model still predicts at the aim (brute force over the candidates, 1..16:
+// a factor 4 past the counts tried), and the best counts themselves when two of theirs do not
+// reach it.
+TEST(ProgressivePlan, ALastPassThatWouldPassTheAimByFarTakesTheCheapestCountsThatReachIt) {
+  const std::vector<PassMeasure> passes = {measured({1, 1}, 2), measured({2, 1}, 2), measured({1, 2}, 2),
+                                           measured({4, 4}, 8)};
+  const double film = filmOf(passes).second;
+  const auto predicted = [&](RayCounts r) {
+    return ProgressivePlan::predictedRelMse(passes, film, kFrame.variance(r), ProgressivePlan::kFirstPassSamples, 0);
+  };
+  const RayCounts best{4, 4};
+  int landings = 0;
+  for (double scale : {0.9, 0.97, 1.0, 1.03, 1.1}) {
+    const double target = predicted({1, 1}) / 0.95 * scale;
+    SCOPED_TRACE(testing::Message() << "target " << target);
+    const ProgressivePlan plan({4, 4}, true, true, target);
+    const RayCounts chosen = plan.lightestLanding(kFrame, passes, film, 0, best, kFrame.variance(best));
+    if (predicted(best) > 0.95 * target) {
+      EXPECT_EQ(chosen, best);
+      continue;
+    }
+    ++landings;
+    EXPECT_LE(predicted(chosen), 0.95 * target);
+    EXPECT_LE(kFrame.seconds(chosen), kFrame.seconds(best));
+    for (int s = 1; s <= 16; s *= 2)
+      for (int a = 1; a <= 16; a *= 2)
+        if (kFrame.seconds({s, a}) < kFrame.seconds(chosen)) EXPECT_GT(predicted({s, a}), 0.95 * target) << s << " " << a;
+  }
+  EXPECT_GE(landings, 3);  // the targets around (1, 1)'s landing, not only ones where nothing lands
+  // A target two samples at the best counts do not reach: those counts.
+  const ProgressivePlan tight({4, 4}, true, true, predicted(best) / 2);
+  EXPECT_EQ(tight.lightestLanding(kFrame, passes, film, 0, best, kFrame.variance(best)), best);
 }
 
 }  // namespace razor

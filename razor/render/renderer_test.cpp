@@ -579,8 +579,8 @@ TEST(ProgressiveRender, StopsWhenTheEstimateReachesTheTargetAndTheMeasuredErrorI
   }
 }
 
-// With the shadow rays free the plan starts at the scene's count, probes twice it, then
-// chooses from its model. Every pass records the counts it rendered (the shadow rays counted are
+// With the shadow rays free the plan starts at one ray, probes twice it, then chooses from its
+// model. Every pass records the counts it rendered (the shadow rays counted are
 // theirs, sample for sample), both halves hold the same mix of passes, and the error of the
 // weighted mix against the closed form is what its halves estimate, within the factor
 // 1.5 (every count's expectation is the same).
@@ -596,12 +596,12 @@ TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased
   const FrameStats& stats = result.stats;
   EXPECT_TRUE(stats.targetReached);
   ASSERT_GE(stats.passes.size(), 3u);
-  EXPECT_EQ(stats.passes[0].rays, (RayCounts{4, 0}));  // the scene's count; AO off (no sky)
-  EXPECT_EQ(stats.passes[1].rays, (RayCounts{8, 0}));  // the probe
+  EXPECT_EQ(stats.passes[0].rays, (RayCounts{1, 0}));  // one ray (not the scene's 4); AO off (no sky)
+  EXPECT_EQ(stats.passes[1].rays, (RayCounts{2, 0}));  // the probe
   // The noise is all the shadow rays' (the irradiance varies by under 1% over the image), so
-  // the model keeps more rays than the scene's: a camera sample would have to cost under a
-  // tenth of a shadow ray for fewer to be cheaper.
-  EXPECT_GE(stats.passes[2].rays.shadow, 8);
+  // the model takes the most rays it may (a factor 4 past the counts tried): a camera sample
+  // would have to cost under a tenth of a shadow ray for fewer to be cheaper.
+  EXPECT_EQ(stats.passes[2].rays.shadow, 8);
   uint64_t shadowRays = 0;
   int samples = 0;
   for (const FrameStats::Pass& p : stats.passes) {
