@@ -22,8 +22,9 @@ constexpr double kCameraFloor = 0.05;
 // could call rays free).
 constexpr double kMarginalFloor = 0.1;
 // Probes are worth their time when the rest of the render is at least this many times their
-// samples.
-constexpr double kProbeWorth = 4;
+// samples: once, since a probe's samples stay in the image and, from one ray per knob, cost
+// little more than the first pass's (a render that never probes keeps one ray per knob).
+constexpr double kProbeWorth = 1;
 // Other counts replace the last pass's only when the model predicts them this much cheaper.
 constexpr double kSwitchMargin = 0.15;
 
@@ -199,9 +200,9 @@ ProgressivePlan::ProgressivePlan(RayCounts start, bool shadowFree, bool aoFree, 
 
 bool ProgressivePlan::nextProbe(const std::vector<PassMeasure>& passes, int filmSamples, double filmRelMse,
                                 RayCounts* probe) const {
-  // Worth probing only when the rest of the render, by the 1/n law at the counts so far, is
-  // several times the probes' samples: a render that is nearly there gains less from better
-  // counts than the probes cost.
+  // Worth probing only when the rest of the render, by the 1/n law at the counts so far, is at
+  // least the probes' samples: a render that is nearly there gains less from better counts
+  // than the probes cost.
   int missing = 0;
   for (auto [free, knob] : {std::pair{shadowFree_, &RayCounts::shadow}, std::pair{aoFree_, &RayCounts::ao}})
     missing += free && !varies(passes, 0, knob);

@@ -25,8 +25,8 @@
 //     after the first (whose time holds a lazy engine's builds), beta the marginal cost.
 //
 // The passes. The first at one ray per free knob (the cheapest measurement: at the frame's
-// counts two samples can pass a loose target by far); then, where the rest of the render (by the 1/n
-// law) is several times their samples, one probe per free knob at twice its count (more rays
+// counts two samples can pass a loose target by far); then, where the rest of the render (by
+// the 1/n law) is at least their samples, one probe per free knob at twice its count (more rays
 // cost time only, fewer could add much noise to the image), so that the fit has a lever on
 // each term (a knob not probed keeps its count); then every pass at the counts the model
 // finds best (the last pass's unless others are 15% cheaper: the fit is noisy), refitted after

@@ -150,7 +150,7 @@ TEST(ProgressivePlan, TheLastPassesCountsStayUnlessOthersAreClearlyCheaper) {
 }
 
 // A render nearly at its target does not probe: the 1/n law asks 2 (2.5e-3 / 1e-3 - 1) = 3 more
-// samples, less than four times the probes' 2 each. The counts stay the frame's, with no lever
+// samples, fewer than the two probes' 2 each. The counts stay the frame's, with no lever
 // to move them by.
 TEST(ProgressivePlan, ARenderNearItsTargetDoesNotProbe) {
   const ProgressivePlan plan({4, 4}, true, true, 1e-3);
