@@ -111,15 +111,25 @@ struct LazyKdTree::LazyNode {
   bool levelRoot = false;
   const uint32_t* candidates = nullptr;
   uint32_t candidateCount = 0;
+  size_t countedBytes = 0;  // what newRecord added to Counters::recordBytes for this record
+
+  // The record with its item list and events (the memory a pending node holds).
+  size_t bytes() const {
+    size_t b = sizeof(LazyNode) + items.items.capacity() * sizeof(BuildItem);
+    for (const std::vector<kd::Event>& axis : items.events) b += axis.capacity() * sizeof(kd::Event);
+    return b;
+  }
 };
 
 struct LazyKdTree::Counters {
   std::atomic<uint64_t> leaves{0}, emptyLeaves{0}, expanded{0}, proxiesOpened{0}, candidates{0}, references{0};
   std::atomic<uint64_t> multiScaleLeaves{0}, levelRoots{0}, levelRootsExpanded{0}, levelItems{0};
   std::atomic<uint32_t> maxDepth{0};
-  std::atomic<uint64_t> records{0};  // lazy node records alive
+  std::atomic<uint64_t> records{0};      // lazy node records alive
+  std::atomic<uint64_t> recordBytes{0};  // and their bytes, item lists and events included
   void reset() {
     records.store(0);
+    recordBytes.store(0);
     for (auto* a : {&leaves, &emptyLeaves, &expanded, &proxiesOpened, &candidates, &references, &multiScaleLeaves,
                     &levelRoots, &levelRootsExpanded, &levelItems})
       a->store(0);
@@ -544,12 +554,15 @@ uint32_t LazyKdTree::newRecord(LazyNode* node) const {
   LazyRecord& r = (*lazy_)[record];  // reused chunks keep the last frame's values
   r.node = node;
   r.state.store(0, std::memory_order_relaxed);  // published by the release store of the node's word
+  node->countedBytes = node->bytes();  // a level root's items come at its expansion, and go with it
   counters_->records.fetch_add(1, std::memory_order_relaxed);
+  counters_->recordBytes.fetch_add(node->countedBytes, std::memory_order_relaxed);
   return record;
 }
 
 void LazyKdTree::finishRecord(LazyRecord* record) const {
   // The node's word is published: only the claiming thread ever read the build record.
+  counters_->recordBytes.fetch_sub(record->node->countedBytes, std::memory_order_relaxed);
   delete record->node;
   record->node = nullptr;
   counters_->records.fetch_sub(1, std::memory_order_relaxed);
@@ -613,7 +626,7 @@ double LazyKdTree::sahCost() const {
 size_t LazyKdTree::memoryBytes() const {
   size_t bytes = nodes_->bytes() + lazy_->bytes() + leaves_->bytes() + multiScale_->bytes();
   for (const PrimitiveArena& a : builder_->arenas) bytes += a.used;
-  bytes += size_t(counters_->records.load()) * sizeof(LazyNode);  // pending nodes' item lists not counted
+  bytes += size_t(counters_->recordBytes.load());  // pending nodes, with their item lists
   return bytes;
 }
 

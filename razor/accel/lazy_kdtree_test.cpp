@@ -329,6 +329,29 @@ TEST(LazyKdTree, LazyAndEagerBuildTheSameTree) {
     }
 }
 
+// The tree's memory counts what its pending nodes hold, their item lists too: a lazy flat build
+// before any ray is its root's list of every box; expanded whole, the same bytes as the eager
+// tree (no record left pending).
+TEST(LazyKdTree, MemoryCountsThePendingNodesItemLists) {
+  std::mt19937_64 rng(5);
+  const TestHierarchy h(randomBoxes(800, rng), rng);
+  for (bool scan : {false, true}) {
+    KdBuildOptions o;
+    o.hierarchical = false;
+    o.scan = scan;
+    o.lazy = false;
+    LazyKdTree eager;
+    eager.build(h, o);
+    o.lazy = true;
+    LazyKdTree lazy;
+    lazy.build(h, o);
+    EXPECT_GE(lazy.memoryBytes(), 800 * sizeof(BuildItem)) << o.name();
+    lazy.expandAll();
+    EXPECT_EQ(lazy.stats().pending, 0u) << o.name();
+    EXPECT_EQ(lazy.memoryBytes(), eager.memoryBytes()) << o.name();
+  }
+}
+
 TEST(LazyKdTree, HierarchyGivesATreeCloseToTheTreeOverAllGeometry) {
   std::mt19937_64 rng(9);
   const TestHierarchy h(randomBoxes(4000, rng), rng);
