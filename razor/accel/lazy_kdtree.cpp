@@ -98,25 +98,45 @@ struct LazyKdTree::Items {
   kd::Events events;  // sort builds: per axis, sorted
 };
 
+// A pending node's build record: what its expansion needs, kept compact (a frame's pending
+// nodes are a large share of its memory, a third of Courtyard's: 45K of them, most with 0-4
+// items and a third of them finer levels' subtree roots with none). The builder works on an
+// Items taken from it.
 struct LazyKdTree::LazyNode {
   Bounds3f box;
-  int depth = 0;
-  int depthLimit = 0;  // leaves from this depth on
-  int badRefines = 0;
-  Items items;
-  // Multi-scale trees: the level this node's subtree is built for (-1: the base tree), whether
-  // its items are still to be made by the refiner (a finer level's subtree root), and the base
-  // primitives that may have geometry in its box at some level.
-  int level = -1;
-  bool levelRoot = false;
+  std::vector<BuildItem> items;
+  std::unique_ptr<kd::Events> events;  // sort builds: the items' events (scan builds: none)
+  // Multi-scale trees: the base primitives that may have geometry in its box at some level.
   const uint32_t* candidates = nullptr;
-  uint32_t candidateCount = 0;
   size_t countedBytes = 0;  // what newRecord added to Counters::recordBytes for this record
+  uint32_t candidateCount = 0;
+  int16_t depth = 0;
+  int16_t depthLimit = 0;  // leaves from this depth on (below kMaxTraversalDepth)
+  // Multi-scale trees: the level this node's subtree is built for (-1: the base tree), and
+  // whether its items are still to be made by the refiner (a finer level's subtree root).
+  int16_t level = -1;
+  uint8_t badRefines = 0;
+  bool levelRoot = false;
 
+  Items takeItems() {
+    Items I;
+    I.items = std::move(items);
+    if (events) I.events = std::move(*events);
+    events.reset();
+    return I;
+  }
+  void keep(Items&& I) {
+    items = std::move(I.items);
+    if (!I.events[0].empty() || !I.events[1].empty() || !I.events[2].empty())
+      events = std::make_unique<kd::Events>(std::move(I.events));
+  }
   // The record with its item list and events (the memory a pending node holds).
   size_t bytes() const {
-    size_t b = sizeof(LazyNode) + items.items.capacity() * sizeof(BuildItem);
-    for (const std::vector<kd::Event>& axis : items.events) b += axis.capacity() * sizeof(kd::Event);
+    size_t b = sizeof(LazyNode) + items.capacity() * sizeof(BuildItem);
+    if (events) {
+      b += sizeof(kd::Events);
+      for (const std::vector<kd::Event>& axis : *events) b += axis.capacity() * sizeof(kd::Event);
+    }
     return b;
   }
 };
@@ -222,8 +242,8 @@ struct LazyKdTree::Builder {
   }
 
   // Decides node `n`: a split (children's items in `below`, `above`) or a leaf (n's items).
-  Split decide(LazyNode* n, Items* below, Items* above) const {
-    Items& I = n->items;
+  Split decide(LazyNode* n, Items* items, Items* below, Items* above) const {
+    Items& I = *items;
     const Bounds3f& box = n->box;
     if (opt().hierarchical) openForCandidates(&I, box);
     for (int round = 0;; ++round) {
@@ -246,7 +266,7 @@ struct LazyKdTree::Builder {
       const float leafCost = opt().intersectionCost * total;
       // A proxy is no primitive: a plane through it costs it on both sides until it opens, so a
       // split over proxies is never counted as a bad refinement.
-      const int bad = n->badRefines + (s.cost > leafCost && !hasProxy ? 1 : 0);
+      const int bad = int(n->badRefines) + (s.cost > leafCost && !hasProxy ? 1 : 0);
       const bool wantLeaf = s.axis < 0 || (s.cost > 4 * leafCost && total < 16) || bad >= 3;
       if (wantLeaf) {
         if (hasProxy) { openAll(&I, box); continue; }
@@ -264,7 +284,7 @@ struct LazyKdTree::Builder {
         if (any) { openProxies(&I, box, open); continue; }
       }
       partition(I, s, below, above);
-      n->badRefines = bad;
+      n->badRefines = uint8_t(bad);  // below 3 here
       return s;
     }
   }
@@ -273,23 +293,29 @@ struct LazyKdTree::Builder {
     const int a = s.axis;
     const float p = s.position;
     const size_t n = I.items.size();
+    // Each child's index of item i (~0: not in that child), counted before anything is copied:
+    // a child's lists are its record's memory until a ray expands it (or for the whole frame),
+    // so they are made at their exact size, not at a growing vector's up to twice it.
     std::vector<uint32_t> toBelow(n, ~0u), toAbove(n, ~0u);
+    uint32_t belowCount = 0, aboveCount = 0;
     for (size_t i = 0; i < n; ++i) {
       const Bounds3f& b = I.items[i].box;
       // A box flat in the plane goes below (it is hit from either side at the plane).
-      if (b.lower[a] < p || (b.lower[a] == p && b.upper[a] == p)) {
-        toBelow[i] = uint32_t(below->items.size());
-        below->items.push_back(I.items[i]);
-      }
-      if (b.upper[a] > p) {
-        toAbove[i] = uint32_t(above->items.size());
-        above->items.push_back(I.items[i]);
-      }
+      if (b.lower[a] < p || (b.lower[a] == p && b.upper[a] == p)) toBelow[i] = belowCount++;
+      if (b.upper[a] > p) toAbove[i] = aboveCount++;
+    }
+    below->items.reserve(belowCount);
+    above->items.reserve(aboveCount);
+    for (size_t i = 0; i < n; ++i) {
+      if (toBelow[i] != ~0u) below->items.push_back(I.items[i]);
+      if (toAbove[i] != ~0u) above->items.push_back(I.items[i]);
     }
     if (opt().scan) return;
     for (int k = 0; k < 3; ++k) {
-      below->events[k].reserve(2 * below->items.size());
-      above->events[k].reserve(2 * above->items.size());
+      size_t belowEvents = 0, aboveEvents = 0;
+      for (const Event& e : I.events[k]) belowEvents += toBelow[e.item()] != ~0u, aboveEvents += toAbove[e.item()] != ~0u;
+      below->events[k].reserve(belowEvents);
+      above->events[k].reserve(aboveEvents);
       for (const Event& e : I.events[k]) {
         const uint32_t i = e.item();
         if (toBelow[i] != ~0u) below->events[k].push_back({e.pos, (toBelow[i] << 2) | e.type()});
@@ -300,20 +326,20 @@ struct LazyKdTree::Builder {
 
   // A finer level's subtree root: its items (the level's geometry in its box) from the refiner,
   // and its own depth budget.
-  void startLevel(LazyNode* n) {
+  void startLevel(LazyNode* n, Items* I) {
     Counters& c = *tree.counters_;
     std::vector<uint32_t> kept;
-    tree.refiner_->refine(n->candidates, n->candidateCount, n->level, n->box, &n->items.items, &kept);
+    tree.refiner_->refine(n->candidates, n->candidateCount, n->level, n->box, &I->items, &kept);
     n->candidateCount = uint32_t(kept.size());
     uint32_t* list = kept.empty() ? nullptr : arenas.local().allocate(kept.size());
     std::copy(kept.begin(), kept.end(), list);
     n->candidates = list;
-    if (!opt().scan) makeEvents(n->items.items, 0, &n->items.events, false);
-    const int budget = int(8 + 1.3f * std::log2(float(std::max<size_t>(n->items.items.size(), 1))));
-    n->depthLimit = std::min(n->depth + budget, kMaxTraversalDepth - 2);
+    if (!opt().scan) makeEvents(I->items, 0, &I->events, false);
+    const int budget = int(8 + 1.3f * std::log2(float(std::max<size_t>(I->items.size(), 1))));
+    n->depthLimit = int16_t(std::min(n->depth + budget, kMaxTraversalDepth - 2));
     n->badRefines = 0;
     c.levelRootsExpanded.fetch_add(1, std::memory_order_relaxed);
-    c.levelItems.fetch_add(n->items.items.size(), std::memory_order_relaxed);
+    c.levelItems.fetch_add(I->items.size(), std::memory_order_relaxed);
   }
 
   // A lazy node for the subtree of level `level` below the leaf `n` (whose leaf primitives, if
@@ -321,8 +347,8 @@ struct LazyKdTree::Builder {
   uint32_t levelRoot(const LazyNode* n, int level, const uint32_t* candidates, uint32_t count) {
     auto* root = new LazyNode();
     root->box = n->box;
-    root->depth = n->depth + 1;
-    root->level = level;
+    root->depth = int16_t(n->depth + 1);
+    root->level = int16_t(level);
     root->levelRoot = true;
     root->candidates = candidates;
     root->candidateCount = count;
@@ -335,9 +361,8 @@ struct LazyKdTree::Builder {
 
   // The word of a leaf holding n's items: a plain leaf, or (multi-scale trees) a leaf final for
   // its levels and the root of the next finer level's subtree.
-  uint64_t leafWord(LazyNode* n) {
+  uint64_t leafWord(LazyNode* n, const std::vector<BuildItem>& items) {
     Counters& c = *tree.counters_;
-    const std::vector<BuildItem>& items = n->items.items;
     const uint32_t count = uint32_t(items.size());
     uint32_t* prims = nullptr;
     LeafBoxes* boxes = nullptr;
@@ -382,12 +407,13 @@ struct LazyKdTree::Builder {
   // Expands lazy node `index` (whose record is `n`, claimed by this thread) and publishes it.
   void expand(uint32_t index, LazyNode* n) {
     Counters& c = *tree.counters_;
-    if (n->levelRoot) startLevel(n);
+    Items items = n->takeItems();
+    if (n->levelRoot) startLevel(n, &items);
     Items below, above;
-    const Split s = decide(n, &below, &above);
+    const Split s = decide(n, &items, &below, &above);
     uint64_t w;
     if (s.axis < 0) {
-      w = leafWord(n);
+      w = leafWord(n, items.items);
     } else {
       const uint32_t pair = tree.nodes_->allocate(2);
       Bounds3f boxes[2] = {n->box, n->box};
@@ -397,13 +423,13 @@ struct LazyKdTree::Builder {
       for (int k = 0; k < 2; ++k) {
         auto* child = new LazyNode();
         child->box = boxes[k];
-        child->depth = n->depth + 1;
+        child->depth = int16_t(n->depth + 1);
         child->depthLimit = n->depthLimit;
         child->badRefines = n->badRefines;
         child->level = n->level;
         child->candidates = n->candidates;
         child->candidateCount = n->candidateCount;
-        child->items = std::move(*sides[k]);
+        child->keep(std::move(*sides[k]));
         const uint32_t record = tree.newRecord(child);
         (*tree.nodes_)[pair + k].store((uint64_t(record) << 32) | 7, std::memory_order_relaxed);
       }
@@ -424,7 +450,7 @@ struct LazyKdTree::Builder {
       if (record.node->levelRoot) return;  // finer levels: only rays know which they need
       uint8_t state = 0;
       if (!record.state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) return;
-      size = record.node->items.items.size();
+      size = record.node->items.size();
       expand(index, record.node);
       tree.finishRecord(&record);
     }
@@ -508,21 +534,24 @@ void LazyKdTree::build(const BuildHierarchy& hierarchy, const KdBuildOptions& op
   if (n == 0 || !usable(root.box)) return;
   maxDepth_ = std::min(int(8 + 1.3f * std::log2(float(n))), kMaxTraversalDepth - 2);
   auto* node = new LazyNode();
-  node->depthLimit = maxDepth_;
+  node->depthLimit = int16_t(maxDepth_);
   if (options.hierarchical) {
-    node->items.items.push_back(root);
+    node->items.push_back(root);
     node->box = root.box;
   } else {
-    node->items.items = builder_->flatten(root);
-    for (const BuildItem& it : node->items.items) node->box.extend(it.box);
+    node->items = builder_->flatten(root);
+    for (const BuildItem& it : node->items) node->box.extend(it.box);
   }
-  if (node->items.items.empty()) {
+  if (node->items.empty()) {
     delete node;
     return;
   }
   node->box = node->box.conservative();
   bounds_ = node->box;
-  if (!options.scan) makeEvents(node->items.items, 0, &node->items.events, true);
+  if (!options.scan) {
+    node->events = std::make_unique<kd::Events>();
+    makeEvents(node->items, 0, node->events.get(), true);
+  }
   root_ = nodes_->allocate(2);  // pairs only, so that pairs never straddle a chunk
   const uint32_t record = newRecord(node);
   (*nodes_)[root_].store((uint64_t(record) << 32) | 7, std::memory_order_release);
@@ -604,7 +633,7 @@ double LazyKdTree::sahCost() const {
       const LazyRecord& record = (*lazy_)[payloadOf(w)];
       if (record.state.load(std::memory_order_acquire) == 0) {
         double prims = 0;
-        for (const BuildItem& it : record.node->items.items) prims += it.primitives;
+        for (const BuildItem& it : record.node->items) prims += it.primitives;
         cost += p * options_.intersectionCost * prims;
       }
       continue;
