@@ -375,7 +375,8 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
     const float w = h.weight[a];
     // Any blend of the pair lies between the fine vertex and its coarse point.
     if (L.coarsePosition) slack = std::max(slack, length(L.position[v[a]] - L.coarsePosition[v[a]]));
-    const Vec3f n = w >= 1 ? L.normal[v[a]] : L.coarseNormal[v[a]] + (L.normal[v[a]] - L.coarseNormal[v[a]]) * w;
+    const Vec3f fine = L.normal[v[a]].unpack();
+    const Vec3f n = w >= 1 ? fine : L.coarseNormal[v[a]].unpack() + (fine - L.coarseNormal[v[a]].unpack()) * w;
     const Vec2f t = w >= 1 ? L.uv[v[a]] : L.coarseUv[v[a]] + (L.uv[v[a]] - L.coarseUv[v[a]]) * w;
     ns += n * b[a];
     uv = uv + t * b[a];

@@ -606,9 +606,10 @@ TEST(MultiresEngine, AFixedLevelHitsWhatTheEagerEngineHits) {
         EXPECT_EQ(a.uv, b.uv);
         EXPECT_EQ(a.material, b.material);
         // Displaced lattices take normals from their micro-geometry over the whole patch, grids
-        // over each 8 x 8 grid: the same where a patch is a single grid.
+        // over each 8 x 8 grid: the same where a patch is a single grid, but for the lattice's
+        // packing of its normals (PackedNormal: within 1e-4 rad).
         if (!displaced || level <= 4) {
-          EXPECT_EQ(a.shadingNormal, b.shadingNormal);
+          EXPECT_LT(length(a.shadingNormal - b.shadingNormal), 1e-4f);  // unit vectors: about the angle
         } else {
           EXPECT_GT(dot(a.shadingNormal, b.shadingNormal), 0.9f);
         }

@@ -96,6 +96,39 @@ inline void coordinateSystem(Vec3f n, Vec3f* s, Vec3f* t) {
   *t = {b, sign + n.y * n.y * a, -n.y};
 }
 
+// A unit vector in 32 bits: its octahedral map (the octahedron |x| + |y| + |z| = 1, its lower
+// half folded out over the square's corners) with each coordinate a 16-bit signed fraction.
+// The direction comes back within 1e-4 rad (6.3e-5 at worst over the sphere: PackedNormal
+// test); a lattice's shading normals are stored so (a third of the 12 bytes of a Vec3f).
+struct PackedNormal {
+  uint32_t bits = 0;
+
+  static PackedNormal pack(Vec3f n) {
+    const float l1 = std::abs(n.x) + std::abs(n.y) + std::abs(n.z);
+    float u = l1 > 0 ? n.x / l1 : 0, v = l1 > 0 ? n.y / l1 : 0;
+    if (n.z < 0) {
+      const float fu = (1 - std::abs(v)) * (u >= 0 ? 1.f : -1.f), fv = (1 - std::abs(u)) * (v >= 0 ? 1.f : -1.f);
+      u = fu, v = fv;
+    }
+    return {quantize(u) | (quantize(v) << 16)};
+  }
+  Vec3f unpack() const {
+    const float u = float(int16_t(uint16_t(bits))) / 32767.f, v = float(int16_t(uint16_t(bits >> 16))) / 32767.f;
+    Vec3f n(u, v, 1 - std::abs(u) - std::abs(v));
+    if (n.z < 0) {
+      n.x = (1 - std::abs(v)) * (u >= 0 ? 1.f : -1.f);
+      n.y = (1 - std::abs(u)) * (v >= 0 ? 1.f : -1.f);
+    }
+    return normalize(n);
+  }
+  bool operator==(const PackedNormal&) const = default;
+
+ private:
+  static uint32_t quantize(float f) {
+    return uint32_t(uint16_t(int16_t(std::lround(std::clamp(f, -1.f, 1.f) * 32767.f))));
+  }
+};
+
 struct Vec2f {
   float x = 0, y = 0;
   constexpr Vec2f operator+(Vec2f b) const { return {x + b.x, y + b.y}; }

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <utility>
 #include <vector>
 
@@ -226,6 +228,35 @@ TEST(VecMath, FastLog2IsCloseMonotoneAndExactAtPowersOfTwo) {
   EXPECT_EQ(fastLog2(0.f), -kInfinity);
   EXPECT_EQ(fastLog2(kInfinity), kInfinity);
   EXPECT_NEAR(fastLog2(1e-40f), std::log2(1e-40), 1e-4);  // denormal: the exact log2
+}
+
+// Packed normals come back within 1e-4 rad of the unit vector packed: over the sphere (both
+// hemispheres, the equator where the map folds, the axes and the octahedron's edges), and the
+// axes exactly.
+TEST(PackedNormal, ComesBackWithin1e4RadiansEverywhere) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> g;
+  std::vector<Vec3f> dirs;
+  for (int i = 0; i < 200000; ++i) dirs.push_back(normalize(Vec3f(g(rng), g(rng), g(rng))));
+  for (int i = 0; i < 2000; ++i) {
+    const float a = float(i) * 0.00314159f;
+    dirs.push_back(Vec3f(std::cos(a), std::sin(a), 0.f));             // the fold
+    dirs.push_back(normalize(Vec3f(std::cos(a), 0.f, std::sin(a))));  // octahedron edges
+    dirs.push_back(normalize(Vec3f(0.f, std::cos(a), -std::sin(a))));
+  }
+  double worst = 0;
+  for (const Vec3f& n : dirs) {
+    const Vec3f back = PackedNormal::pack(n).unpack();
+    EXPECT_NEAR(length(back), 1.f, 1e-6f);
+    // The angle in double (acos of a float dot product cannot resolve 1e-4 rad).
+    const double c[3] = {double(back.y) * n.z - double(back.z) * n.y, double(back.z) * n.x - double(back.x) * n.z,
+                         double(back.x) * n.y - double(back.y) * n.x};
+    const double d = double(back.x) * n.x + double(back.y) * n.y + double(back.z) * n.z;
+    worst = std::max(worst, std::atan2(std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]), d));
+  }
+  EXPECT_LT(worst, 1e-4);
+  for (Vec3f axis : {Vec3f(1, 0, 0), Vec3f(-1, 0, 0), Vec3f(0, 1, 0), Vec3f(0, -1, 0), Vec3f(0, 0, 1), Vec3f(0, 0, -1)})
+    EXPECT_EQ(PackedNormal::pack(axis).unpack(), axis);
 }
 
 }  // namespace razor

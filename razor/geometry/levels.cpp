@@ -355,13 +355,18 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
   L->nodes = allocateArray<LatticeNode>(arena, L->nodeCount, &L->bytes);
   L->position = allocateArray<Vec3f>(arena, vertices, &L->bytes);
   if (ownCoarse) L->coarsePosition = allocateArray<Vec3f>(arena, vertices, &L->bytes);
-  L->normal = allocateArray<Vec3f>(arena, vertices, &L->bytes);
+  L->normal = allocateArray<PackedNormal>(arena, vertices, &L->bytes);
   L->uv = allocateArray<Vec2f>(arena, vertices, &L->bytes);
   if (ownCoarse) {
-    L->coarseNormal = allocateArray<Vec3f>(arena, vertices, &L->bytes);
+    L->coarseNormal = allocateArray<PackedNormal>(arena, vertices, &L->bytes);
     L->coarseUv = allocateArray<Vec2f>(arena, vertices, &L->bytes);
   }
-  evaluateLattice(patch, fr, L->position, L->normal, L->uv);
+  // The normals evaluated at full precision first (the coarse points' fall back on them), then
+  // packed.
+  thread_local std::vector<Vec3f> normals;
+  normals.resize(vertices);
+  evaluateLattice(patch, fr, L->position, normals.data(), L->uv);
+  for (size_t v = 0; v < vertices; ++v) L->normal[v] = PackedNormal::pack(normals[v]);
 
   if (!ownCoarse) {
     // No coarser level, or the same lattice: the vertices are their own corresponding points.
@@ -398,7 +403,7 @@ LevelLattice* makeLevelLattice(const LevelPatch& patch, const PatchRates& rates,
         }
         const CoarsePoint c = correspondingPoint(patch, fr, cr, i, j);
         L->coarsePosition[v] = c.evaluate(cp.data());
-        L->coarseNormal[v] = unitOr(c.evaluate(cn.data()), L->normal[v]);
+        L->coarseNormal[v] = PackedNormal::pack(unitOr(c.evaluate(cn.data()), normals[v]));
         L->coarseUv[v] = c.evaluate(ct.data());
       }
   }

@@ -263,12 +263,12 @@ struct LevelLattice {
   // LevelPatch::origin; 0: world space). Rays are moved into this frame (origin - this) to be
   // tested; differences of positions (normals, shading derivatives) need no conversion.
   Vec3f origin{0.f};
-  Vec3f* position = nullptr;  // relative to `origin`
-  Vec3f* normal = nullptr;    // unit shading normals
+  Vec3f* position = nullptr;        // relative to `origin`
+  PackedNormal* normal = nullptr;   // unit shading normals (only hits read them: packed)
   Vec2f* uv = nullptr;
   // The corresponding points on level - 1 (at level 0: the vertices' own arrays).
   Vec3f* coarsePosition = nullptr;
-  Vec3f* coarseNormal = nullptr;
+  PackedNormal* coarseNormal = nullptr;
   Vec2f* coarseUv = nullptr;
   LatticeNode* nodes = nullptr;
   size_t bytes = 0;

@@ -29,7 +29,7 @@ Vec3f bumpedNormal(Vec3f n, Vec3f tu, Vec3f tv, float dhu, float dhv) {
 // Phase one over a lattice
 
 uint64_t shadeGridVertices(const TextureMaps& maps, int material, int nu, int nv, const Vec3f* position,
-                           const Vec3f* normal, const Vec2f* uv, float cellsU, float cellsV, int i0, int j0,
+                           const PackedNormal* normal, const Vec2f* uv, float cellsU, float cellsV, int i0, int j0,
                            int i1, int j1, Vec3f* albedoOut, Vec3f* normalOut) {
   const size_t row = size_t(nu + 1);
   const int cols = i1 - i0 + 1;
@@ -64,7 +64,7 @@ uint64_t shadeGridVertices(const TextureMaps& maps, int material, int nu, int nv
         const int w0 = std::max(j - 1, 0), w1 = std::min(j + 1, nv);
         const size_t v = size_t(j) * row + size_t(i);
         normalOut[size_t(j - j0) * cols + size_t(i - i0)] =
-            bumpedNormal(normal[v], position[size_t(j) * row + u1] - position[size_t(j) * row + u0],
+            bumpedNormal(normal[v].unpack(), position[size_t(j) * row + u1] - position[size_t(j) * row + u0],
                          position[size_t(w1) * row + i] - position[size_t(w0) * row + i], h(u1, j) - h(u0, j),
                          h(i, w1) - h(i, w0));
       }

@@ -32,7 +32,7 @@ struct SurfacePoint {
 // differences reach one vertex beyond the rectangle, so neighbouring grids agree on their
 // shared border. Returns the texture lookups made.
 uint64_t shadeGridVertices(const TextureMaps& maps, int material, int nu, int nv, const Vec3f* position,
-                           const Vec3f* normal, const Vec2f* uv, float cellsU, float cellsV, int i0, int j0,
+                           const PackedNormal* normal, const Vec2f* uv, float cellsU, float cellsV, int i0, int j0,
                            int i1, int j1, Vec3f* albedoOut, Vec3f* normalOut);
 
 // Hit-point shading: the surface shader at the hit itself, filtered over the ray's footprint;
