@@ -309,6 +309,9 @@ TEST(LazyKdTree, LazyAndEagerBuildTheSameTree) {
       o.lazy = true;
       LazyKdTree lazy;
       lazy.build(h, o);
+      // Its memory counts what its pending nodes hold, their item lists too: before any ray, a
+      // flat build's root holds every box.
+      if (!hier) EXPECT_GE(lazy.memoryBytes(), 800 * sizeof(BuildItem)) << o.name();
       // Rays expand a part of the lazy tree.
       std::uniform_real_distribution<float> u(0, 1);
       for (int r = 0; r < 200; ++r) {
@@ -325,31 +328,9 @@ TEST(LazyKdTree, LazyAndEagerBuildTheSameTree) {
       EXPECT_EQ(a.leaves, b.leaves) << o.name();
       EXPECT_EQ(a.primitiveReferences, b.primitiveReferences) << o.name();
       EXPECT_EQ(b.pending, 0u) << o.name();
+      EXPECT_EQ(lazy.memoryBytes(), eager.memoryBytes()) << o.name();  // no record left pending
       EXPECT_DOUBLE_EQ(eager.sahCost(), lazy.sahCost()) << o.name();
     }
-}
-
-// The tree's memory counts what its pending nodes hold, their item lists too: a lazy flat build
-// before any ray is its root's list of every box; expanded whole, the same bytes as the eager
-// tree (no record left pending).
-TEST(LazyKdTree, MemoryCountsThePendingNodesItemLists) {
-  std::mt19937_64 rng(5);
-  const TestHierarchy h(randomBoxes(800, rng), rng);
-  for (bool scan : {false, true}) {
-    KdBuildOptions o;
-    o.hierarchical = false;
-    o.scan = scan;
-    o.lazy = false;
-    LazyKdTree eager;
-    eager.build(h, o);
-    o.lazy = true;
-    LazyKdTree lazy;
-    lazy.build(h, o);
-    EXPECT_GE(lazy.memoryBytes(), 800 * sizeof(BuildItem)) << o.name();
-    lazy.expandAll();
-    EXPECT_EQ(lazy.stats().pending, 0u) << o.name();
-    EXPECT_EQ(lazy.memoryBytes(), eager.memoryBytes()) << o.name();
-  }
 }
 
 TEST(LazyKdTree, HierarchyGivesATreeCloseToTheTreeOverAllGeometry) {
