@@ -447,12 +447,13 @@ struct LazyKdTree::Builder {
     size_t size = 0;
     if (isLazy(w)) {
       LazyRecord& record = (*tree.lazy_)[payloadOf(w)];
-      if (record.node->levelRoot) return;  // finer levels: only rays know which they need
-      uint8_t state = 0;
-      if (!record.state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) return;
-      size = record.node->items.size();
-      expand(index, record.node);
-      tree.finishRecord(&record);
+      const uintptr_t r = record.word.load(std::memory_order_acquire);
+      if (!LazyRecord::pending(r) || LazyRecord::nodeOf(r)->levelRoot) return;  // finer levels: only rays know which they need
+      LazyNode* n = record.claim();
+      if (!n) return;
+      size = n->items.size();
+      expand(index, n);
+      tree.finishRecord(&record, n);
     }
     const uint64_t e = tree.word(index);
     if (isLeaf(e)) return;
@@ -507,8 +508,9 @@ LazyKdTree::~LazyKdTree() { clear(); }
 
 void LazyKdTree::clear() {
   for (uint32_t i = 0; i < lazy_->size(); ++i) {
-    delete (*lazy_)[i].node;
-    (*lazy_)[i].node = nullptr;
+    std::atomic<uintptr_t>& r = (*lazy_)[i].word;
+    if (LazyRecord::pending(r.load())) delete LazyRecord::nodeOf(r.load());  // expanded: freed then
+    r.store(0);
   }
   nodes_->reset();
   lazy_->reset();
@@ -567,36 +569,34 @@ uint64_t LazyKdTree::expand(uint32_t index) const {
   if (!isLazy(w)) return w;
   const LazyBuildClock clock;  // expanding, or waiting for the thread that does
   LazyRecord& record = (*lazy_)[payloadOf(w)];
-  uint8_t state = 0;
-  if (record.state.compare_exchange_strong(state, 1, std::memory_order_acq_rel)) {
-    builder_->expand(index, record.node);
-    finishRecord(&record);
+  if (LazyNode* n = record.claim()) {
+    builder_->expand(index, n);
+    finishRecord(&record, n);
     return word(index);
   }
   // Another thread is expanding it: wait (an expansion is one split over a short list).
-  while ((state = record.state.load(std::memory_order_acquire)) != 2) record.state.wait(state, std::memory_order_acquire);
+  record.waitExpanded();
   return word(index);
 }
 
 uint32_t LazyKdTree::newRecord(LazyNode* node) const {
   const uint32_t record = lazy_->allocate(1);
-  LazyRecord& r = (*lazy_)[record];  // reused chunks keep the last frame's values
-  r.node = node;
-  r.state.store(0, std::memory_order_relaxed);  // published by the release store of the node's word
+  static_assert(alignof(LazyNode) > LazyRecord::kStateBits, "the state lives in the address's low bits");
+  // Reused chunks keep the last frame's values; published by the release store of the node's word.
+  (*lazy_)[record].word.store(reinterpret_cast<uintptr_t>(node), std::memory_order_relaxed);
   node->countedBytes = node->bytes();  // a level root's items come at its expansion, and go with it
   counters_->records.fetch_add(1, std::memory_order_relaxed);
   counters_->recordBytes.fetch_add(node->countedBytes, std::memory_order_relaxed);
   return record;
 }
 
-void LazyKdTree::finishRecord(LazyRecord* record) const {
+void LazyKdTree::finishRecord(LazyRecord* record, LazyNode* node) const {
   // The node's word is published: only the claiming thread ever read the build record.
-  counters_->recordBytes.fetch_sub(record->node->countedBytes, std::memory_order_relaxed);
-  delete record->node;
-  record->node = nullptr;
+  counters_->recordBytes.fetch_sub(node->countedBytes, std::memory_order_relaxed);
+  delete node;
   counters_->records.fetch_sub(1, std::memory_order_relaxed);
-  record->state.store(2, std::memory_order_release);
-  record->state.notify_all();
+  record->word.store(LazyRecord::kExpanded, std::memory_order_release);
+  record->word.notify_all();
 }
 
 LazyKdStats LazyKdTree::stats() const {
@@ -630,10 +630,10 @@ double LazyKdTree::sahCost() const {
     const uint64_t w = word(index);
     const double p = box.surfaceArea() / rootArea;
     if (isLazy(w)) {
-      const LazyRecord& record = (*lazy_)[payloadOf(w)];
-      if (record.state.load(std::memory_order_acquire) == 0) {
+      const uintptr_t r = (*lazy_)[payloadOf(w)].word.load(std::memory_order_acquire);
+      if (LazyRecord::pending(r)) {
         double prims = 0;
-        for (const BuildItem& it : record.node->items) prims += it.primitives;
+        for (const BuildItem& it : LazyRecord::nodeOf(r)->items) prims += it.primitives;
         cost += p * options_.intersectionCost * prims;
       }
       continue;

@@ -301,13 +301,26 @@ class LazyKdTree {
   using Chunked = ChunkedArray<T>;
   struct Items;
   struct LazyNode;
-  // A lazy node's persistent part: the claim state (0: lazy, 1: being expanded, 2: expanded)
-  // that waiting threads watch, and the build record, which only the claiming thread reads and
-  // which it frees once the node is published (a frame's expanded nodes keep 16 bytes each,
-  // not their records).
+  // A lazy node's persistent part, one word: the address of its build record with the claim
+  // state in the low bits (0: lazy, 1: being expanded, 2: expanded, the record freed). Waiting
+  // threads watch the word; only the claiming thread reads the record, and it frees it once the
+  // node is published (a frame's expanded nodes keep 8 bytes each, not their records).
   struct LazyRecord {
-    std::atomic<uint8_t> state{0};
-    LazyNode* node = nullptr;
+    static constexpr uintptr_t kClaimed = 1, kExpanded = 2, kStateBits = 3;
+    std::atomic<uintptr_t> word{0};
+
+    static bool pending(uintptr_t w) { return (w & kStateBits) == 0; }
+    static LazyNode* nodeOf(uintptr_t w) { return reinterpret_cast<LazyNode*>(w & ~kStateBits); }
+    // Lazy -> being expanded: the record, or null when another thread claimed it first.
+    LazyNode* claim() {
+      uintptr_t w = word.load(std::memory_order_acquire);
+      if (!pending(w) || !word.compare_exchange_strong(w, w | kClaimed, std::memory_order_acq_rel)) return nullptr;
+      return nodeOf(w);
+    }
+    void waitExpanded() const {
+      for (uintptr_t w; ((w = word.load(std::memory_order_acquire)) & kStateBits) != kExpanded;)
+        word.wait(w, std::memory_order_acquire);
+    }
   };
   // A multi-scale leaf: its primitives, final for levels [first, last], and the root of the
   // subtree for level last + 1 (kNone: the finest level, or nothing there at any level).
@@ -332,7 +345,7 @@ class LazyKdTree {
   // A lazy record for `node` (owned by the tree from now on), and its end: the record freed,
   // the node marked expanded and its waiters woken (its word already published).
   uint32_t newRecord(LazyNode* node) const;
-  void finishRecord(LazyRecord* record) const;
+  void finishRecord(LazyRecord* record, LazyNode* node) const;
   // The scalar walk of the subtree at `index` over [tMin, tMax], the ray's part inside it (the
   // ray as components, `rayTMin` its own start, against which leaf boxes are tested); returns
   // the nodes it visited (and adds them to `counts`, if given).
