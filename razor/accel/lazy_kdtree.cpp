@@ -508,9 +508,8 @@ LazyKdTree::~LazyKdTree() { clear(); }
 
 void LazyKdTree::clear() {
   for (uint32_t i = 0; i < lazy_->size(); ++i) {
-    std::atomic<uintptr_t>& r = (*lazy_)[i].word;
-    if (LazyRecord::pending(r.load())) delete LazyRecord::nodeOf(r.load());  // expanded: freed then
-    r.store(0);
+    const uintptr_t r = (*lazy_)[i].word.exchange(0);
+    if (LazyRecord::pending(r)) delete LazyRecord::nodeOf(r);  // expanded: freed then
   }
   nodes_->reset();
   lazy_->reset();

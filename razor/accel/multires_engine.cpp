@@ -376,7 +376,11 @@ SurfaceHit MultiresEngine::surfaceHit(const Ray&, const Hit& h) const {
     // Any blend of the pair lies between the fine vertex and its coarse point.
     if (L.coarsePosition) slack = std::max(slack, length(L.position[v[a]] - L.coarsePosition[v[a]]));
     const Vec3f fine = L.normal[v[a]].unpack();
-    const Vec3f n = w >= 1 ? fine : L.coarseNormal[v[a]].unpack() + (fine - L.coarseNormal[v[a]].unpack()) * w;
+    Vec3f n = fine;
+    if (w < 1) {
+      const Vec3f coarse = L.coarseNormal[v[a]].unpack();
+      n = coarse + (fine - coarse) * w;
+    }
     const Vec2f t = w >= 1 ? L.uv[v[a]] : L.coarseUv[v[a]] + (L.uv[v[a]] - L.coarseUv[v[a]]) * w;
     ns += n * b[a];
     uv = uv + t * b[a];

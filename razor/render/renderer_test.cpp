@@ -599,9 +599,10 @@ TEST(ProgressiveRender, ChoosesShadowRaysPassByPassAndTheMixedImageStaysUnbiased
   EXPECT_EQ(stats.passes[0].rays, (RayCounts{1, 0}));  // one ray (not the scene's 4); AO off (no sky)
   EXPECT_EQ(stats.passes[1].rays, (RayCounts{2, 0}));  // the probe
   // The noise is all the shadow rays' (the irradiance varies by under 1% over the image), so
-  // the model takes the most rays it may (a factor 4 past the counts tried): a camera sample
-  // would have to cost under a tenth of a shadow ray for fewer to be cheaper.
-  EXPECT_EQ(stats.passes[2].rays.shadow, 8);
+  // the model never goes back below the probe's count: a camera sample would have to cost under
+  // a tenth of a shadow ray for fewer to be cheaper. How many more it takes rests on measured
+  // times (8, the most it may, on a quiet machine; the probe's 2 under a loaded ctest).
+  for (size_t p = 2; p < stats.passes.size(); ++p) EXPECT_GE(stats.passes[p].rays.shadow, 2) << "pass " << p;
   uint64_t shadowRays = 0;
   int samples = 0;
   for (const FrameStats::Pass& p : stats.passes) {
